@@ -1,0 +1,1 @@
+"""Command-line interface of powergrasp (a thin layer over the library)."""

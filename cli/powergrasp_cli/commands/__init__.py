@@ -1,0 +1,12 @@
+"""One module per subcommand; :func:`register` adds them all to the app."""
+
+from __future__ import annotations
+
+import typer
+
+from . import analyze
+
+
+def register(app: typer.Typer) -> None:
+    """Add every subcommand to ``app``."""
+    analyze.register(app)

@@ -1,0 +1,124 @@
+"""``powergrasp analyze``: D, G, K, g, q, h, E and the uncontrollable internal forces."""
+
+from __future__ import annotations
+
+import numpy as np
+import typer
+from rich.table import Table
+
+from powergrasp.analysis import DEFAULT_TOL, Analysis, analyze
+from powergrasp.linalg import readable_basis
+
+from ..common import fmt_vec, load, out, print_json
+
+
+def register(app: typer.Typer) -> None:
+    app.command("analyze")(analyze_cmd)
+
+
+def analyze_cmd(
+    hand: str = typer.Argument(..., help="URDF file of the hand."),
+    contacts: str = typer.Argument(..., help="Contacts YAML file."),
+    json_out: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
+    tol: float = typer.Option(DEFAULT_TOL, "--tol", help="Relative tolerance of the rank decisions (SVD)."),
+) -> None:
+    """Analyse a grasp: which internal forces the hand can control, and which not."""
+    from powergrasp.errors import InputError
+
+    if not (0 < tol < 1):
+        raise InputError(f"must lie in (0, 1), got {tol:g}", field="--tol")
+    loaded = load(hand, contacts)
+    a = analyze(loaded.grasp, tol=tol)
+    if json_out:
+        print_json(a.to_dict())
+    else:
+        render_analysis(a)
+
+
+def _num(x: float) -> str:
+    return "0" if abs(x) < 1e-12 else f"{x:.4g}"
+
+
+def render_analysis(a: Analysis) -> None:
+    """Readable tables of an analysis on stdout."""
+    gr = a.grasp
+    t = Table(title="Contacts", title_justify="left")
+    for col in ("contact", "link", "point", "normal", "mu", "f_min", "f_max"):
+        t.add_column(col)
+    for i in range(gr.n):
+        t.add_row(
+            gr.contact_names[i],
+            gr.links[i],
+            fmt_vec(gr.points[i]),
+            fmt_vec(gr.normals[i], 3),
+            _num(gr.mu[i]),
+            _num(gr.f_min[i]),
+            _num(gr.f_max[i]),
+        )
+    out.print(t)
+
+    s = Table(title="Structure", title_justify="left")
+    s.add_column("quantity")
+    s.add_column("value", justify="right")
+    s.add_column("meaning")
+    s.add_row("n", str(gr.n), "contacts")
+    s.add_row("m", str(gr.m), "actuated joints: " + ", ".join(gr.joint_names))
+    s.add_row("rank G", str(a.rank_G), "independent wrenches the contacts can resist (6 = any)")
+    s.add_row("g", str(a.g), "internal forces, dim N(G)")
+    s.add_row("q", str(a.q), "dim N(Q), Q = [A  -KD  KG^T]")
+    s.add_row("h", str(a.h), "controllable internal forces, columns of E")
+    s.add_row("g - h", str(a.g - a.h), "internal forces the hand cannot control")
+    s.add_row("tolerance", f"{a.tol:g}", "relative, for every rank decision")
+    s.add_row(
+        "E check",
+        "agrees" if a.E_agrees else "DISAGREES",
+        f"R(A B1) vs R((I - G_K^R G) K D), sin angle {a.E_angle_sin:.1e}",
+    )
+    out.print(s)
+
+    if a.h:
+        Er = readable_basis(a.E)
+        e = Table(title="Controllable internal forces: a basis of R(E), one column per mode", title_justify="left")
+        e.add_column("contact")
+        for k in range(a.h):
+            e.add_column(f"e{k + 1}")
+        for i in range(gr.n):
+            e.add_row(gr.contact_names[i], *[fmt_vec(Er[3 * i : 3 * i + 3, k], 3) for k in range(a.h)])
+        out.print(e)
+
+    if a.g - a.h:
+        u = Table(title="Internal forces that are NOT controllable", title_justify="left")
+        u.add_column("contact")
+        u.add_column("share", justify="right")
+        u.add_column("main direction")
+        u.add_column("along normal", justify="right")
+        for sh in a.uncontrollable_by_contact():
+            if sh.share < 1e-9:
+                u.add_row(sh.contact, "0", "-", "-")
+                continue
+            u.add_row(sh.contact, f"{100 * sh.share:.0f}%", fmt_vec(sh.directions[0], 3), f"{100 * sh.normal_fraction:.0f}%")
+        out.print(u)
+        out.print(
+            "  share: part of the uncontrollable squeezing carried by the contact; along normal: its part along the"
+            " contact normal (the rest is tangential)."
+        )
+    else:
+        out.print("Every internal force is controllable (h = g).")
+    if a.rank_G < 6:
+        out.print(f"[bold]rank G = {a.rank_G} < 6[/bold]: wrenches (f; m) no contact force can resist:")
+        for w in a.wrench_null.T:
+            out.print("  " + fmt_vec(w, 3))
+
+    if gr.load is not None:
+        p = Table(title=f"Load w = {fmt_vec(gr.load)}: particular solution t = -G_K^R w", title_justify="left")
+        p.add_column("contact")
+        p.add_column("force")
+        for i in range(gr.n):
+            p.add_row(gr.contact_names[i], fmt_vec(a.particular_forces[3 * i : 3 * i + 3]))
+        out.print(p)
+        tq = ", ".join(f"{j} = {_num(v)}" for j, v in zip(gr.joint_names, np.asarray(a.particular_torques)))
+        out.print(f"Torques D^T t: {tq or '(no actuated joint)'}")
+        if a.load_residual is not None and a.load_residual > 1e-6:
+            out.print(
+                f"[bold red]The load is not in R(G)[/bold red]: relative equilibrium residual {a.load_residual:.2e}"
+            )

@@ -1,0 +1,54 @@
+"""Helpers shared by the subcommands: loading with warnings, JSON output, consoles."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+
+import numpy as np
+from rich.console import Console
+
+from powergrasp.loading import LoadedGrasp, load_grasp
+
+__all__ = ["out", "err", "load", "print_json", "jsonable", "fmt_vec"]
+
+out = Console(highlight=False, soft_wrap=False)
+err = Console(stderr=True, highlight=False)
+
+
+def load(hand: str, contacts: str) -> LoadedGrasp:
+    """Load the grasp and print its warnings on stderr."""
+    loaded = load_grasp(hand, contacts)
+    for w in loaded.warnings:
+        print(f"powergrasp: warning: {w}", file=sys.stderr)
+    return loaded
+
+
+def jsonable(obj):
+    """Convert numpy types and non-finite floats (to null) for JSON."""
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return jsonable(obj.tolist())
+    if isinstance(obj, (np.floating, float)):
+        x = float(obj)
+        return x if math.isfinite(x) else None
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
+
+
+def print_json(obj) -> None:
+    """One JSON object on stdout."""
+    sys.stdout.write(json.dumps(jsonable(obj), indent=1))
+    sys.stdout.write("\n")
+
+
+def fmt_vec(v, digits: int = 4) -> str:
+    """Compact vector text: ``(0, -0.866, 0.5)``."""
+    return "(" + ", ".join(f"{float(x):.{digits}g}" if abs(float(x)) > 1e-12 else "0" for x in v) + ")"

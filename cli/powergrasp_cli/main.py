@@ -1,0 +1,85 @@
+"""The ``powergrasp`` command: registers the subcommands and maps errors to exit codes.
+
+Exit codes (every command): 0 success; 2 invalid input; 3 infeasible problem
+(valid input, no solution); 1 an internal error (a bug). Errors are one line on
+stderr; set ``POWERGRASP_DEBUG=1`` to see the traceback of an internal error.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import traceback
+
+import typer
+
+try:  # typer >= 0.22 vendors click
+    from typer.exceptions import Abort as _Abort
+    from typer.exceptions import Exit as _Exit
+    from typer.exceptions import TyperException as _UsageError
+except ImportError:  # older typer on top of click
+    import click
+
+    _Abort, _Exit, _UsageError = click.exceptions.Abort, click.exceptions.Exit, click.ClickException
+
+from powergrasp.errors import PowerGraspError
+
+from .commands import register
+
+app = typer.Typer(
+    name="powergrasp",
+    help="Analysis and control of power grasps (Bicchi): controllable internal forces, optimal forces, torques.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+
+@app.callback()
+def _root() -> None:
+    """Analysis and control of power grasps (Bicchi): controllable internal forces, optimal forces, torques.
+
+    Exit codes: 0 success, 2 invalid input, 3 infeasible grasp problem, 1 internal error.
+    """
+
+
+register(app)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Entry point of the console script."""
+    try:
+        rv = app(args=argv, prog_name="powergrasp", standalone_mode=False)
+    except PowerGraspError as exc:
+        print(f"powergrasp: error: {exc.one_line()}", file=sys.stderr)
+        sys.exit(exc.exit_code)
+    except _Exit as exc:
+        sys.exit(exc.exit_code)
+    except _Abort:
+        print("powergrasp: aborted", file=sys.stderr)
+        sys.exit(1)
+    except _UsageError as exc:
+        msg = " ".join(exc.format_message().split())
+        print(f"powergrasp: error: {msg} (see 'powergrasp --help')", file=sys.stderr)
+        sys.exit(getattr(exc, "exit_code", 2))
+    except KeyboardInterrupt:
+        print("powergrasp: interrupted", file=sys.stderr)
+        sys.exit(130)
+    except BrokenPipeError:
+        sys.exit(0)
+    except Exception as exc:  # a bug: one line, traceback only on request
+        if os.environ.get("POWERGRASP_DEBUG"):
+            traceback.print_exc()
+        msg = " ".join(str(exc).split())
+        print(
+            f"powergrasp: internal error (a bug, please report it): {type(exc).__name__}: {msg}"
+            " (set POWERGRASP_DEBUG=1 for the traceback)",
+            file=sys.stderr,
+        )
+        sys.exit(1)
+    sys.exit(rv if isinstance(rv, int) else 0)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,14 @@
+# Fig. 6 of the paper: power grasp with two three-joint fingers. Units: cm, N, N*cm.
+# Each finger touches the object with its first link (c1, c3) and its last link (c2, c4). K = I.
+configuration: {joint1: 0.0, joint2: 0.0, joint3: 0.0, joint4: 0.0, joint5: 0.0, joint6: 0.0}
+actuated: [joint1, joint2, joint3, joint4, joint5, joint6]
+object: {origin: [0, 0, 0]}
+defaults: {mu: 0.7, f_min: 0.1, f_max: 10.0, stiffness: 1.0}
+contacts:
+  - {name: c1, link: f1_proximal, frame: world, point: [0, 0, 1], normal: [1, 0, 0]}
+  - {name: c2, link: f1_distal,   frame: world, point: [2, 0, 1], normal: [-1, 0, 0]}
+  - {name: c3, link: f2_proximal, frame: world, point: [0, 3, 1], normal: [1, 0, 0]}
+  - {name: c4, link: f2_distal,   frame: world, point: [2, 3, 1], normal: [-1, 0, 0]}
+load:            # 1 N along +z at d = (1, 1.5, 1) cm: w = (0, 0, 1, 1.5, -1, 0)
+  force: [0, 0, 1]
+  at: [1, 1.5, 1]

@@ -1,0 +1,335 @@
+"""Structure of the grasp forces (paper, Section 3).
+
+Given a :class:`~powergrasp.grasp.Grasp`, :func:`analyze` computes
+
+* ``G`` and ``A`` (basis of N(G), ``g`` columns): the internal forces;
+* ``Q = [A, -K D, K G^T]`` and ``B`` (basis of N(Q), ``q`` columns);
+* ``E`` (basis of R(A B1), ``h`` columns): the controllable internal forces;
+* ``E_check`` = basis of R((I - G_K^R G) K D), the same subspace by another route;
+* ``uncontrollable``: orthonormal basis of R(A) minus R(E) (``g - h`` columns);
+* the particular solution ``t_hat = -G_K^R w`` of ``G t + w = 0`` and ``D^T t_hat``.
+
+Rank decisions use a tolerance relative to the largest singular value, applied
+to unit-free versions of the matrices (moments about the contact centroid
+divided by a characteristic length; columns normalised), so the results do not
+change when lengths are rescaled or the scene is moved rigidly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .grasp import Grasp, grasp_matrix
+from .linalg import RankDecision, readable_basis, normalize_columns, null_basis, range_basis, rank_split, subspace_sin
+
+__all__ = ["Analysis", "ContactShare", "analyze", "stiffness_right_inverse", "DEFAULT_TOL"]
+
+DEFAULT_TOL = 1e-9
+"""Default relative tolerance of every rank decision."""
+
+
+@dataclass(frozen=True)
+class ContactShare:
+    """How much of a subspace of internal forces lives at one contact.
+
+    Attributes:
+        contact: Contact name.
+        share: Fraction of the subspace's energy at this contact (the shares of
+            all contacts add up to 1 for a nonempty subspace).
+        directions: Principal force directions at the contact (unit 3-vectors,
+            world axes), strongest first, with ``weights`` (their shares).
+        weights: Share carried by each direction.
+        normal_fraction: Fraction of this contact's share along its normal
+            (1 = pure squeezing, 0 = purely tangential).
+    """
+
+    contact: str
+    share: float
+    directions: tuple[tuple[float, float, float], ...]
+    weights: tuple[float, ...]
+    normal_fraction: float
+
+
+@dataclass(frozen=True)
+class Analysis:
+    """Result of :func:`analyze`. Matrices follow the paper's symbols."""
+
+    grasp: Grasp
+    tol: float
+    G: np.ndarray
+    A: np.ndarray
+    Q: np.ndarray
+    B: np.ndarray
+    E: np.ndarray
+    E_check: np.ndarray
+    uncontrollable: np.ndarray
+    G_KR: np.ndarray
+    rank_G: int
+    g: int
+    q: int
+    h: int
+    E_agrees: bool
+    E_angle_sin: float
+    decisions: dict = field(repr=False)
+    particular_forces: np.ndarray | None = None
+    particular_torques: np.ndarray | None = None
+    load_residual: float | None = None
+
+    @property
+    def n(self) -> int:
+        return self.grasp.n
+
+    @property
+    def m(self) -> int:
+        return self.grasp.m
+
+    @property
+    def wrench_null(self) -> np.ndarray:
+        """Basis of N(G^T): wrench directions no contact force can produce or resist (6 x (6 - rank G))."""
+        return self.decisions["wrench_null"]
+
+    def shares(self, basis: np.ndarray) -> list[ContactShare]:
+        """Per-contact summary of a subspace of contact forces given by an orthonormal ``basis`` (3n x k)."""
+        return contact_shares(self.grasp, basis)
+
+    def uncontrollable_by_contact(self) -> list[ContactShare]:
+        """Per-contact summary of the uncontrollable internal forces."""
+        return self.shares(self.uncontrollable)
+
+    def to_dict(self) -> dict:
+        """Plain-JSON form (matrices as lists of rows, contact and joint order of the grasp)."""
+        gr = self.grasp
+
+        def mat(M):
+            return np.asarray(M, dtype=float).tolist()
+
+        out = {
+            "contacts": list(gr.contact_names),
+            "links": list(gr.links),
+            "joints": list(gr.joint_names),
+            "n": gr.n,
+            "m": gr.m,
+            "rank_G": self.rank_G,
+            "g": self.g,
+            "q": self.q,
+            "h": self.h,
+            "uncontrollable_count": self.g - self.h,
+            "tolerance": self.tol,
+            "rank_gaps": {k: v.gap for k, v in self.decisions.items() if isinstance(v, RankDecision)},
+            "origin": mat(gr.origin),
+            "points": mat(gr.points),
+            "normals": mat(gr.normals),
+            "G": mat(self.G),
+            "D": mat(gr.D),
+            "K": mat(gr.K),
+            "A": mat(self.A),
+            "Q": mat(self.Q),
+            "B": mat(self.B),
+            "E": mat(self.E),
+            "E_readable": mat(readable_basis(self.E)),
+            "E_check": mat(self.E_check),
+            "E_agrees": self.E_agrees,
+            "E_angle_sin": self.E_angle_sin,
+            "uncontrollable": mat(self.uncontrollable),
+            "uncontrollable_by_contact": [
+                {
+                    "contact": s.contact,
+                    "share": s.share,
+                    "directions": [list(d) for d in s.directions],
+                    "weights": list(s.weights),
+                    "normal_fraction": s.normal_fraction,
+                }
+                for s in self.uncontrollable_by_contact()
+            ],
+            "unresistible_wrenches": mat(self.wrench_null.T),
+        }
+        if gr.load is not None:
+            out["load"] = mat(gr.load)
+            out["particular_forces"] = mat(self.particular_forces)
+            out["particular_torques"] = mat(self.particular_torques)
+            out["load_residual"] = self.load_residual
+        return out
+
+
+def _unit_free_G(grasp: Grasp) -> tuple[np.ndarray, np.ndarray, float]:
+    """G about the contact centroid with moment rows divided by a length scale.
+
+    Same null space as G (row operations only); invariant in its singular
+    values under rigid motions and uniform scaling of the scene.
+
+    Returns:
+        ``(Gc, centroid, L)``.
+    """
+    P = grasp.points
+    c = P.mean(axis=0) if grasp.n else np.zeros(3)
+    L = float(np.sqrt(np.mean(np.sum((P - c) ** 2, axis=1)))) if grasp.n else 1.0
+    if not L > 0:
+        L = 1.0
+    Gc = grasp_matrix(P, c)
+    Gc[3:] /= L
+    return Gc, c, L
+
+
+def _to_centroid(w: np.ndarray, origin: np.ndarray, c: np.ndarray, L: float) -> np.ndarray:
+    """Express a wrench about ``origin`` as the unit-free wrench about centroid ``c``."""
+    f, m = w[:3], w[3:]
+    mc = m - np.cross(c - origin, f)
+    return np.concatenate([f, mc / L])
+
+
+def stiffness_right_inverse(grasp: Grasp, tol: float = DEFAULT_TOL) -> np.ndarray:
+    """``G_K^R = K G^T (G K G^T)^+`` (3n x 6), moments about ``grasp.origin``.
+
+    ``-G_K^R w`` is the contact force the elastic structure itself produces
+    against the wrench ``w``; it lies in R(K G^T). Computed on the unit-free
+    grasp matrix and mapped back, so it is well conditioned in any units.
+    """
+    Gc, c, L = _unit_free_G(grasp)
+    K = grasp.K
+    M = Gc @ K @ Gc.T
+    U, s, Vt, d = rank_split(M, tol)
+    inv = (Vt[: d.rank].T / s[: d.rank]) @ U[:, : d.rank].T
+    # Map a wrench about o to the unit-free wrench about c: T_inv (6x6)
+    T_inv = np.eye(6)
+    T_inv[3:, :3] = -_skew_of(c - grasp.origin)
+    T_inv[3:] /= L
+    return K @ Gc.T @ inv @ T_inv
+
+
+def _skew_of(v):
+    from .linalg import skew
+
+    return skew(v)
+
+
+def contact_shares(grasp: Grasp, basis: np.ndarray) -> list[ContactShare]:
+    """Per-contact decomposition of an orthonormal basis of contact forces."""
+    k = basis.shape[1]
+    out = []
+    for i, name in enumerate(grasp.contact_names):
+        Ui = basis[3 * i : 3 * i + 3]
+        energy = float(np.sum(Ui**2))
+        share = energy / k if k else 0.0
+        if energy <= 1e-24:
+            out.append(ContactShare(name, 0.0, (), (), 0.0))
+            continue
+        W, s, _ = np.linalg.svd(Ui, full_matrices=False)
+        wts = s**2 / energy
+        keep = wts > 1e-9
+        dirs = []
+        for col in W[:, keep].T:
+            j = int(np.argmax(np.abs(col)))
+            col = col if col[j] >= 0 else -col
+            dirs.append(tuple(float(x) for x in col))
+        nfrac = float(np.sum((grasp.normals[i] @ Ui) ** 2) / energy)
+        out.append(ContactShare(name, share, tuple(dirs), tuple(float(x) for x in wts[keep]), nfrac))
+    return out
+
+
+def analyze(grasp: Grasp, tol: float = DEFAULT_TOL) -> Analysis:
+    """Analyse the internal forces of a grasp (paper, Section 3).
+
+    Args:
+        grasp: The grasp.
+        tol: Relative tolerance of every rank decision (singular values
+            ``<= tol * s_max`` count as zero), applied to unit-free matrices.
+
+    Returns:
+        An :class:`Analysis`.
+    """
+    if not (0 < tol < 1):
+        raise ValueError(f"tol must lie in (0, 1), got {tol}")
+    n, m = grasp.n, grasp.m
+    K, D = grasp.K, grasp.D
+    G = grasp.G
+    decisions: dict = {}
+
+    # A: basis of N(G), from the unit-free G (same null space).
+    Gc, c, L = _unit_free_G(grasp)
+    U_G, s_G, Vt_G, dG = rank_split(Gc, tol)
+    decisions["G"] = dG
+    rank_G = dG.rank
+    A = Vt_G[rank_G:].T.copy()
+    g = A.shape[1]
+    # Wrenches no contact force produces: N(Gc^T) mapped back to wrenches about o.
+    Wn = U_G[:, rank_G:]
+    T = np.eye(6)  # unit-free wrench about c -> wrench about o (force; moment)
+    T[3:, 3:] *= L
+    T[3:, :3] = _skew_of(c - grasp.origin)
+    # Directions in wrench space orthogonal to R(G): N(G^T) = T^{-T} N(Gc^T)
+    Wn_o = np.linalg.solve(T.T, Wn) if Wn.size else Wn
+    if Wn_o.size:
+        Wn_o = range_basis(Wn_o, 1e-12)[0]
+    decisions["wrench_null"] = Wn_o
+
+    # Q = [A, -K D, K G^T] and B = basis of N(Q); rank decided on unit-norm columns.
+    KD = K @ D
+    KGt = K @ G.T
+    Q = np.hstack([A, -KD, KGt])
+    Qn, scale = normalize_columns(Q)
+    Bn, dQ = null_basis(Qn, tol)
+    decisions["Q"] = dQ
+    # N(Q) = diag(1/scale) N(Qn) on columns with nonzero scale; zero columns are free.
+    with np.errstate(divide="ignore"):
+        inv_scale = np.where(scale > 0, 1.0 / np.where(scale > 0, scale, 1.0), 1.0)
+    B = Bn * inv_scale[:, None]
+    q = B.shape[1]
+    B1 = B[:g]
+    E, dE = range_basis(A @ B1, tol) if g and q else (np.zeros((3 * n, 0)), RankDecision(0, tol, np.zeros(0), float("inf")))
+    # A B1 has orthonormal A, so its singular values are those of B1 (unit-free once Qn was).
+    decisions["E"] = dE
+    h = E.shape[1]
+
+    # Cross-check: E' = basis of R((I - G_K^R G) K D), columns normalised first.
+    G_KR = stiffness_right_inverse(grasp, tol)
+    P_int = np.eye(3 * n) - G_KR @ G
+    Mcheck, _ = normalize_columns(P_int @ normalize_columns(KD)[0])
+    # Keep only the component inside N(G) (removes round-off leaking out of R(A)).
+    Mcheck = A @ (A.T @ Mcheck) if g else Mcheck[:, :0]
+    E_check, dE2 = range_basis(Mcheck, tol) if Mcheck.size else (np.zeros((3 * n, 0)), RankDecision(0, tol, np.zeros(0), float("inf")))
+    decisions["E_check"] = dE2
+    sin_angle = subspace_sin(E, E_check)
+    agrees = E.shape[1] == E_check.shape[1] and sin_angle <= 1e-6
+
+    # Uncontrollable internal forces: R(A) minus R(E).
+    if g - h > 0:
+        R = A - E @ (E.T @ A)
+        Uu, su, _ = np.linalg.svd(R, full_matrices=False)
+        unc = Uu[:, : g - h].copy()
+    else:
+        unc = np.zeros((3 * n, 0))
+
+    t_hat = tau_hat = resid = None
+    if grasp.load is not None:
+        w = np.asarray(grasp.load, dtype=float)
+        t_hat = -G_KR @ w
+        tau_hat = D.T @ t_hat
+        scale_w = max(np.linalg.norm(_to_centroid(w, grasp.origin, c, L)), 1e-300)
+        resid = float(np.linalg.norm(_to_centroid(G @ t_hat + w, grasp.origin, c, L)) / scale_w) if np.any(w) else 0.0
+
+    for M in (A, Q, B, E, E_check, unc, G_KR):
+        M.setflags(write=False)
+    return Analysis(
+        grasp=grasp,
+        tol=tol,
+        G=G,
+        A=A,
+        Q=Q,
+        B=B,
+        E=E,
+        E_check=E_check,
+        uncontrollable=unc,
+        G_KR=G_KR,
+        rank_G=rank_G,
+        g=g,
+        q=q,
+        h=h,
+        E_agrees=bool(agrees),
+        E_angle_sin=float(sin_angle),
+        decisions=decisions,
+        particular_forces=t_hat,
+        particular_torques=tau_hat,
+        load_residual=resid,
+    )

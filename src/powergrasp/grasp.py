@@ -1,0 +1,215 @@
+"""The grasp as plain arrays: contact points, normals, hand Jacobian D, stiffness K.
+
+A :class:`Grasp` knows nothing of URDF or Pinocchio, so the paper's printed
+matrices and random test grasps go straight into the analysis and the
+optimiser. Units are whatever the user chose, used consistently (the bundled
+fig. 1 model is in metres and newtons, fig. 6 in centimetres and newtons).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Sequence
+
+import numpy as np
+
+from .linalg import skew
+
+__all__ = ["Grasp", "grasp_matrix", "wrench_from_force"]
+
+
+def grasp_matrix(points: np.ndarray, origin: np.ndarray | Sequence[float] = (0.0, 0.0, 0.0)) -> np.ndarray:
+    """Grasp matrix G (6 x 3n): ``G = [I ... I; S(c_1 - o) ... S(c_n - o)]``.
+
+    ``G t`` is the wrench (force; moment about ``o``) of the contact forces ``t``.
+    """
+    P = np.asarray(points, dtype=float).reshape(-1, 3)
+    o = np.asarray(origin, dtype=float).reshape(3)
+    n = P.shape[0]
+    G = np.zeros((6, 3 * n))
+    G[:3] = np.tile(np.eye(3), n)
+    G[3:] = skew(P - o).transpose(1, 0, 2).reshape(3, 3 * n)
+    return G
+
+
+def wrench_from_force(force: Sequence[float], at: Sequence[float], origin: Sequence[float] = (0, 0, 0)) -> np.ndarray:
+    """Wrench (f, m) of a force ``force`` applied at ``at``, moments about ``origin``."""
+    f = np.asarray(force, dtype=float).reshape(3)
+    r = np.asarray(at, dtype=float).reshape(3) - np.asarray(origin, dtype=float).reshape(3)
+    return np.concatenate([f, np.cross(r, f)])
+
+
+def _frozen(a, shape=None) -> np.ndarray:
+    a = np.array(a, dtype=float)
+    if shape is not None:
+        a = a.reshape(shape)
+    a.setflags(write=False)
+    return a
+
+
+def _per_contact(value, n: int, name: str) -> np.ndarray:
+    a = np.asarray(value, dtype=float)
+    if a.ndim == 0:
+        a = np.full(n, float(a))
+    if a.shape != (n,):
+        raise ValueError(f"{name} must be a scalar or have one value per contact ({n}), got shape {a.shape}")
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class Grasp:
+    """A grasp: n point contacts with friction on a hand with m actuated joints.
+
+    Attributes:
+        points: Contact points c_i, world frame, shape (n, 3) [length].
+        normals: Unit normals n_i pointing into the object, shape (n, 3).
+        D: Hand Jacobian, shape (3n, m): ``delta c = D delta q``, ``tau = D^T t``
+            [length/rad for revolute columns, 1 for prismatic].
+        K: Contact stiffness, shape (3n, 3n), symmetric positive definite
+            [force/length].
+        mu: Friction coefficients, shape (n,).
+        f_min: Minimum normal force per contact, shape (n,) [force].
+        f_max: Maximum force magnitude per contact, shape (n,) [force].
+        origin: Reference point o of moments, shape (3,) [length].
+        load: External wrench w on the object (force; moment about ``origin``),
+            shape (6,), or ``None`` [force, force*length].
+        contact_names: One name per contact.
+        links: Link carrying each contact (informative only here).
+        joint_names: Names of the columns of D.
+    """
+
+    points: np.ndarray
+    normals: np.ndarray
+    D: np.ndarray
+    K: np.ndarray
+    mu: np.ndarray
+    f_min: np.ndarray
+    f_max: np.ndarray
+    origin: np.ndarray
+    load: np.ndarray | None = None
+    contact_names: tuple[str, ...] = ()
+    links: tuple[str, ...] = ()
+    joint_names: tuple[str, ...] = ()
+    meta: dict = field(default_factory=dict, repr=False)
+
+    @classmethod
+    def from_arrays(
+        cls,
+        points,
+        normals,
+        D,
+        K=None,
+        *,
+        mu=0.7,
+        f_min=0.1,
+        f_max=10.0,
+        origin=(0.0, 0.0, 0.0),
+        load=None,
+        contact_names: Sequence[str] | None = None,
+        links: Sequence[str] | None = None,
+        joint_names: Sequence[str] | None = None,
+        meta: dict | None = None,
+    ) -> "Grasp":
+        """Build and validate a grasp from arrays.
+
+        ``K`` may be ``None`` (identity), a scalar, a (3n,) diagonal, or (3n, 3n).
+        Normals are normalised. Raises ``ValueError`` on inconsistent shapes.
+        """
+        P = np.asarray(points, dtype=float)
+        if P.ndim != 2 or P.shape[1] != 3:
+            raise ValueError(f"points must have shape (n, 3), got {P.shape}")
+        n = P.shape[0]
+        N = np.asarray(normals, dtype=float)
+        if N.shape != (n, 3):
+            raise ValueError(f"normals must have shape ({n}, 3), got {N.shape}")
+        norms = np.linalg.norm(N, axis=1)
+        if np.any(norms < 1e-12):
+            raise ValueError("a normal is (nearly) zero")
+        N = N / norms[:, None]
+        D = np.asarray(D, dtype=float)
+        if D.ndim == 1 and D.size == 3 * n:
+            D = D.reshape(3 * n, 1)
+        if D.ndim != 2 or D.shape[0] != 3 * n:
+            raise ValueError(f"D must have 3n = {3 * n} rows, got shape {D.shape}")
+        m = D.shape[1]
+        if K is None:
+            K = np.eye(3 * n)
+        K = np.asarray(K, dtype=float)
+        if K.ndim == 0:
+            K = float(K) * np.eye(3 * n)
+        elif K.ndim == 1:
+            K = np.diag(K)
+        if K.shape != (3 * n, 3 * n):
+            raise ValueError(f"K must have shape ({3 * n}, {3 * n}), got {K.shape}")
+        if not np.allclose(K, K.T, rtol=1e-10, atol=1e-12 * max(1.0, np.abs(K).max())):
+            raise ValueError("K must be symmetric")
+        if n and np.linalg.eigvalsh(0.5 * (K + K.T)).min() <= 0:
+            raise ValueError("K must be positive definite")
+        mu_a = _per_contact(mu, n, "mu")
+        fmin = _per_contact(f_min, n, "f_min")
+        fmax = _per_contact(f_max, n, "f_max")
+        if np.any(mu_a < 0):
+            raise ValueError("mu must be >= 0")
+        if np.any(fmin > fmax):
+            raise ValueError("f_min must not exceed f_max")
+        w = None if load is None else _frozen(load, (6,))
+        names = tuple(contact_names) if contact_names is not None else tuple(f"c{i + 1}" for i in range(n))
+        if len(names) != n:
+            raise ValueError("one contact name per contact")
+        if len(set(names)) != n:
+            raise ValueError("contact names must be unique")
+        lk = tuple(links) if links is not None else ("",) * n
+        jn = tuple(joint_names) if joint_names is not None else tuple(f"q{j + 1}" for j in range(m))
+        if len(jn) != m:
+            raise ValueError("one joint name per column of D")
+        return cls(
+            points=_frozen(P),
+            normals=_frozen(N),
+            D=_frozen(D),
+            K=_frozen(0.5 * (K + K.T)),
+            mu=_frozen(mu_a),
+            f_min=_frozen(fmin),
+            f_max=_frozen(fmax),
+            origin=_frozen(origin, (3,)),
+            load=w,
+            contact_names=names,
+            links=lk,
+            joint_names=jn,
+            meta=dict(meta or {}),
+        )
+
+    @property
+    def n(self) -> int:
+        """Number of contacts."""
+        return self.points.shape[0]
+
+    @property
+    def m(self) -> int:
+        """Number of actuated joints (columns of D)."""
+        return self.D.shape[1]
+
+    @property
+    def G(self) -> np.ndarray:
+        """Grasp matrix (6 x 3n), moments about :attr:`origin`."""
+        return grasp_matrix(self.points, self.origin)
+
+    def with_load(self, load) -> "Grasp":
+        """A copy with another external wrench (or ``None``)."""
+        return replace(self, load=None if load is None else _frozen(load, (6,)))
+
+    def permuted(self, order: Sequence[int]) -> "Grasp":
+        """A copy with the contacts reordered (``order[k]`` = old index of new contact k)."""
+        order = np.asarray(order, dtype=int)
+        rows = (3 * order[:, None] + np.arange(3)).ravel()
+        return replace(
+            self,
+            points=_frozen(self.points[order]),
+            normals=_frozen(self.normals[order]),
+            D=_frozen(self.D[rows]),
+            K=_frozen(self.K[np.ix_(rows, rows)]),
+            mu=_frozen(self.mu[order]),
+            f_min=_frozen(self.f_min[order]),
+            f_max=_frozen(self.f_max[order]),
+            contact_names=tuple(self.contact_names[i] for i in order),
+            links=tuple(self.links[i] for i in order),
+        )

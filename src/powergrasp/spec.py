@@ -1,0 +1,274 @@
+"""The contacts file: parse and validate YAML into a frozen :class:`GraspSpec`.
+
+Schema (see README for the full description)::
+
+    configuration: {joint: value, ...}     # rad or length, by joint name
+    actuated: [joint, ...]                 # columns of D, in this order
+    object: {origin: [x, y, z]}            # reference point of moments
+    defaults: {mu, f_min, f_max, stiffness}
+    contacts:
+      - {name, link, point, normal, frame: link|world, mu, f_min, f_max, stiffness}
+    load: {force: [3], at: [3], moment: [3]}  or  {wrench: [6]}
+
+Every problem raises :class:`~powergrasp.errors.InputError` naming the file
+and the field (``contacts[2].normal``).
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+import yaml
+
+from .errors import InputError
+
+__all__ = ["ContactSpec", "GraspSpec", "read_spec", "parse_spec", "DEFAULTS"]
+
+DEFAULTS = {"mu": 0.7, "f_min": 0.1, "f_max": 10.0, "stiffness": 1.0}
+"""Defaults used when neither ``defaults:`` nor the contact give a value."""
+
+TOP_KEYS = ("configuration", "actuated", "object", "defaults", "contacts", "load")
+CONTACT_KEYS = ("name", "link", "point", "normal", "frame", "mu", "f_min", "f_max", "stiffness")
+DEFAULT_KEYS = ("mu", "f_min", "f_max", "stiffness")
+OBJECT_KEYS = ("origin",)
+LOAD_KEYS = ("force", "at", "moment", "wrench")
+
+
+@dataclass(frozen=True)
+class ContactSpec:
+    """One contact as written in the file (point and normal in ``frame``)."""
+
+    name: str
+    link: str
+    point: tuple[float, float, float]
+    normal: tuple[float, float, float]
+    frame: str
+    mu: float
+    f_min: float
+    f_max: float
+    stiffness: np.ndarray = field(repr=False)  # 3 x 3, world axes
+    index: int = 0
+
+
+@dataclass(frozen=True)
+class GraspSpec:
+    """A validated contacts file. ``source`` is the file path (for messages)."""
+
+    source: str
+    contacts: tuple[ContactSpec, ...]
+    configuration: Mapping[str, float]
+    actuated: tuple[str, ...] | None
+    origin: tuple[float, float, float]
+    load: np.ndarray | None
+    warnings: tuple[str, ...] = ()
+    raw: Mapping[str, Any] = field(default_factory=dict, repr=False)
+
+    def error(self, fieldname: str, message: str, hint: str | None = None) -> InputError:
+        """An :class:`InputError` about ``fieldname`` of this file."""
+        return InputError(message, file=self.source, field=fieldname, hint=hint)
+
+
+def suggest(name: str, choices) -> str | None:
+    """A hint naming the closest valid choices, or ``None``."""
+    close = difflib.get_close_matches(str(name), [str(c) for c in choices], n=3, cutoff=0.5)
+    if close:
+        return "did you mean " + " or ".join(repr(c) for c in close) + "?"
+    choices = list(choices)
+    if len(choices) <= 12:
+        return "valid: " + ", ".join(map(str, choices))
+    return None
+
+
+class _Reader:
+    def __init__(self, source: str):
+        self.source = source
+        self.warnings: list[str] = []
+
+    def err(self, fieldname, message, hint=None):
+        return InputError(message, file=self.source, field=fieldname, hint=hint)
+
+    def mapping(self, value, fieldname, allowed) -> dict:
+        if value is None:
+            return {}
+        if not isinstance(value, dict):
+            raise self.err(fieldname, f"must be a mapping, got {type(value).__name__}")
+        for k in value:
+            if not isinstance(k, str) or k not in allowed:
+                raise self.err(f"{fieldname}.{k}" if fieldname else str(k), "unknown key", suggest(k, allowed))
+        return value
+
+    def number(self, value, fieldname, *, positive=False, nonneg=False) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.err(fieldname, f"must be a number, got {value!r}")
+        x = float(value)
+        if not math.isfinite(x):
+            raise self.err(fieldname, f"must be finite, got {value!r}")
+        if positive and not x > 0:
+            raise self.err(fieldname, f"must be > 0, got {x:g}")
+        if nonneg and x < 0:
+            raise self.err(fieldname, f"must be >= 0, got {x:g}")
+        return x
+
+    def vector(self, value, fieldname, length) -> np.ndarray:
+        if not isinstance(value, (list, tuple)):
+            raise self.err(fieldname, f"must be a list of {length} numbers, got {value!r}")
+        if len(value) != length:
+            raise self.err(fieldname, f"must have {length} components, got {len(value)}")
+        return np.array([self.number(v, f"{fieldname}[{i}]") for i, v in enumerate(value)])
+
+    def stiffness(self, value, fieldname) -> np.ndarray:
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return self.number(value, fieldname, positive=True) * np.eye(3)
+        if isinstance(value, (list, tuple)) and len(value) == 3 and all(not isinstance(v, (list, tuple)) for v in value):
+            d = self.vector(value, fieldname, 3)
+            if np.any(d <= 0):
+                raise self.err(fieldname, "diagonal stiffness must be > 0 in every axis", "a 3-vector gives the diagonal")
+            return np.diag(d)
+        if isinstance(value, (list, tuple)) and len(value) == 3:
+            M = np.vstack([self.vector(r, f"{fieldname}[{i}]", 3) for i, r in enumerate(value)])
+            scale = max(np.abs(M).max(), 1e-300)
+            if not np.allclose(M, M.T, atol=1e-9 * scale, rtol=0):
+                raise self.err(fieldname, "3x3 stiffness must be symmetric")
+            if np.linalg.eigvalsh(M).min() <= 1e-12 * scale:
+                raise self.err(fieldname, "3x3 stiffness must be positive definite")
+            return 0.5 * (M + M.T)
+        raise self.err(fieldname, f"must be a number, a 3-vector or a 3x3 matrix, got {value!r}")
+
+
+def read_spec(path: str | Path) -> GraspSpec:
+    """Read and validate a contacts YAML file."""
+    p = Path(path)
+    src = str(path)
+    if not p.exists():
+        raise InputError("file not found", file=src)
+    if not p.is_file():
+        raise InputError("not a regular file", file=src)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read: {exc}", file=src) from None
+    return parse_spec(text, source=src)
+
+
+def parse_spec(text: str, source: str = "<contacts>") -> GraspSpec:
+    """Parse and validate the YAML text of a contacts file."""
+    rd = _Reader(source)
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark is not None else "YAML"
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise InputError(f"YAML syntax error: {problem}", file=source, field=where) from None
+    except Exception as exc:  # yaml can raise odd errors on binary garbage
+        raise InputError(f"cannot parse YAML: {exc}", file=source) from None
+    if not isinstance(doc, dict):
+        raise InputError("top level must be a mapping with a 'contacts' list", file=source)
+    rd.mapping(doc, "", TOP_KEYS)
+
+    conf_raw = rd.mapping(doc.get("configuration"), "configuration", _AnyKey())
+    configuration = {str(k): rd.number(v, f"configuration.{k}") for k, v in conf_raw.items()}
+
+    actuated = doc.get("actuated")
+    if actuated is not None:
+        if not isinstance(actuated, list) or not all(isinstance(j, str) for j in actuated):
+            raise rd.err("actuated", "must be a list of joint names")
+        dup = sorted({j for j in actuated if actuated.count(j) > 1})
+        if dup:
+            raise rd.err("actuated", f"joint listed twice: {dup[0]}")
+        actuated = tuple(actuated)
+
+    obj = rd.mapping(doc.get("object"), "object", OBJECT_KEYS)
+    origin = rd.vector(obj["origin"], "object.origin", 3) if "origin" in obj else np.zeros(3)
+
+    dflt_raw = rd.mapping(doc.get("defaults"), "defaults", DEFAULT_KEYS)
+    dflt = dict(DEFAULTS)
+    for key in ("mu", "f_min", "f_max"):
+        if key in dflt_raw:
+            dflt[key] = rd.number(dflt_raw[key], f"defaults.{key}", nonneg=True)
+    k_default = rd.stiffness(dflt_raw.get("stiffness", DEFAULTS["stiffness"]), "defaults.stiffness")
+    if dflt["f_min"] > dflt["f_max"]:
+        raise rd.err("defaults.f_min", f"f_min ({dflt['f_min']:g}) exceeds f_max ({dflt['f_max']:g})")
+
+    raw_contacts = doc.get("contacts")
+    if raw_contacts is None:
+        raise rd.err("contacts", "missing: the file must list at least one contact")
+    if not isinstance(raw_contacts, list) or not raw_contacts:
+        raise rd.err("contacts", "must be a non-empty list of contacts")
+    contacts = []
+    seen: dict[str, int] = {}
+    for i, c in enumerate(raw_contacts):
+        f = f"contacts[{i}]"
+        c = rd.mapping(c, f, CONTACT_KEYS)
+        name = c.get("name", f"c{i + 1}")
+        if not isinstance(name, (str, int)) or isinstance(name, bool):
+            raise rd.err(f"{f}.name", f"must be a string, got {name!r}")
+        name = str(name)
+        if name in seen:
+            raise rd.err(f"{f}.name", f"duplicate contact name {name!r} (also contacts[{seen[name]}])")
+        seen[name] = i
+        for key in ("link", "point", "normal"):
+            if key not in c:
+                raise rd.err(f"{f}.{key}", "missing")
+        link = c["link"]
+        if not isinstance(link, str) or not link:
+            raise rd.err(f"{f}.link", f"must be a link name, got {link!r}")
+        point = rd.vector(c["point"], f"{f}.point", 3)
+        normal = rd.vector(c["normal"], f"{f}.normal", 3)
+        nn = float(np.linalg.norm(normal))
+        if nn < 1e-9:
+            raise rd.err(f"{f}.normal", "is zero: a normal must point into the object")
+        if abs(nn - 1.0) > 1e-6:
+            rd.warnings.append(f"{source}: {f}.normal: not a unit vector (norm {nn:g}); normalised")
+        normal = normal / nn
+        frame = c.get("frame", "link")
+        if frame not in ("link", "world"):
+            raise rd.err(f"{f}.frame", f"must be 'link' or 'world', got {frame!r}")
+        mu = rd.number(c["mu"], f"{f}.mu", nonneg=True) if "mu" in c else dflt["mu"]
+        fmin = rd.number(c["f_min"], f"{f}.f_min", nonneg=True) if "f_min" in c else dflt["f_min"]
+        fmax = rd.number(c["f_max"], f"{f}.f_max", nonneg=True) if "f_max" in c else dflt["f_max"]
+        if fmin > fmax:
+            raise rd.err(f"{f}.f_min", f"f_min ({fmin:g}) exceeds f_max ({fmax:g})")
+        K = rd.stiffness(c["stiffness"], f"{f}.stiffness") if "stiffness" in c else k_default
+        contacts.append(
+            ContactSpec(name, link, tuple(point), tuple(normal), frame, mu, fmin, fmax, K, index=i)
+        )
+
+    load = None
+    if doc.get("load") is not None:
+        ld = rd.mapping(doc["load"], "load", LOAD_KEYS)
+        if "wrench" in ld:
+            if any(k in ld for k in ("force", "at", "moment")):
+                raise rd.err("load", "give either 'wrench' or 'force' (+ 'at', 'moment'), not both")
+            load = rd.vector(ld["wrench"], "load.wrench", 6)
+        else:
+            force = rd.vector(ld["force"], "load.force", 3) if "force" in ld else np.zeros(3)
+            at = rd.vector(ld["at"], "load.at", 3) if "at" in ld else origin
+            moment = rd.vector(ld["moment"], "load.moment", 3) if "moment" in ld else np.zeros(3)
+            load = np.concatenate([force, np.cross(at - origin, force) + moment])
+
+    return GraspSpec(
+        source=source,
+        contacts=tuple(contacts),
+        configuration=configuration,
+        actuated=actuated,
+        origin=tuple(float(x) for x in origin),
+        load=load,
+        warnings=tuple(rd.warnings),
+        raw=doc,
+    )
+
+
+class _AnyKey:
+    """'Allowed keys' that accepts any string key (joint names)."""
+
+    def __contains__(self, k):
+        return isinstance(k, str)
+
+    def __iter__(self):
+        return iter(())
