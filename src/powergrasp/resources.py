@@ -44,8 +44,8 @@ def package_dirs_for(urdf_path: str | os.PathLike | None, extra: Sequence[str | 
         p = Path(urdf_path).resolve().parent
         dirs += [p, *p.parents]
     erd = example_robot_data_dir()
-    if erd is not None:
-        dirs.append(erd)
+    if erd is not None:  # package://example-robot-data/robots/... and package://NAME_description/...
+        dirs += [erd, erd.parent, erd.parent.parent]
     for d in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep):
         if d:
             dirs.append(Path(d))
