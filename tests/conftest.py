@@ -1,0 +1,68 @@
+"""Shared fixtures: the paper's two grasps, as arrays and from the bundled files."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from powergrasp import Grasp, load_grasp
+
+ROOT = Path(__file__).resolve().parents[1]
+FIG1 = (ROOT / "urdf" / "fig1_gripper.urdf", ROOT / "contacts" / "fig1.yaml")
+FIG6 = (ROOT / "urdf" / "fig6_two_fingers.urdf", ROOT / "contacts" / "fig6.yaml")
+
+S3 = np.sqrt(3.0) / 2.0
+
+# The paper's printed data (NOTES.md), a = 1 m for fig. 1.
+FIG1_POINTS = np.array([[0, 0, 2], [0, 2, 1], [0, 2, 3]], dtype=float)
+FIG1_NORMALS = np.array([[0, 1, 0], [0, -S3, 0.5], [0, -S3, -0.5]])
+FIG1_DT = np.array([0, -2, 0, 0, 0, 0, 0, 0, 0], dtype=float)
+FIG1_K = np.diag([100, 1, 100, 100, 100, 100, 100, 100, 100.0])
+FIG1_G = np.array(
+    [
+        [1, 0, 0, 1, 0, 0, 1, 0, 0],
+        [0, 1, 0, 0, 1, 0, 0, 1, 0],
+        [0, 0, 1, 0, 0, 1, 0, 0, 1],
+        [0, -2, 0, 0, -1, 2, 0, -3, 2],
+        [2, 0, 0, 1, 0, 0, 3, 0, 0],
+        [0, 0, 0, -2, 0, 0, -2, 0, 0],
+    ],
+    dtype=float,
+)
+FIG1_LOAD = np.array([4, 0, 0, 0, 8, -4], dtype=float)
+
+FIG6_POINTS = np.array([[0, 0, 1], [2, 0, 1], [0, 3, 1], [2, 3, 1]], dtype=float)
+FIG6_NORMALS = np.array([[1, 0, 0], [-1, 0, 0], [1, 0, 0], [-1, 0, 0]], dtype=float)
+# Printed D (12 x 6), rows x, y, z of c1 .. c4 (NOTES.md).
+FIG6_D = np.array(
+    [
+        [0, 0, 0, 0, 0, 0], [-1, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, 0],
+        [0, -1, -1, 0, 0, 0], [-1, 0, 0, 0, 0, 0], [0, -2, 0, 0, 0, 0],
+        [0, 0, 0, 0, 0, 0], [0, 0, 0, -1, 0, 0], [0, 0, 0, 0, 0, 0],
+        [0, 0, 0, 0, -1, -1], [0, 0, 0, -1, 0, 0], [0, 0, 0, 0, -2, 0],
+    ],
+    dtype=float,
+)
+FIG6_LOAD = np.array([0, 0, 1, 1.5, -1, 0], dtype=float)
+
+
+@pytest.fixture(scope="session")
+def fig1_loaded():
+    return load_grasp(*FIG1)
+
+
+@pytest.fixture(scope="session")
+def fig6_loaded():
+    return load_grasp(*FIG6)
+
+
+@pytest.fixture(scope="session")
+def fig1_arrays() -> Grasp:
+    return Grasp.from_arrays(FIG1_POINTS, FIG1_NORMALS, FIG1_DT.reshape(9, 1), FIG1_K, load=FIG1_LOAD)
+
+
+@pytest.fixture(scope="session")
+def fig6_arrays() -> Grasp:
+    return Grasp.from_arrays(FIG6_POINTS, FIG6_NORMALS, FIG6_D, 1.0, load=FIG6_LOAD)
