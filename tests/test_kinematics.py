@@ -79,3 +79,35 @@ def test_actuated_order_sets_columns():
     g2 = build_grasp(hand, parse_spec("actuated: [joint3, joint1]\n" + base)).grasp
     assert g2.joint_names == ("joint3", "joint1")
     np.testing.assert_allclose(g2.D, g1.D[:, [2, 0]])
+
+
+def test_continuous_prismatic_fixed_joints():
+    from conftest import ROOT
+
+    hand = Hand.from_urdf(ROOT / "tests" / "data" / "core_chain.urdf")
+    assert hand.joint_names == ("spin", "slide", "bend")
+    assert [j.kind for j in hand.joints] == ["continuous", "prismatic", "revolute"]
+    spec = parse_spec(
+        "configuration: {spin: 2.5, slide: 0.3, bend: -0.6}\n"
+        "contacts:\n"
+        "  - {link: tip, point: [0.1, 0.2, 0.3], normal: [0, 0, 1]}\n"
+        "  - {link: l3, point: [0.3, -0.2, 0.1], normal: [1, 0, 0]}\n"
+        "  - {link: l1, point: [0.0, 0.2, 0.1], normal: [1, 0, 0]}\n"
+    )
+    loaded = build_grasp(hand, spec)
+    D = loaded.grasp.D
+    assert D.shape == (9, 3)
+    pos0 = hand.positions(loaded.q)
+    assert pos0["spin"] == pytest.approx(2.5)
+    eps = 1e-6
+    for k, name in enumerate(hand.joint_names):
+        pts = []
+        for sgn in (1, -1):
+            conf = dict(pos0)
+            conf[name] += sgn * eps
+            q = hand.configuration(conf)[0]
+            pts.append(_world_points(hand, q, spec))
+        fd = (pts[0] - pts[1]).ravel() / (2 * eps)
+        np.testing.assert_allclose(D[:, k], fd, atol=1e-7)
+    # a point on l1 does not move with the joints after l1
+    np.testing.assert_allclose(D[6:9, 1:], 0, atol=1e-15)
