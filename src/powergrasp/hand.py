@@ -15,6 +15,7 @@ import numpy as np
 
 from .errors import InputError
 from .spec import suggest
+from .urdf_xml import UrdfInfo, read_urdf_xml
 
 __all__ = ["Hand", "JointInfo"]
 
@@ -58,7 +59,7 @@ class Hand:
         source: Where it came from (for messages).
     """
 
-    def __init__(self, model, source: str = "<model>"):
+    def __init__(self, model, source: str = "<model>", urdf: UrdfInfo | None = None):
         import pinocchio as pin
 
         self._pin = pin
@@ -89,6 +90,13 @@ class Hand:
         self.links: tuple[str, ...] = tuple(
             f.name for f in model.frames if f.type == pin.FrameType.BODY
         )
+        self.urdf = urdf
+        # URDF <mimic> tags: follower joint -> (leader joint, multiplier, offset)
+        self.mimic: dict[str, tuple[str, float, float]] = {}
+        if urdf is not None:
+            for uj in urdf.joints:
+                if uj.mimic and uj.name in self._joint_by_name and uj.mimic[0] in self._joint_by_name:
+                    self.mimic[uj.name] = uj.mimic
 
     @classmethod
     def from_urdf(cls, path: str | os.PathLike, package_dirs: Sequence[str] = ()) -> "Hand":
@@ -101,12 +109,38 @@ class Hand:
             raise InputError("file not found", file=src)
         if not p.is_file():
             raise InputError("not a regular file", file=src)
+        info = read_urdf_xml(p)  # clear messages for XML errors; mimic tags and geometry
+        if not info.links:
+            raise InputError("URDF does not parse: no <link> element", file=src, field="urdf")
         try:
             model = pin.buildModelFromUrdf(str(p))
         except Exception as exc:  # Pinocchio raises ValueError/RuntimeError on bad URDF
             msg = " ".join(str(exc).split()) or type(exc).__name__
             raise InputError(f"URDF does not parse: {msg}", file=src, field="urdf") from None
-        return cls(model, source=src)
+        return cls(model, source=src, urdf=info)
+
+    def joints_below(self, link: str) -> tuple[str, ...]:
+        """Names of the 1-DOF joints below ``link`` (those that move it relative to ``link``), model order."""
+        self.check_link(link, field="root")
+        if self.urdf is not None and link in self.urdf.links:
+            below = {j.name for j in self.urdf.subtree_joints(link)}
+            return tuple(j.name for j in self.joints if j.name in below)
+        # link created by Pinocchio only: joints whose support contains the link's parent joint
+        fid = self._frame_id(link)
+        parent = self.model.frames[fid].parentJoint
+        out = []
+        for j in self.joints:
+            jid = self.model.getJointId(j.name)
+            if parent in list(self.model.supports[jid]) and jid != parent:
+                out.append(j.name)
+        return tuple(out)
+
+    def links_below(self, link: str) -> tuple[str, ...]:
+        """``link`` and every link below it (its subtree)."""
+        self.check_link(link, field="root")
+        if self.urdf is not None and link in self.urdf.links:
+            return tuple(self.urdf.subtree_links(link))
+        return tuple(self.links)
 
     @property
     def joint_names(self) -> tuple[str, ...]:

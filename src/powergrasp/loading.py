@@ -1,4 +1,18 @@
-"""From files to a :class:`~powergrasp.grasp.Grasp`: a URDF hand plus a contacts YAML."""
+"""From files to a :class:`~powergrasp.grasp.Grasp`: a URDF hand plus a contacts YAML.
+
+Besides points, normals, D and K this applies, in order:
+
+* ``root:`` the hand's root link: only joints below it can be actuated and
+  every contact must lie on it or below it; the joints above stay fixed at
+  the configuration (a hand on an arm).
+* URDF ``<mimic>`` tags: a follower joint moves as ``multiplier * leader +
+  offset``; its Jacobian column is folded into the leader's
+  (``D_leader += multiplier * D_follower``) and it is not a column of D.
+* ``transmission:`` a (joints x actuators) matrix S: D becomes D S, the
+  columns of D are the actuators, the torques are actuator efforts.
+* ``snap: true`` on a contact: its point moves onto the link's surface and
+  its normal becomes the surface's outward normal (into the object).
+"""
 
 from __future__ import annotations
 
@@ -10,53 +24,116 @@ from scipy.linalg import block_diag
 
 from .errors import InputError
 from .grasp import Grasp
-from .hand import Hand
+from .hand import Hand, JointInfo
+from .resources import resolve_uri
 from .spec import GraspSpec, read_spec
 
-__all__ = ["LoadedGrasp", "build_grasp", "load_grasp"]
+__all__ = ["LoadedGrasp", "build_grasp", "load_grasp", "load_hand", "missing_meshes"]
 
 
 @dataclass(frozen=True)
 class LoadedGrasp:
-    """A grasp together with the hand, configuration and file it came from."""
+    """A grasp together with the hand, configuration and file it came from.
+
+    Attributes:
+        S: The (joints x columns of D) coupling applied (mimic and
+            transmission), ``None`` when D's columns are plain joints.
+        joints: The joints S's rows refer to (``grasp.joint_names`` are the columns).
+    """
 
     grasp: Grasp
     hand: Hand
     spec: GraspSpec
     q: np.ndarray
     warnings: tuple[str, ...]
+    S: np.ndarray | None = None
+    joints: tuple[str, ...] = ()
+
+
+def _joint(hand: Hand, spec: GraspSpec, name: str, fieldname: str) -> JointInfo:
+    try:
+        return hand.joint(name)
+    except InputError as exc:
+        raise spec.error(fieldname, exc.message, exc.hint) from None
 
 
 def build_grasp(hand: Hand, spec: GraspSpec) -> LoadedGrasp:
     """Evaluate a contacts spec on a hand: world points and normals, D, K."""
     q, warnings = _configuration(hand, spec)
     warnings = list(spec.warnings) + warnings
-    if spec.actuated is None:
-        actuated = hand.joints
+
+    # The hand proper: joints and links below `root`.
+    if spec.root is not None:
+        try:
+            below = set(hand.joints_below(spec.root))
+            links_ok = set(hand.links_below(spec.root))
+        except InputError as exc:
+            raise spec.error("root", exc.message, exc.hint) from None
     else:
-        actuated = []
-        for i, name in enumerate(spec.actuated):
-            try:
-                actuated.append(hand.joint(name))
-            except InputError as exc:
-                raise spec.error(f"actuated[{i}]", exc.message, exc.hint) from None
+        below, links_ok = {j.name for j in hand.joints}, set(hand.links)
+    mimic = {f: v for f, v in hand.mimic.items() if f in below}
+
+    tr = spec.transmission
+    if spec.actuated is not None:
+        names, src = list(spec.actuated), "actuated"
+    elif tr is not None and tr.joints is not None:
+        names, src = list(tr.joints), "transmission.joints"
+    else:
+        names = [j.name for j in hand.joints if j.name in below and j.name not in mimic]
+        src = None
+    actuated = []
+    for i, name in enumerate(names):
+        j = _joint(hand, spec, name, f"{src}[{i}]")
+        if name not in below:
+            raise spec.error(f"{src}[{i}]", f"joint {name!r} is not below root {spec.root!r}: it is fixed")
+        if name in mimic:
+            raise spec.error(
+                f"{src}[{i}]", f"joint {name!r} mimics {mimic[name][0]!r} (URDF <mimic>): list {mimic[name][0]!r} instead"
+            )
+        actuated.append(j)
+
     links = [c.link for c in spec.contacts]
     points = np.zeros((len(links), 3))
     normals = np.zeros((len(links), 3))
+    shapes_cache: dict[str, list] = {}
     for i, c in enumerate(spec.contacts):
         try:
             hand.check_link(c.link)
         except InputError as exc:
             raise spec.error(f"contacts[{i}].link", exc.message, exc.hint) from None
+        if c.link not in links_ok:
+            raise spec.error(f"contacts[{i}].link", f"link {c.link!r} is not part of the hand below root {spec.root!r}")
+        R, p = hand.link_placement(q, c.link)
         if c.frame == "link":
-            R, p = hand.link_placement(q, c.link)
             points[i] = R @ np.asarray(c.point) + p
             normals[i] = R @ np.asarray(c.normal)
         else:
             points[i] = c.point
             normals[i] = c.normal
+        if c.snap:
+            points[i], normals[i], moved, w = _snap(hand, spec, i, (R, p), points[i], shapes_cache)
+            warnings.extend(w)
     J = hand.point_jacobians(q, links, points)
-    D = J[:, [j.idx_v for j in actuated]]
+
+    # Joint columns, mimic followers folded into their leaders.
+    D = J[:, [j.idx_v for j in actuated]].copy()
+    col = {j.name: k for k, j in enumerate(actuated)}
+    for follower, (leader, mult, _off) in mimic.items():
+        if leader in col:
+            D[:, col[leader]] += mult * J[:, hand.joint(follower).idx_v]
+    joint_names = [j.name for j in actuated]
+    S = None
+    if tr is not None:
+        if tr.matrix.shape[0] != len(actuated):
+            raise spec.error(
+                "transmission.matrix",
+                f"has {tr.matrix.shape[0]} rows but there are {len(actuated)} joints ({', '.join(joint_names) or 'none'});"
+                " it must be joints x actuators",
+                "list the joints with 'actuated:' or 'transmission.joints' to choose the rows",
+            )
+        S = np.asarray(tr.matrix, dtype=float)
+        D = D @ S
+        joint_names = list(tr.actuators)
     K = block_diag(*[c.stiffness for c in spec.contacts])
     grasp = Grasp.from_arrays(
         points,
@@ -70,21 +147,75 @@ def build_grasp(hand: Hand, spec: GraspSpec) -> LoadedGrasp:
         load=spec.load,
         contact_names=[c.name for c in spec.contacts],
         links=links,
-        joint_names=[j.name for j in actuated],
-        meta={"urdf": hand.source, "contacts": spec.source},
+        joint_names=joint_names,
+        meta={"urdf": hand.source, "contacts": spec.source, "root": spec.root},
     )
-    return LoadedGrasp(grasp, hand, spec, q, tuple(warnings))
+    return LoadedGrasp(grasp, hand, spec, q, tuple(warnings), S, tuple(j.name for j in actuated))
+
+
+def _snap(hand: Hand, spec: GraspSpec, i: int, pose, point, cache):
+    from .geometry import link_shapes, snap_point
+
+    link = spec.contacts[i].link
+    warnings: list[str] = []
+    if link not in cache:
+        if hand.urdf is None:
+            cache[link] = []
+        else:
+            cache[link], warnings = link_shapes(hand.urdf, [link])
+    if not cache[link]:
+        raise spec.error(f"contacts[{i}].snap", f"link {link!r} has no collision or visual geometry to snap to")
+    pt, n, moved = snap_point(cache[link], pose, point)
+    return pt, n, moved, warnings
 
 
 def _configuration(hand: Hand, spec: GraspSpec):
+    values = dict(spec.configuration)
+    extra = []
+    for follower, (leader, mult, off) in hand.mimic.items():
+        lead = values.get(leader, 0.0)
+        want = mult * lead + off
+        if follower in values:
+            if abs(values[follower] - want) > 1e-9 * max(1.0, abs(want)):
+                extra.append(
+                    f"{spec.source}: configuration.{follower}: {values[follower]:g} differs from its URDF <mimic> value"
+                    f" {mult:g} * {leader} + {off:g} = {want:g}"
+                )
+        else:
+            values[follower] = want
     try:
-        return hand.configuration(spec.configuration, source=spec.source)
+        q, w = hand.configuration(values, source=spec.source)
     except InputError as exc:
         raise spec.error(exc.field or "configuration", exc.message, exc.hint) from None
+    return q, w + extra
+
+
+def missing_meshes(hand: Hand) -> list[str]:
+    """Warnings for mesh files the URDF names but that cannot be found (the analysis does not need them)."""
+    if hand.urdf is None:
+        return []
+    missing = sorted({g.filename for g in hand.urdf.geometries if g.kind == "mesh" and resolve_uri(g.filename, hand.source) is None})
+    if not missing:
+        return []
+    more = f" and {len(missing) - 1} more" if len(missing) > 1 else ""
+    return [f"{hand.source}: mesh {missing[0]}{more} not found (drawing skips it; the analysis does not need meshes)"]
+
+
+def load_hand(hand: str | os.PathLike) -> Hand:
+    """A :class:`Hand` from a URDF path or an example-robot-data model name."""
+    from .models import resolve_hand
+
+    return Hand.from_urdf(resolve_hand(hand))
 
 
 def load_grasp(urdf: str | os.PathLike, contacts: str | os.PathLike) -> LoadedGrasp:
-    """Load a hand URDF and a contacts YAML into a :class:`LoadedGrasp`."""
+    """Load a hand (URDF path or model name) and a contacts YAML into a :class:`LoadedGrasp`."""
     spec = read_spec(contacts)
-    hand = Hand.from_urdf(urdf)
-    return build_grasp(hand, spec)
+    hand = load_hand(urdf)
+    loaded = build_grasp(hand, spec)
+    mw = missing_meshes(hand)
+    if mw:
+        from dataclasses import replace
+
+        loaded = replace(loaded, warnings=tuple(mw) + loaded.warnings)
+    return loaded

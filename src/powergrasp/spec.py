@@ -4,10 +4,12 @@ Schema (see README for the full description)::
 
     configuration: {joint: value, ...}     # rad or length, by joint name
     actuated: [joint, ...]                 # columns of D, in this order
+    root: link                             # the hand's root link (joints above it fixed)
+    transmission: [[...], ...]             # joints x actuators (or {matrix, joints, actuators})
     object: {origin: [x, y, z]}            # reference point of moments
     defaults: {mu, f_min, f_max, stiffness}
     contacts:
-      - {name, link, point, normal, frame: link|world, mu, f_min, f_max, stiffness}
+      - {name, link, point, normal, frame: link|world, mu, f_min, f_max, stiffness, snap}
     load: {force: [3], at: [3], moment: [3]}  or  {wrench: [6]}
 
 Every problem raises :class:`~powergrasp.errors.InputError` naming the file
@@ -18,6 +20,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
@@ -27,13 +30,14 @@ import yaml
 
 from .errors import InputError
 
-__all__ = ["ContactSpec", "GraspSpec", "read_spec", "parse_spec", "DEFAULTS"]
+__all__ = ["ContactSpec", "GraspSpec", "TransmissionSpec", "read_spec", "parse_spec", "DEFAULTS"]
 
 DEFAULTS = {"mu": 0.7, "f_min": 0.1, "f_max": 10.0, "stiffness": 1.0}
 """Defaults used when neither ``defaults:`` nor the contact give a value."""
 
-TOP_KEYS = ("configuration", "actuated", "object", "defaults", "contacts", "load")
-CONTACT_KEYS = ("name", "link", "point", "normal", "frame", "mu", "f_min", "f_max", "stiffness")
+TOP_KEYS = ("configuration", "actuated", "root", "transmission", "object", "defaults", "contacts", "load")
+CONTACT_KEYS = ("name", "link", "point", "normal", "frame", "mu", "f_min", "f_max", "stiffness", "snap")
+TRANSMISSION_KEYS = ("matrix", "joints", "actuators")
 DEFAULT_KEYS = ("mu", "f_min", "f_max", "stiffness")
 OBJECT_KEYS = ("origin",)
 LOAD_KEYS = ("force", "at", "moment", "wrench")
@@ -53,6 +57,23 @@ class ContactSpec:
     f_max: float
     stiffness: np.ndarray = field(repr=False)  # 3 x 3, world axes
     index: int = 0
+    snap: bool = False  # move the point onto the link surface, take the surface normal
+
+
+@dataclass(frozen=True)
+class TransmissionSpec:
+    """A coupling of joints to actuators: joint velocities = ``matrix`` @ actuator velocities.
+
+    Attributes:
+        matrix: (joints x actuators) array S; D becomes D S and the torques
+            reported are actuator efforts S^T D^T t.
+        joints: Names of the rows (``None``: the actuated joints, in order).
+        actuators: Names of the columns (default ``s1``, ``s2``, ...).
+    """
+
+    matrix: np.ndarray = field(repr=False)
+    joints: tuple[str, ...] | None
+    actuators: tuple[str, ...]
 
 
 @dataclass(frozen=True)
@@ -66,6 +87,8 @@ class GraspSpec:
     origin: tuple[float, float, float]
     load: np.ndarray | None
     warnings: tuple[str, ...] = ()
+    root: str | None = None
+    transmission: TransmissionSpec | None = None
     raw: Mapping[str, Any] = field(default_factory=dict, repr=False)
 
     def error(self, fieldname: str, message: str, hint: str | None = None) -> InputError:
@@ -82,6 +105,9 @@ def suggest(name: str, choices) -> str | None:
     if len(choices) <= 12:
         return "valid: " + ", ".join(map(str, choices))
     return None
+
+
+_FLOAT_RE = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)$")
 
 
 class _Reader:
@@ -103,6 +129,8 @@ class _Reader:
         return value
 
     def number(self, value, fieldname, *, positive=False, nonneg=False) -> float:
+        if isinstance(value, str) and _FLOAT_RE.match(value.strip()):
+            value = float(value)  # YAML 1.1 reads 1e3 (no dot) as a string
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.err(fieldname, f"must be a number, got {value!r}")
         x = float(value)
@@ -138,6 +166,47 @@ class _Reader:
                 raise self.err(fieldname, "3x3 stiffness must be positive definite")
             return 0.5 * (M + M.T)
         raise self.err(fieldname, f"must be a number, a 3-vector or a 3x3 matrix, got {value!r}")
+
+
+    def names(self, value, fieldname, length=None) -> tuple[str, ...]:
+        if not isinstance(value, list) or not all(isinstance(v, str) and v for v in value):
+            raise self.err(fieldname, "must be a list of names")
+        dup = sorted({v for v in value if value.count(v) > 1})
+        if dup:
+            raise self.err(fieldname, f"name listed twice: {dup[0]}")
+        if length is not None and len(value) != length:
+            raise self.err(fieldname, f"must have {length} names (one per {'row' if 'joints' in fieldname else 'column'} of the matrix), got {len(value)}")
+        return tuple(value)
+
+    def transmission(self, value) -> TransmissionSpec:
+        if isinstance(value, list):
+            value = {"matrix": value}
+        tr = self.mapping(value, "transmission", TRANSMISSION_KEYS)
+        if "matrix" not in tr:
+            raise self.err("transmission.matrix", "missing: a list of rows, one per joint, one column per actuator")
+        rows = tr["matrix"]
+        f = "transmission.matrix"
+        if not isinstance(rows, list) or not rows:
+            raise self.err(f, "must be a non-empty list of rows (joints x actuators)")
+        if all(not isinstance(r, list) for r in rows):
+            rows = [[r] for r in rows]  # a single actuator written as a flat list
+        if not all(isinstance(r, list) for r in rows):
+            raise self.err(f, "must be a list of rows (lists of numbers)")
+        k = len(rows[0])
+        if k == 0:
+            raise self.err(f"{f}[0]", "is empty: each row needs one entry per actuator")
+        for i, r in enumerate(rows):
+            if len(r) != k:
+                raise self.err(f"{f}[{i}]", f"has {len(r)} entries, row 0 has {k}: every row needs one per actuator")
+        S = np.array([[self.number(v, f"{f}[{i}][{j}]") for j, v in enumerate(r)] for i, r in enumerate(rows)])
+        joints = self.names(tr["joints"], "transmission.joints", S.shape[0]) if "joints" in tr else None
+        acts = (
+            self.names(tr["actuators"], "transmission.actuators", S.shape[1])
+            if "actuators" in tr
+            else tuple(f"s{j + 1}" for j in range(S.shape[1]))
+        )
+        S.setflags(write=False)
+        return TransmissionSpec(S, joints, acts)
 
 
 def read_spec(path: str | Path) -> GraspSpec:
@@ -182,6 +251,14 @@ def parse_spec(text: str, source: str = "<contacts>") -> GraspSpec:
         if dup:
             raise rd.err("actuated", f"joint listed twice: {dup[0]}")
         actuated = tuple(actuated)
+
+    root = doc.get("root")
+    if root is not None and (not isinstance(root, str) or not root):
+        raise rd.err("root", f"must be a link name, got {root!r}")
+    transmission = rd.transmission(doc["transmission"]) if doc.get("transmission") is not None else None
+    if transmission is not None and transmission.joints is not None and actuated is not None:
+        if tuple(transmission.joints) != tuple(actuated):
+            raise rd.err("transmission.joints", "must equal 'actuated' when both are given (or drop one of them)")
 
     obj = rd.mapping(doc.get("object"), "object", OBJECT_KEYS)
     origin = rd.vector(obj["origin"], "object.origin", 3) if "origin" in obj else np.zeros(3)
@@ -235,8 +312,11 @@ def parse_spec(text: str, source: str = "<contacts>") -> GraspSpec:
         if fmin > fmax:
             raise rd.err(f"{f}.f_min", f"f_min ({fmin:g}) exceeds f_max ({fmax:g})")
         K = rd.stiffness(c["stiffness"], f"{f}.stiffness") if "stiffness" in c else k_default
+        snap = c.get("snap", False)
+        if not isinstance(snap, bool):
+            raise rd.err(f"{f}.snap", f"must be true or false, got {snap!r}")
         contacts.append(
-            ContactSpec(name, link, tuple(point), tuple(normal), frame, mu, fmin, fmax, K, index=i)
+            ContactSpec(name, link, tuple(point), tuple(normal), frame, mu, fmin, fmax, K, index=i, snap=snap)
         )
 
     load = None
@@ -261,6 +341,8 @@ def parse_spec(text: str, source: str = "<contacts>") -> GraspSpec:
         load=load,
         warnings=tuple(rd.warnings),
         raw=doc,
+        root=root,
+        transmission=transmission,
     )
 
 
