@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import typer
 
-from . import analyze
+from . import analyze, contacts, models
 
 
 def register(app: typer.Typer) -> None:
     """Add every subcommand to ``app``."""
     analyze.register(app)
+    contacts.register(app)
+    models.register(app)

@@ -1,0 +1,129 @@
+"""``powergrasp contacts``: place an object primitive in the hand and write the contacts it touches."""
+
+from __future__ import annotations
+
+import re
+import sys
+from pathlib import Path
+
+import numpy as np
+import typer
+
+from powergrasp.contact_search import OBJECT_SIZES, Primitive, contacts_document, find_contacts, pose_matrix
+from powergrasp.errors import InputError
+from powergrasp.loading import load_hand, missing_meshes
+
+from ..common import err
+
+
+def register(app: typer.Typer) -> None:
+    app.command("contacts")(contacts_cmd)
+
+
+def _numbers(text: str, field: str, counts) -> list[float]:
+    parts = [p for p in re.split(r"[,\s]+", text.strip()) if p]
+    try:
+        vals = [float(p) for p in parts]
+    except ValueError:
+        raise InputError(f"must be numbers separated by spaces or commas, got {text!r}", field=field) from None
+    if len(vals) not in counts:
+        raise InputError(f"needs {' or '.join(map(str, counts))} numbers, got {len(vals)}", field=field)
+    if not all(np.isfinite(vals)):
+        raise InputError(f"must be finite, got {text!r}", field=field)
+    return vals
+
+
+def _configuration(text: str | None) -> dict[str, float]:
+    """``joint=value,joint=value`` or a YAML file with a mapping (or a contacts file's ``configuration:``)."""
+    if not text:
+        return {}
+    p = Path(text)
+    if p.is_file():
+        import yaml
+
+        try:
+            doc = yaml.safe_load(p.read_text(encoding="utf-8"))
+        except Exception as exc:  # yaml errors of any kind
+            raise InputError(f"cannot read YAML: {' '.join(str(exc).split())}", file=text, field="--configuration") from None
+        if isinstance(doc, dict) and isinstance(doc.get("configuration"), dict):
+            doc = doc["configuration"]
+        if not isinstance(doc, dict):
+            raise InputError("must hold a mapping joint: value", file=text, field="--configuration")
+        items = list(doc.items())
+    else:
+        items = []
+        for part in [s for s in re.split(r"[,\s]+", text.strip()) if s]:
+            name, eq, value = part.partition("=")
+            if not eq or not name:
+                raise InputError(f"expected joint=value, got {part!r}", field="--configuration")
+            items.append((name, value))
+    out = {}
+    for name, value in items:
+        try:
+            x = float(value)
+        except (TypeError, ValueError):
+            raise InputError(f"joint {name}: not a number: {value!r}", field="--configuration") from None
+        if not np.isfinite(x):
+            raise InputError(f"joint {name}: must be finite", field="--configuration")
+        out[str(name)] = x
+    return out
+
+
+def contacts_cmd(
+    hand: str = typer.Argument(..., help="URDF file of the hand or an example-robot-data model name."),
+    obj: str = typer.Option(..., "--object", help="Object primitive: cylinder, sphere or box."),
+    size: str = typer.Option(..., "--size", help="cylinder: 'radius length' (axis = object z); sphere: 'radius'; box: 'x y z'. URDF length unit."),
+    pose: str = typer.Option("0 0 0", "--pose", help="Object pose in the world: 'x y z' or 'x y z roll pitch yaw' (rad)."),
+    configuration: str = typer.Option(None, "--configuration", help="Joint positions: 'joint=value,...' or a YAML file."),
+    tol: float = typer.Option(1e-4, "--tol", help="Largest link-object gap counted as contact (URDF length unit)."),
+    links: str = typer.Option(None, "--links", help="Only these links (comma-separated)."),
+    root: str = typer.Option(None, "--root", help="Write 'root: LINK' (hand on an arm)."),
+    output: str = typer.Option(..., "-o", "--output", help="Contacts YAML file to write."),
+    force: bool = typer.Option(False, "--force", help="Overwrite the output file if it exists."),
+) -> None:
+    """Find the links touching an object primitive and write a contacts file (points, inward normals, links)."""
+    if obj not in OBJECT_SIZES:
+        raise InputError(f"must be one of {', '.join(OBJECT_SIZES)}, got {obj!r}", field="--object")
+    n = len(OBJECT_SIZES[obj])
+    sz = _numbers(size, "--size", (n,))
+    if any(s <= 0 for s in sz):
+        raise InputError(f"must be > 0 ({' '.join(OBJECT_SIZES[obj])}), got {size!r}", field="--size")
+    ps = _numbers(pose, "--pose", (3, 6))
+    if not (np.isfinite(tol) and tol >= 0):
+        raise InputError(f"must be >= 0, got {tol:g}", field="--tol")
+    out_path = Path(output)
+    if out_path.exists() and not force:
+        raise InputError("exists; refusing to overwrite it (pass --force)", file=output, field="-o")
+    conf = _configuration(configuration)
+    h = load_hand(hand)
+    for w in missing_meshes(h):
+        print(f"powergrasp: warning: {w}", file=sys.stderr)
+    q, warnings = h.configuration(conf, source="--configuration")
+    link_list = None
+    if links:
+        link_list = [s for s in re.split(r"[,\s]+", links) if s]
+        for lk in link_list:
+            h.check_link(lk, field="--links")
+    if root:
+        h.check_link(root, field="--root")
+    prim = Primitive(obj, tuple(sz), pose_matrix(ps))
+    found, w2, nearest = find_contacts(h, q, prim, tol, links=link_list)
+    for w in warnings + w2:
+        print(f"powergrasp: warning: {w}", file=sys.stderr)
+    if not found:
+        where = f" (nearest: link {nearest[0]} at {nearest[1]:.4g})" if nearest else ""
+        raise InputError(f"no link surface within {tol:g} of the object{where}", field="--pose",
+                         hint="move the object or raise --tol")
+    header = (
+        f"Written by: powergrasp contacts {hand} --object {obj} --size '{size}' --pose '{pose}' --tol {tol:g}\n"
+        f"Object: {obj} {dict(zip(OBJECT_SIZES[obj], sz))}, pose {ps}. Normals point into the object."
+    )
+    text = contacts_document(found, prim, conf, root=root, header=header)
+    try:
+        with open(out_path, "w" if force else "x", encoding="utf-8") as fh:
+            fh.write(text)
+    except FileExistsError:
+        raise InputError("exists; refusing to overwrite it (pass --force)", file=output, field="-o") from None
+    except OSError as exc:
+        raise InputError(f"cannot write: {exc.strerror}", file=output, field="-o") from None
+    err.print(f"{len(found)} contacts written to {output}: " + ", ".join(c.link for c in found))

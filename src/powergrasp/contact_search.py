@@ -1,0 +1,182 @@
+"""Contacts from an object: place a primitive in the hand, find the link surfaces touching it.
+
+The object is a cylinder (``size = (radius, length)``, axis = its local z),
+a sphere (``(radius,)``) or a box (``(x, y, z)`` full sizes), placed by a 4x4
+pose in the world (the hand's root frame at the configuration). Every link
+shape (URDF ``<collision>``, else ``<visual>``) whose signed distance to the
+object is at most ``tol`` gives one contact: the point is the point of the
+object's surface nearest to the link's witness point, the normal is the
+object's inward surface normal there (pointing into the object, the
+convention of the contacts file). Distances by coal (shipped with Pinocchio).
+Lengths are in the URDF's unit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import InputError
+from .geometry import LinkShape, closest_on_shape, coal_geometry, link_shapes
+from .hand import Hand
+from .urdf_xml import UrdfGeometry, origin_matrix
+
+__all__ = ["Primitive", "FoundContact", "find_contacts", "contacts_document", "pose_matrix", "OBJECT_SIZES"]
+
+OBJECT_SIZES = {"cylinder": ("radius", "length"), "sphere": ("radius",), "box": ("x", "y", "z")}
+"""The ``size`` components of each primitive."""
+
+
+def pose_matrix(values) -> np.ndarray:
+    """4x4 pose from ``[x, y, z]`` or ``[x, y, z, roll, pitch, yaw]`` (URDF rpy convention, rad)."""
+    v = [float(x) for x in values]
+    if len(v) == 3:
+        v += [0.0, 0.0, 0.0]
+    if len(v) != 6:
+        raise ValueError("a pose has 3 (x y z) or 6 (x y z roll pitch yaw) numbers")
+    return origin_matrix(v[:3], v[3:])
+
+
+@dataclass(frozen=True)
+class Primitive:
+    """An object primitive placed in the world.
+
+    Attributes:
+        kind: ``cylinder``, ``sphere`` or ``box``.
+        size: See :data:`OBJECT_SIZES` [length].
+        pose: 4x4 placement in the world.
+    """
+
+    kind: str
+    size: tuple[float, ...]
+    pose: np.ndarray = field(repr=False)
+
+    def __post_init__(self):
+        if self.kind not in OBJECT_SIZES:
+            raise ValueError(f"object must be one of {', '.join(OBJECT_SIZES)}")
+        if len(self.size) != len(OBJECT_SIZES[self.kind]):
+            raise ValueError(f"a {self.kind} has size ({', '.join(OBJECT_SIZES[self.kind])})")
+        if not all(np.isfinite(s) and s > 0 for s in self.size):
+            raise ValueError("sizes must be finite and > 0")
+
+    @property
+    def shape(self) -> LinkShape:
+        """The primitive as a shape in the world (link pose = identity)."""
+        return LinkShape("object", UrdfGeometry("object", self.kind, tuple(self.size), np.asarray(self.pose)))
+
+    @property
+    def center(self) -> np.ndarray:
+        return np.asarray(self.pose)[:3, 3].copy()
+
+    def surface(self, point) -> tuple[np.ndarray, np.ndarray, float]:
+        """Closest surface point, outward normal and signed distance of a world point."""
+        return closest_on_shape(self.shape, (np.eye(3), np.zeros(3)), point)
+
+
+@dataclass(frozen=True)
+class FoundContact:
+    """A link touching the object.
+
+    Attributes:
+        link: Link name.
+        point: Contact point on the object's surface, world [length].
+        normal: Unit normal into the object, world.
+        distance: Signed distance link-object (< 0: the link penetrates) [length].
+    """
+
+    link: str
+    point: np.ndarray
+    normal: np.ndarray
+    distance: float
+
+
+def _transform(R, t):
+    import coal
+
+    return coal.Transform3s(np.asarray(R, dtype=float), np.asarray(t, dtype=float))
+
+
+def find_contacts(
+    hand: Hand, q: np.ndarray, obj: Primitive, tol: float, links=None
+) -> tuple[list[FoundContact], list[str], tuple[str, float] | None]:
+    """Link shapes within ``tol`` of the object.
+
+    Args:
+        hand: The hand (built from a URDF file).
+        q: Configuration vector.
+        obj: The object.
+        tol: Largest gap counted as contact [length].
+        links: Links to consider (default all).
+
+    Returns:
+        ``(contacts, warnings, nearest)`` where ``nearest`` is ``(link,
+        distance)`` of the closest shape overall (to explain an empty result).
+    """
+    import coal
+
+    if hand.urdf is None:
+        raise InputError("contact search needs the hand's URDF geometry", file=hand.source)
+    shapes, warnings = link_shapes(hand.urdf, links)
+    if not shapes:
+        raise InputError("the URDF has no collision or visual geometry to touch the object", file=hand.source, field="urdf")
+    obj_geom = coal_geometry(obj.shape)
+    T_obj = _transform(obj.pose[:3, :3], obj.pose[:3, 3])
+    req = coal.DistanceRequest()
+    found, nearest = [], None
+    for s in shapes:
+        R, p = hand.link_placement(q, s.link)
+        T = s.geometry.origin
+        Rw, tw = R @ T[:3, :3], R @ T[:3, 3] + p
+        res = coal.DistanceResult()
+        d = float(coal.distance(coal_geometry(s), _transform(Rw, tw), obj_geom, T_obj, req, res))
+        if nearest is None or d < nearest[1]:
+            nearest = (s.link, d)
+        if d > tol:
+            continue
+        w_link = np.asarray(res.getNearestPoint1(), dtype=float)
+        w_obj = np.asarray(res.getNearestPoint2(), dtype=float)
+        pt, n_out, _ = obj.surface(0.5 * (w_link + w_obj))
+        found.append(FoundContact(s.link, pt, -n_out, d))
+        if d < -tol:
+            warnings.append(f"link {s.link} penetrates the object by {-d:.3g} (more than the tolerance {tol:g})")
+    return found, warnings, nearest
+
+
+def contacts_document(
+    found: list[FoundContact], obj: Primitive, configuration: dict, *, root: str | None = None, header: str = ""
+) -> str:
+    """The text of a contacts YAML file for the found contacts (world frame, origin at the object's centre)."""
+
+    def vec(v):
+        return "[" + ", ".join(f"{float(x):.9g}" if abs(float(x)) > 1e-15 else "0" for x in v) + "]"
+
+    lines = [f"# {ln}" for ln in header.splitlines()] if header else []
+    if configuration:
+        lines.append("configuration:")
+        for k, v in configuration.items():
+            lines.append(f"  {k}: {float(v):.9g}")
+    if root:
+        lines.append(f"root: {root}")
+    lines.append(f"object: {{origin: {vec(obj.center)}}}")
+    lines.append("contacts:")
+    count: dict[str, int] = {}
+    for c in found:
+        count[c.link] = count.get(c.link, 0) + 1
+    seen: dict[str, int] = {}
+    for c in found:
+        seen[c.link] = seen.get(c.link, 0) + 1
+        name = c.link if count[c.link] == 1 else f"{c.link}#{seen[c.link]}"
+        lines.append(f"  - name: {_yaml_str(name)}")
+        lines.append(f"    link: {_yaml_str(c.link)}")
+        lines.append("    frame: world")
+        lines.append(f"    point: {vec(c.point)}")
+        lines.append(f"    normal: {vec(c.normal)}")
+        lines.append(f"    # gap to the object {c.distance:.3g}")
+    return "\n".join(lines) + "\n"
+
+
+def _yaml_str(s: str) -> str:
+    import yaml
+
+    return yaml.safe_dump(s, default_style=None).strip().removesuffix("...").strip()
