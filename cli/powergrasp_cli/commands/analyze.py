@@ -17,7 +17,7 @@ def register(app: typer.Typer) -> None:
 
 
 def analyze_cmd(
-    hand: str = typer.Argument(..., help="URDF file of the hand."),
+    hand: str = typer.Argument(..., help="URDF file of the hand or an example-robot-data model name (see 'powergrasp models')."),
     contacts: str = typer.Argument(..., help="Contacts YAML file."),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
     tol: float = typer.Option(DEFAULT_TOL, "--tol", help="Relative tolerance of the rank decisions (SVD)."),
@@ -30,9 +30,46 @@ def analyze_cmd(
     loaded = load(hand, contacts)
     a = analyze(loaded.grasp, tol=tol)
     if json_out:
-        print_json(a.to_dict())
+        d = a.to_dict()
+        d["warnings"] = list(loaded.warnings)
+        d["degenerate"] = degenerate_notes(a)
+        print_json(d)
     else:
         render_analysis(a)
+        for note in degenerate_notes(a):
+            out.print(f"[bold]Note:[/bold] {note}")
+    if a.load_residual is not None and a.load_residual > 1e-6:
+        from powergrasp.errors import InfeasibleError
+
+        dirs = "; ".join(fmt_vec(w, 3) for w in a.wrench_null.T)
+        raise InfeasibleError(
+            f"the load {fmt_vec(a.grasp.load)} is not in R(G): no contact forces balance it (relative residual"
+            f" {a.load_residual:.2e}); rank G = {a.rank_G}, unresistible wrench directions (f; m): {dirs}",
+            file=contacts,
+            field="load",
+            hint="add contacts that resist these directions or change the load",
+        )
+
+
+def degenerate_notes(a: Analysis) -> list[str]:
+    """Plain-language notes on degenerate grasps (no controllable internal force, rank G < 6, ...)."""
+    gr = a.grasp
+    notes = []
+    if gr.n == 1:
+        notes.append("a single contact: no internal force exists (g = 0); the contact force is fixed by the load")
+    if gr.m == 0 or not np.any(np.abs(gr.D) > 0):
+        notes.append(
+            "no contact is on a link moved by an actuated joint (all on the palm or on unactuated links): D = 0,"
+            " so no internal force is controllable (h = 0)"
+        )
+    elif a.h == 0 and a.g > 0:
+        notes.append("the joints cannot change any internal force (h = 0): every internal force is uncontrollable")
+    if a.rank_G < 6:
+        notes.append(
+            f"rank G = {a.rank_G} < 6 (contacts collinear, coplanar or too few): {6 - a.rank_G} wrench direction(s)"
+            " no contact force can resist: " + "; ".join(fmt_vec(w, 3) for w in a.wrench_null.T)
+        )
+    return notes
 
 
 def _num(x: float) -> str:
