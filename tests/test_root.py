@@ -39,6 +39,9 @@ def test_root_fixes_the_arm(shoulder, elbow):
 def test_without_root_the_arm_joints_are_columns():
     lg = load("")
     assert lg.grasp.m == 6 and "shoulder" in lg.grasp.joint_names
+    # the arm joints move the contacts rigidly (columns in R(G^T)): they add no internal force
+    a = analyze(lg.grasp)
+    assert (a.g, a.h) == (6, 3) and a.E_agrees and a.E_check.shape[1] == 3
 
 
 def test_contact_above_root_is_an_error():

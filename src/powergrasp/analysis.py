@@ -277,7 +277,9 @@ def analyze(grasp: Grasp, tol: float = DEFAULT_TOL) -> Analysis:
     B = Bn * inv_scale[:, None]
     q = B.shape[1]
     B1 = B[:g]
-    E, dE = range_basis(A @ B1, tol) if g and q else (np.zeros((3 * n, 0)), RankDecision(0, tol, np.zeros(0), float("inf")))
+    # B1 = rows of the orthonormal N(Qn) basis (A's columns have unit norm, so no rescaling): its singular
+    # values are at most 1 and are compared with 1, so that B1 = 0 up to round-off gives h = 0.
+    E, dE = range_basis(A @ B1, tol, ref=1.0) if g and q else (np.zeros((3 * n, 0)), RankDecision(0, tol, np.zeros(0), float("inf")))
     # A B1 has orthonormal A, so its singular values are those of B1 (unit-free once Qn was).
     decisions["E"] = dE
     h = E.shape[1]
@@ -285,10 +287,12 @@ def analyze(grasp: Grasp, tol: float = DEFAULT_TOL) -> Analysis:
     # Cross-check: E' = basis of R((I - G_K^R G) K D), columns normalised first.
     G_KR = stiffness_right_inverse(grasp, tol)
     P_int = np.eye(3 * n) - G_KR @ G
-    Mcheck, _ = normalize_columns(P_int @ normalize_columns(KD)[0])
+    # Unit columns of KD, projected; not renormalised after the projection (a column of KD inside
+    # R(K G^T) projects to round-off, which must stay negligible against 1).
+    Mcheck = P_int @ normalize_columns(KD)[0]
     # Keep only the component inside N(G) (removes round-off leaking out of R(A)).
     Mcheck = A @ (A.T @ Mcheck) if g else Mcheck[:, :0]
-    E_check, dE2 = range_basis(Mcheck, tol) if Mcheck.size else (np.zeros((3 * n, 0)), RankDecision(0, tol, np.zeros(0), float("inf")))
+    E_check, dE2 = range_basis(Mcheck, tol, ref=1.0) if Mcheck.size else (np.zeros((3 * n, 0)), RankDecision(0, tol, np.zeros(0), float("inf")))
     decisions["E_check"] = dE2
     sin_angle = subspace_sin(E, E_check)
     agrees = E.shape[1] == E_check.shape[1] and sin_angle <= 1e-6

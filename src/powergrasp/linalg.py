@@ -41,10 +41,10 @@ class RankDecision:
     gap: float
 
 
-def _decide(s: np.ndarray, tol: float) -> RankDecision:
+def _decide(s: np.ndarray, tol: float, ref: float | None = None) -> RankDecision:
     if s.size == 0 or s[0] == 0.0:
         return RankDecision(0, tol, s, float("inf"))
-    r = int(np.sum(s > tol * s[0]))
+    r = int(np.sum(s > tol * (s[0] if ref is None else ref)))
     if 0 < r < s.size:
         gap = float(s[r - 1] / s[r]) if s[r] > 0 else float("inf")
     else:
@@ -52,8 +52,13 @@ def _decide(s: np.ndarray, tol: float) -> RankDecision:
     return RankDecision(r, tol, s, gap)
 
 
-def rank_split(M: np.ndarray, tol: float):
+def rank_split(M: np.ndarray, tol: float, ref: float | None = None):
     """Full SVD of ``M`` and the rank decision.
+
+    ``ref`` (optional) is the scale the singular values are compared with
+    (``s > tol * ref``) instead of the largest one: for a matrix whose entries
+    have a known natural size (products of orthonormal bases), so that a
+    matrix that is zero up to round-off gets rank 0, not the rank of its noise.
 
     Returns:
         ``(U, s, Vt, decision)`` as from :func:`numpy.linalg.svd` with
@@ -65,12 +70,12 @@ def rank_split(M: np.ndarray, tol: float):
         Vt = np.eye(M.shape[1])
         return U, np.zeros(0), Vt, RankDecision(0, tol, np.zeros(0), float("inf"))
     U, s, Vt = np.linalg.svd(M, full_matrices=True)
-    return U, s, Vt, _decide(s, tol)
+    return U, s, Vt, _decide(s, tol, ref)
 
 
-def range_basis(M: np.ndarray, tol: float) -> tuple[np.ndarray, RankDecision]:
-    """Orthonormal basis of the range of ``M`` (columns) and the rank decision."""
-    U, _, _, d = rank_split(M, tol)
+def range_basis(M: np.ndarray, tol: float, ref: float | None = None) -> tuple[np.ndarray, RankDecision]:
+    """Orthonormal basis of the range of ``M`` (columns) and the rank decision (``ref``: see :func:`rank_split`)."""
+    U, _, _, d = rank_split(M, tol, ref)
     return U[:, : d.rank].copy(), d
 
 
