@@ -92,3 +92,8 @@ def test_transmission_wrong_shape_cli(cli, tmp_path):
     y.write_text("transmission: [[1, 0], [1, 0], [0, 1]]\n" + CONTACTS)
     r = cli("analyze", DATA / "pushers.urdf", y)
     assert r.code == 2 and "transmission.matrix" in r.err and "4 joints" in r.err
+
+
+def test_mimic_follower_given_inconsistently_warns():
+    lg = grasp("pushers_mimic.urdf", "configuration: {a1_joint: 0.2, b1_joint: 0.1}\n")
+    assert any("configuration.b1_joint" in w and "mimic" in w for w in lg.warnings)

@@ -62,3 +62,29 @@ def test_unknown_root_suggests():
     with pytest.raises(InputError) as e:
         load("root: plam\n")
     assert e.value.field == "root" and "palm" in str(e.value)
+
+
+@pytest.mark.skipif(__import__("powergrasp.resources", fromlist=["x"]).example_robot_data_dir() is None,
+                    reason="example-robot-data not installed")
+def test_panda_gripper_on_its_arm(cli, tmp_path):
+    """panda: root panda_hand fixes the 7 arm joints; the URDF <mimic> couples the two fingers into one actuator."""
+    import json
+
+    conf = "panda_joint4=-1.5,panda_joint6=1.5,panda_finger_joint1=0.02"
+    hand = Hand.from_urdf(__import__("powergrasp.models", fromlist=["x"]).resolve_hand("panda"))
+    q, _ = hand.configuration({"panda_joint4": -1.5, "panda_joint6": 1.5, "panda_finger_joint1": 0.02,
+                               "panda_finger_joint2": 0.02})
+    tcp = hand.link_placement(q, "panda_hand_tcp")[1]
+    out = tmp_path / "panda.yaml"
+    r = cli("contacts", "panda", "--object", "sphere", "--size", "0.01998", "--pose", " ".join(map(str, tcp)),
+            "--configuration", conf, "--root", "panda_hand", "--tol", "1e-4", "-o", out)
+    assert r.code == 0, r.err
+    r = cli("analyze", "panda", out, "--json")
+    assert r.code == 0, r.err
+    d = json.loads(r.out)
+    assert sorted(d["links"]) == ["panda_leftfinger", "panda_rightfinger"]
+    assert d["joints"] == ["panda_finger_joint1"]  # arm fixed by root, finger 2 folded in by <mimic>
+    assert (d["rank_G"], d["g"], d["h"]) == (5, 1, 1)  # the one squeeze, controlled by the one actuator
+    D = np.array(d["D"]).reshape(2, 3)
+    np.testing.assert_allclose(D[0], -D[1], atol=1e-12)  # the fingers close symmetrically
+    assert np.linalg.norm(D[0]) == pytest.approx(1.0)

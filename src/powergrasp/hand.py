@@ -166,12 +166,26 @@ class Hand:
     def configuration(self, values: Mapping[str, float], source: str | None = None) -> tuple[np.ndarray, list[str]]:
         """Configuration vector from joint positions by name (others at neutral).
 
+        Joints that follow another by a URDF ``<mimic>`` tag are set from
+        their leader unless given (a given value that differs is warned about).
+
         Returns:
             ``(q, warnings)``; a warning is issued for a value outside the
             joint's limits.
         """
         q = self._pin.neutral(self.model)
         warnings = []
+        where = f"{source}: " if source else ""
+        values = dict(values)
+        for follower, (leader, mult, off) in self.mimic.items():  # URDF <mimic>: follow the leader
+            want = mult * float(values.get(leader, 0.0)) + off
+            if follower not in values:
+                values[follower] = want
+            elif abs(values[follower] - want) > 1e-9 * max(1.0, abs(want)):
+                warnings.append(
+                    f"{where}configuration.{follower}: {values[follower]:g} differs from its URDF <mimic> value"
+                    f" {mult:g} * {leader} + {off:g} = {want:g}"
+                )
         for name, value in values.items():
             j = self.joint(name, field=f"configuration.{name}")
             if j.kind == "continuous":
@@ -180,7 +194,6 @@ class Hand:
             else:
                 q[j.idx_q] = value
                 if value < j.lower - 1e-12 or value > j.upper + 1e-12:
-                    where = f"{source}: " if source else ""
                     warnings.append(
                         f"{where}configuration.{name}: {value:g} is outside the joint limits [{j.lower:g}, {j.upper:g}]"
                     )

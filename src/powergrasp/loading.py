@@ -170,24 +170,10 @@ def _snap(hand: Hand, spec: GraspSpec, i: int, pose, point, cache):
 
 
 def _configuration(hand: Hand, spec: GraspSpec):
-    values = dict(spec.configuration)
-    extra = []
-    for follower, (leader, mult, off) in hand.mimic.items():
-        lead = values.get(leader, 0.0)
-        want = mult * lead + off
-        if follower in values:
-            if abs(values[follower] - want) > 1e-9 * max(1.0, abs(want)):
-                extra.append(
-                    f"{spec.source}: configuration.{follower}: {values[follower]:g} differs from its URDF <mimic> value"
-                    f" {mult:g} * {leader} + {off:g} = {want:g}"
-                )
-        else:
-            values[follower] = want
     try:
-        q, w = hand.configuration(values, source=spec.source)
+        return hand.configuration(spec.configuration, source=spec.source)
     except InputError as exc:
         raise spec.error(exc.field or "configuration", exc.message, exc.hint) from None
-    return q, w + extra
 
 
 def missing_meshes(hand: Hand) -> list[str]:

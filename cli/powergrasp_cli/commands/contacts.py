@@ -106,6 +106,8 @@ def contacts_cmd(
             h.check_link(lk, field="--links")
     if root:
         h.check_link(root, field="--root")
+        below = set(h.links_below(root))
+        link_list = [lk for lk in (link_list or h.links) if lk in below]
     prim = Primitive(obj, tuple(sz), pose_matrix(ps))
     found, w2, nearest = find_contacts(h, q, prim, tol, links=link_list)
     for w in warnings + w2:
