@@ -140,3 +140,11 @@ def test_subprocess_reports_one_line_no_traceback(tmp_path):
                        text=True, env=env, timeout=120)
     assert p.returncode == 2
     assert "Traceback" not in p.stderr and "contacts[0].normal" in p.stderr
+
+
+def test_exponent_without_dot_is_a_number(tmp_path):
+    """YAML 1.1 (PyYAML) reads 1e3 as a string; the loader accepts it as the number users mean."""
+    from powergrasp.spec import parse_spec
+
+    spec = parse_spec("defaults: {f_max: 1e3}\n" + one(), "t.yaml")
+    assert spec.contacts[0].f_max == 1000.0

@@ -82,3 +82,16 @@ def test_snap_on_a_link_without_geometry(cli, tmp_path):
     y.write_text("contacts:\n  - {link: base, point: [0, 0, 0], normal: [1, 0, 0], snap: true}\n")
     r = cli("analyze", DATA / "arm_pushers.urdf", y)
     assert r.code == 2 and "contacts[0].snap" in r.err
+
+
+def test_configuration_from_a_yaml_file(cli, tmp_path):
+    conf = tmp_path / "conf.yaml"
+    conf.write_text("configuration: {a1_joint: 0.05, b1_joint: 0.05}\ncontacts: []\n")
+    out = tmp_path / "c.yaml"
+    # with both pushers of pair 1 moved 5 cm inwards, a box 1.9 wide touches a1 and b1, not a2 and b2
+    r = cli("contacts", DATA / "pushers.urdf", "--object", "box", "--size", "1.9 0.5 0.1", "--pose", "0 0 0",
+            "--configuration", conf, "--tol", "1e-6", "-o", out)
+    assert r.code == 0, r.err
+    doc = yaml.safe_load(out.read_text())
+    assert sorted(c["link"] for c in doc["contacts"]) == ["a1", "b1"]
+    assert doc["configuration"] == {"a1_joint": 0.05, "b1_joint": 0.05}
