@@ -95,3 +95,28 @@ def test_configuration_from_a_yaml_file(cli, tmp_path):
     doc = yaml.safe_load(out.read_text())
     assert sorted(c["link"] for c in doc["contacts"]) == ["a1", "b1"]
     assert doc["configuration"] == {"a1_joint": 0.05, "b1_joint": 0.05}
+
+
+def test_snap_on_a_mesh_link(tmp_path):
+    import trimesh
+
+    trimesh.creation.box(extents=(2.0, 2.0, 2.0)).export(tmp_path / "cube.stl")
+    (tmp_path / "m.urdf").write_text(
+        "<robot name='m'><link name='base'/><link name='f'><collision><origin xyz='0 0 1'/>"
+        "<geometry><mesh filename='cube.stl' scale='0.5 0.5 0.5'/></geometry></collision></link>"
+        "<joint name='j' type='prismatic'><parent link='base'/><child link='f'/><axis xyz='1 0 0'/>"
+        "<limit lower='-1' upper='1' effort='1' velocity='1'/></joint></robot>"
+    )
+    text = """contacts:
+  - {link: f, point: [0.2, 0.1, 2.0], normal: [1, 0, 0], snap: true}
+  - {link: f, point: [0.1, -0.3, 1.2], normal: [1, 0, 0], snap: true}
+  - {link: f, point: [0.7, 0.7, 1.0], normal: [1, 0, 0], snap: true}
+"""
+    lg = build_grasp(Hand.from_urdf(tmp_path / "m.urdf"), parse_spec(text, "m.yaml"))
+    # the cube spans [-0.5, 0.5]^2 x [0.5, 1.5] in the link frame
+    np.testing.assert_allclose(lg.grasp.points[0], [0.2, 0.1, 1.5], atol=1e-9)  # above: onto the top face
+    np.testing.assert_allclose(lg.grasp.normals[0], [0, 0, 1], atol=1e-9)
+    np.testing.assert_allclose(lg.grasp.points[1], [0.1, -0.5, 1.2], atol=1e-9)  # inside: nearest face
+    np.testing.assert_allclose(lg.grasp.normals[1], [0, -1, 0], atol=1e-9)
+    np.testing.assert_allclose(lg.grasp.points[2], [0.5, 0.5, 1.0], atol=1e-9)  # off an edge
+    np.testing.assert_allclose(lg.grasp.normals[2], [2 ** -0.5, 2 ** -0.5, 0], atol=1e-9)

@@ -110,12 +110,19 @@ def _closest_local(shape: LinkShape, p: np.ndarray) -> tuple[np.ndarray, np.ndar
 
         mesh = shape.mesh
         pts, dist, tri = trimesh.proximity.closest_point(mesh, p[None, :])
-        n = np.asarray(mesh.face_normals[int(tri[0])], dtype=float)
+        fn = np.asarray(mesh.face_normals[int(tri[0])], dtype=float)
         q = np.asarray(pts[0], dtype=float)
-        sd = float(dist[0])
-        if float(np.dot(p - q, n)) < 0:
-            sd = -sd
-        return q, n, sd
+        d = float(dist[0])
+        if mesh.is_watertight:
+            inside = float(trimesh.proximity.signed_distance(mesh, p[None, :])[0]) > 0  # trimesh: > 0 inside
+        else:
+            inside = float(np.dot(p - q, fn)) < 0
+        if d > 1e-9 * max(1.0, float(mesh.scale)):
+            # p - q lies in the normal cone at q (a face's normal is wrong at an edge or a vertex)
+            n = (p - q) / d * (-1.0 if inside else 1.0)
+        else:
+            n = fn
+        return q, n, -d if inside else d
     raise ValueError(f"unknown shape kind {g.kind}")
 
 
