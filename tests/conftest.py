@@ -1,4 +1,4 @@
-"""Shared fixtures: the paper's two grasps, as arrays and from the bundled files."""
+"""Shared fixtures: paths, the paper's two grasps (as arrays and from the bundled files), an in-process CLI runner."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ import pytest
 from powergrasp import Grasp, load_grasp
 
 ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "tests" / "data"
 FIG1 = (ROOT / "urdf" / "fig1_gripper.urdf", ROOT / "contacts" / "fig1.yaml")
 FIG6 = (ROOT / "urdf" / "fig6_two_fingers.urdf", ROOT / "contacts" / "fig6.yaml")
 
@@ -66,3 +67,27 @@ def fig1_arrays() -> Grasp:
 @pytest.fixture(scope="session")
 def fig6_arrays() -> Grasp:
     return Grasp.from_arrays(FIG6_POINTS, FIG6_NORMALS, FIG6_D, 1.0, load=FIG6_LOAD)
+
+
+class CliResult:
+    def __init__(self, code, out, err):
+        self.code, self.out, self.err = code, out, err
+
+
+@pytest.fixture
+def cli(capsys):
+    """Run ``powergrasp ARGS`` through main(argv); returns exit code, stdout, stderr."""
+    from powergrasp_cli.main import main
+
+    def run(*args):
+        capsys.readouterr()
+        try:
+            main([str(a) for a in args])
+            code = 0
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+        cap = capsys.readouterr()
+        assert "Traceback" not in cap.err
+        return CliResult(code, cap.out, cap.err)
+
+    return run
