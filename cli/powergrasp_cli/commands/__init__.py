@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import typer
 
-from . import analyze
+from . import analyze, view
 
 
 def register(app: typer.Typer) -> None:
     """Add every subcommand to ``app``."""
     analyze.register(app)
+    view.register(app)

@@ -1,0 +1,158 @@
+"""A static picture of a grasp: matplotlib (Agg) 3-D view of contacts, normals, cones, forces.
+
+For a quick look in a terminal workflow (``powergrasp view ... --png OUT.png``).
+The picture uses the same conventions and scales as :mod:`powergrasp.scene`:
+normals n_i in blue, friction cones as translucent wire cones of height
+``cone_height``, forces p_i (applied by the hand to the object) as arrows of
+length ``|p_i| * force_scale`` coloured by the margin to slipping, the
+uncontrollable modes optionally, and the links as boxes (the bounding box of
+each link's visual geometry) when the hand's visuals are given.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .scene import MODE_COLORS, SceneOptions, _nice, margin_color, slip_margin
+
+__all__ = ["plot_grasp"]
+
+
+def _cone_lines(c, n, mu, h, k=12):
+    """Wire lines of a cone: apex c, axis n, half-angle atan(mu), height h."""
+    n = np.asarray(n, float) / np.linalg.norm(n)
+    a = np.array([1.0, 0, 0]) if abs(n[0]) < 0.9 else np.array([0, 0, 1.0])
+    u = np.cross(n, a)
+    u /= np.linalg.norm(u)
+    v = np.cross(n, u)
+    th = np.linspace(0, 2 * np.pi, 48)
+    rim = c + h * n + h * mu * (np.outer(np.cos(th), u) + np.outer(np.sin(th), v))
+    spokes = [np.vstack([c, rim[j]]) for j in range(0, 48, 48 // k)]
+    return rim, spokes
+
+
+def _box_edges(lo, hi, T):
+    C = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    W = C @ T[:3, :3].T + T[:3, 3]
+    edges = []
+    for a in range(8):
+        for b in range(a + 1, 8):
+            if bin(a ^ b).count("1") == 1:
+                edges.append(W[[a, b]])
+    return edges
+
+
+def plot_grasp(
+    loaded,
+    path,
+    solution=None,
+    analysis=None,
+    *,
+    options: SceneOptions = SceneOptions(),
+    links: bool = True,
+    overwrite: bool = False,
+    dpi: int = 110,
+) -> dict:
+    """Draw the grasp and save it as a PNG.
+
+    Args:
+        loaded: A :class:`~powergrasp.loading.LoadedGrasp`.
+        path: Output PNG file.
+        solution: Optional object with ``forces`` (n, 3) (a ForceSolution).
+        analysis: Optional :class:`~powergrasp.analysis.Analysis` (for the
+            uncontrollable modes when ``options.uncontrollable``).
+        options: Scales and what to draw (as for the HTML scene).
+        links: Draw each link's visual bounding box (from the URDF).
+        overwrite: Replace an existing file.
+
+    Returns:
+        ``{"force_scale", "cone_height", "size"}`` used for the picture.
+
+    Raises:
+        FileExistsError: ``path`` exists and ``overwrite`` is false.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    out = Path(path)
+    if out.exists() and not overwrite:
+        raise FileExistsError(str(out))
+    g = loaded.grasp
+    P = np.asarray(g.points, float)
+    boxes = []
+    if links:
+        from .scene import _shape_corners
+        from .visual import link_placements, load_visuals
+
+        vis = load_visuals(loaded.hand.source, max_faces=options.max_faces)
+        known = set(loaded.hand.links)
+        pl = link_placements(loaded.hand, loaded.q, [lk for lk in vis.links if lk in known])
+        for lk, T in pl.items():
+            pts = np.vstack([_shape_corners(s, np.eye(4), vis) for s in vis.shapes if s.link == lk])
+            boxes.append(_box_edges(pts.min(axis=0), pts.max(axis=0), T))
+    allpts = [P] + [np.vstack(b) for b in boxes]
+    Q = np.vstack(allpts)
+    lo, hi = Q.min(axis=0), Q.max(axis=0)
+    size = float(np.linalg.norm(hi - lo)) or 1.0
+    cone_h = options.cone_height if options.cone_height is not None else 0.18 * size
+
+    fig = plt.figure(figsize=(7, 6))
+    ax = fig.add_subplot(projection="3d")
+    for edges in boxes:
+        for e in edges:
+            ax.plot(*e.T, color="0.55", lw=0.8)
+    for i in range(g.n):
+        rim, spokes = _cone_lines(P[i], g.normals[i], float(g.mu[i]), cone_h)
+        ax.plot(*rim.T, color="#3fa9f5", lw=0.7, alpha=0.8)
+        for s in spokes:
+            ax.plot(*s.T, color="#3fa9f5", lw=0.5, alpha=0.5)
+        ax.quiver(*P[i], *(0.12 * size * g.normals[i]), color="#1f4fbf", lw=1.5)
+        ax.scatter(*P[i], color="k", s=14)
+        ax.text(*P[i], " " + g.contact_names[i], fontsize=8)
+    fscale = None
+    title = f"{Path(loaded.hand.source).name} + {Path(loaded.spec.source).name}"
+    if solution is not None:
+        F = np.asarray(solution.forces, float).reshape(g.n, 3)
+        fmax = float(np.max(np.linalg.norm(F, axis=1))) if g.n else 0.0
+        fscale = options.force_scale if options.force_scale is not None else (_nice(0.3 * size / fmax) if fmax > 0 else 1.0)
+        for i in range(g.n):
+            m = slip_margin(F[i], g.normals[i], float(g.mu[i]))
+            ax.quiver(*P[i], *(F[i] * fscale), color=margin_color(m), lw=2.5, arrow_length_ratio=0.2)
+        title += f"\nforces: 1 force unit = {fscale:g} length units; colour = slip margin (green 1, red 0, magenta < 0)"
+    if options.uncontrollable:
+        if analysis is None:
+            from .analysis import analyze
+
+            analysis = analyze(g)
+        U = np.asarray(analysis.uncontrollable, float)
+        for k in range(U.shape[1]):
+            col = "#%06x" % MODE_COLORS[k % len(MODE_COLORS)]
+            for i in range(g.n):
+                v = U[3 * i : 3 * i + 3, k]
+                if np.linalg.norm(v) > 1e-6:
+                    ax.quiver(*P[i], *(v * 0.3 * size), color=col, lw=1.2, linestyle="--")
+        if U.shape[1]:
+            title += f"\nuncontrollable modes u1..u{U.shape[1]} (dashed, sign arbitrary)"
+    title += f"\ncones: height {cone_h:.3g}, half-angle atan(mu)"
+    ax.set_title(title, fontsize=8)
+    c = (lo + hi) / 2
+    r = max(float(np.max(hi - lo)) / 2, 1e-9) * 1.1
+    ax.set_xlim(c[0] - r, c[0] + r)
+    ax.set_ylim(c[1] - r, c[1] + r)
+    ax.set_zlim(c[2] - r, c[2] + r)
+    try:
+        ax.set_box_aspect((1, 1, 1))
+    except Exception:  # old matplotlib
+        pass
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    ax.set_zlabel("z")
+    fig.tight_layout()
+    fig.savefig(out, dpi=dpi)
+    plt.close(fig)
+    return {"force_scale": fscale, "cone_height": float(cone_h), "size": size}
