@@ -528,7 +528,7 @@ def build_scene(
     eye = np.asarray(options.view_dir, dtype=float)
     if eye.shape != (3,) or not np.linalg.norm(eye) > 0:
         raise ValueError(f"view_dir must be a nonzero 3-vector, got {options.view_dir!r}")
-    eye = eye / np.linalg.norm(eye) * 1.25 * k * size
+    eye = eye / np.linalg.norm(eye) * 1.05 * k * size
     b.prop("/Cameras/default/rotated/<object>", "position", [float(eye[0]), float(eye[2]), float(-eye[1])])
     if hand_obj is not None:
         b.set_object(ROOT + "/hand", hand_obj)

@@ -109,15 +109,26 @@ def view_cmd(
 
 def _serve(scene) -> None:
     """Send the scene to a live meshcat server and keep it running until Ctrl-C."""
+    import signal
     import time
 
     import meshcat
 
+    def _stop(signum, frame):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, _stop)
     vis = meshcat.Visualizer()
-    scene.send(vis)
-    out.print(f"meshcat viewer listening at {vis.url()} (Ctrl-C to stop)")
     try:
+        scene.send(vis)
+        out.print(f"meshcat viewer listening at {vis.url()} (Ctrl-C to stop)")
+        sys.stdout.flush()
         while True:
             time.sleep(1.0)
     except KeyboardInterrupt:
         out.print("stopped")
+    finally:
+        proc = getattr(vis.window, "server_proc", None)
+        if proc is not None and proc.poll() is None:  # the meshcat server this command started
+            proc.terminate()
+            proc.wait(timeout=10)

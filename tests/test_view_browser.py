@@ -1,0 +1,116 @@
+"""The exported HTML in a real browser: headless Chromium, network blocked.
+
+Skipped when Debian's ``chromium`` is not installed (``.ci/run`` installs it).
+Screenshots are kept under test-artifacts/ (git-ignored).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from powergrasp.analysis import analyze
+from powergrasp.html_export import static_html
+from powergrasp.loading import load_grasp
+from powergrasp.scene import SceneOptions, build_scene
+
+from view_helpers import ALLEGRO_CONTACTS, ARTIFACTS, FIG1, FIG6, allegro_urdf, standin_history, standin_solution
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="Debian package 'chromium' is not installed (apt-get install chromium)")
+
+W, H = 1000, 700
+
+
+def _run(page, profile, *extra):
+    args = [
+        CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader", "--disable-quic",
+        "--no-first-run", "--disable-background-networking", "--disable-component-update", "--disable-sync",
+        f"--user-data-dir={profile}", "--proxy-server=127.0.0.1:9", "--host-resolver-rules=MAP * ~NOTFOUND",
+        "--enable-logging=stderr", "--v=0", f"--window-size={W},{H}", "--virtual-time-budget=5000", *extra,
+        page.as_uri(),
+    ]
+    return subprocess.run(args, capture_output=True, text=True, timeout=120)
+
+
+_ERR = re.compile(r"Uncaught|TypeError|ReferenceError|SyntaxError|RangeError|net::ERR|Failed to load|Not allowed to load", re.I)
+
+
+def _console_errors(stderr: str) -> list[str]:
+    return [ln for ln in stderr.splitlines() if ":CONSOLE" in ln and _ERR.search(ln)]
+
+
+def _screenshot(page, tmp_path, name):
+    from PIL import Image
+
+    ARTIFACTS.mkdir(exist_ok=True)
+    shot = ARTIFACTS / f"{name}.png"
+    if shot.exists():
+        shot.unlink()
+    r = _run(page, tmp_path / f"prof-{name}-shot", f"--screenshot={shot}")
+    assert shot.exists(), r.stderr[-2000:]
+    return np.asarray(Image.open(shot).convert("RGB"), dtype=float), r
+
+
+def _status(page, tmp_path, name):
+    r = _run(page, tmp_path / f"prof-{name}-dom", "--dump-dom")
+    m = re.search(r'<pre id="powergrasp-status">(.*?)</pre>', r.stdout, re.S)
+    assert m, r.stderr[-2000:]
+    return json.loads(m.group(1).replace("&quot;", '"').replace("&amp;", "&")), r
+
+
+@pytest.fixture(scope="module")
+def empty_background(tmp_path_factory):
+    """Screenshot of the viewer with no scene at all (the blank reference)."""
+    d = tmp_path_factory.mktemp("empty")
+    page = d / "empty.html"
+    page.write_text(static_html([], {"title": "empty"}, {}), encoding="utf-8")
+    img, _ = _screenshot(page, d, "view-empty")
+    return img
+
+
+CASES = {
+    "fig1-solve-uncontrollable-animation": (FIG1, True, True, True),
+    "fig6-solve-uncontrollable": (FIG6, True, True, False),
+    "allegro": ((None, ALLEGRO_CONTACTS), True, False, False),
+}
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_scene_renders_without_errors(name, tmp_path, empty_background):
+    (urdf, contacts), with_solution, unc, anim = CASES[name]
+    if name == "allegro":
+        urdf = allegro_urdf()
+        if urdf is None:
+            pytest.skip("example-robot-data's Allegro hand is not installed")
+    lg = load_grasp(urdf, contacts)
+    a = analyze(lg.grasp)
+    sc = build_scene(
+        lg,
+        standin_solution(a) if with_solution else None,
+        standin_history(a) if anim else None,
+        a,
+        options=SceneOptions(uncontrollable=unc),
+    )
+    page = tmp_path / f"{name}.html"
+    sc.save_html(page)
+
+    status, r = _status(page, tmp_path, name)
+    assert status["ready"] is True, status
+    assert status["commands"] == len(sc.commands)
+    assert status["errors"] == [], status["errors"]
+    assert status["frames"] > 0
+    assert _console_errors(r.stderr) == []
+
+    img, r2 = _screenshot(page, tmp_path, f"view-{name}")
+    assert _console_errors(r2.stderr) == []
+    assert img.shape[:2] == (H, W)
+    scene_part = img[:, int(0.42 * W) :]  # right of the legend
+    assert scene_part.std() > 10, "screenshot is (nearly) uniform"
+    differs = np.abs(scene_part - empty_background[:, int(0.42 * W) :]).sum(axis=2) > 30
+    assert differs.mean() > 0.03, f"only {differs.mean():.1%} of the canvas differs from the empty viewer"
