@@ -114,3 +114,14 @@ def test_scene_renders_without_errors(name, tmp_path, empty_background):
     assert scene_part.std() > 10, "screenshot is (nearly) uniform"
     differs = np.abs(scene_part - empty_background[:, int(0.42 * W) :]).sum(axis=2) > 30
     assert differs.mean() > 0.03, f"only {differs.mean():.1%} of the canvas differs from the empty viewer"
+
+
+def test_error_check_catches_a_broken_page(tmp_path):
+    """The status check is not blind: a command the viewer cannot decode shows up as an error."""
+    import umsgpack
+
+    bad = umsgpack.packb({"type": "set_object", "path": "/meshcat/x", "object": {"object": {"type": "NoSuchThing"}}})
+    page = tmp_path / "broken.html"
+    page.write_text(static_html([b"\xc1\xc1\xc1", bad], {"title": "broken"}, {}), encoding="utf-8")
+    status, _ = _status(page, tmp_path, "broken")
+    assert status["errors"], status
