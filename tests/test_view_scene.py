@@ -227,3 +227,51 @@ def test_html_sizes_and_mesh_sharing(tmp_path):
     if "allegro" in sizes:
         assert sizes["allegro"] < 2.0e6
     print("HTML sizes (bytes):", sizes)
+
+
+def test_packed_arrays_match_meshcat_wire_format():
+    from meshcat.geometry import pack_numpy_array
+
+    from powergrasp.scene import _pack
+
+    V = np.random.default_rng(0).normal(size=(3, 7)).astype(np.float32)
+    F = np.arange(12, dtype=np.uint32).reshape(3, 4)
+    for a in (V, F):
+        assert _pack(a) == pack_numpy_array(a)
+
+
+def test_margin_chart_and_notebook_display(fig1):
+    lg, a = fig1
+    hist = standin_history(a, T=9)
+    sc = build_scene(lg, None, hist, a)
+    ts = sc.legend["timeseries"]
+    assert [s["contact"] for s in ts["series"]] == list(lg.grasp.contact_names)
+    for i, s in enumerate(ts["series"]):
+        expect = [slip_margin(hist.forces[j, i], lg.grasp.normals[i], lg.grasp.mu[i]) for j in range(9)]
+        assert s["values"] == pytest.approx(expect)
+    text = sc.to_html()
+    assert text.count("<polyline") == lg.grasp.n and "pg-cursor" in text
+    nb = sc._repr_html_()
+    assert nb.startswith("<div") and "<iframe srcdoc=" in nb
+    assert "<script" not in nb.split("srcdoc=")[1].split('"')[1][:2000]  # the document is escaped into the attribute
+
+
+def test_decimation_budget_shrinks_the_allegro_file(tmp_path):
+    urdf = allegro_urdf()
+    if urdf is None:
+        pytest.skip("example-robot-data's Allegro hand is not installed")
+    lg = load_grasp(urdf, ALLEGRO_CONTACTS)
+    full = build_scene(lg)
+    small = build_scene(lg, options=SceneOptions(max_faces=300))
+    from powergrasp.visual import load_visuals
+
+    for md in load_visuals(urdf).meshes.values():  # default budget 4000: only larger meshes are decimated
+        assert len(md.faces) == md.original_faces if md.original_faces <= 4000 else len(md.faces) <= 4000
+    assert small.info["mesh_faces_stored"] <= 300 * small.info["meshes_stored"] < full.info["mesh_faces_stored"]
+    hand = _cmd(small, "set_object", ROOT + "/hand")["object"]
+    for geo in hand["geometries"]:
+        if geo["type"] == "BufferGeometry":
+            assert len(geo["data"]["index"]["array"].data) // 12 <= 300  # 3 uint32 per face
+    s_full = full.save_html(tmp_path / "full.html")
+    s_small = small.save_html(tmp_path / "small.html")
+    assert s_small < s_full - 200_000

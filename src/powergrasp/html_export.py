@@ -24,10 +24,13 @@ __all__ = ["static_html", "viewer_js"]
 
 @lru_cache(maxsize=1)
 def viewer_js() -> str:
-    """Source of meshcat's viewer bundle (three.js included)."""
-    import meshcat
+    """Source of meshcat's viewer bundle (three.js included), found without importing meshcat (no zmq, no server)."""
+    import importlib.util
 
-    p = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
+    spec = importlib.util.find_spec("meshcat")
+    if spec is None or not spec.submodule_search_locations:
+        raise RuntimeError("the meshcat package is not installed")
+    p = Path(list(spec.submodule_search_locations)[0]) / "viewer" / "dist" / "main.min.js"
     src = p.read_text(encoding="utf-8")
     if "</script" in src.lower():  # would end the inline script early
         src = src.replace("</script", "<\\/script").replace("</SCRIPT", "<\\/SCRIPT")
@@ -67,6 +70,9 @@ def _legend_html(legend: dict) -> str:
             f"<div><span class=sw style='background:{e(m['color'])}'></span> uncontrollable mode {e(m['mode'])}: "
             f"{e(', '.join(m['contacts']))}</div>"
         )
+    ts = legend.get("timeseries")
+    if ts:
+        parts.append(_timeseries_svg(ts))
     if legend.get("scales"):
         parts.append("<div><b>scale:</b> " + e("; ".join(legend["scales"])) + "</div>")
     parts.append(
@@ -75,6 +81,36 @@ def _legend_html(legend: dict) -> str:
         + "</ul></details>"
     )
     return "\n".join(parts)
+
+
+def _timeseries_svg(ts: dict) -> str:
+    """Margin to slipping of each contact over the animation, with a cursor following the playing time."""
+    e = html.escape
+    Wd, Ht, pad = 300.0, 90.0, 4.0
+    vals = [v for s in ts["series"] for v in s["values"] if v is not None]
+    lo = min([-0.25] + vals)
+    hi = 1.0
+
+    def X(t):
+        return pad + (Wd - 2 * pad) * (t / ts["seconds"] if ts["seconds"] > 0 else 0.0)
+
+    def Y(v):
+        v = lo if v is None else min(max(v, lo), hi)
+        return pad + (Ht - 2 * pad) * (hi - v) / (hi - lo)
+
+    lines = [
+        f"<line x1='{X(0):.1f}' x2='{X(ts['seconds']):.1f}' y1='{Y(0):.1f}' y2='{Y(0):.1f}' stroke='#d00' stroke-dasharray='3,2'/>"
+    ]
+    for s in ts["series"]:
+        pts = " ".join(f"{X(t):.1f},{Y(v):.1f}" for t, v in zip(ts["times"], s["values"]))
+        lines.append(f"<polyline fill='none' stroke='{e(s['color'])}' stroke-width='1.5' points='{pts}'><title>{e(s['contact'])}</title></polyline>")
+    lines.append(f"<line id='pg-cursor' x1='{X(0):.1f}' x2='{X(0):.1f}' y1='0' y2='{Ht:.0f}' stroke='#000'/>")
+    keys = " ".join(f"<span style='color:{e(s['color'])}'>&#9632; {e(s['contact'])}</span>" for s in ts["series"])
+    return (
+        f"<div>slip margin over time (t = {ts['t0']:.4g} .. {ts['t1']:.4g}; dashed: 0 = on the cone; top: 1)</div>"
+        f"<svg id='pg-timeseries' width='{Wd:.0f}' height='{Ht:.0f}' data-seconds='{ts['seconds']:.6g}' "
+        f"style='background:#fff;border:1px solid #999'>{''.join(lines)}</svg><div>{keys}</div>"
+    )
 
 
 _TEMPLATE = """<!DOCTYPE html>
@@ -137,7 +173,17 @@ function __pgStatus() {{ document.getElementById("powergrasp-status").textConten
   }} catch (e) {{
     window.__pg.errors.push("exception: " + (e && e.stack ? e.stack : e));
   }}
-  function tick() {{ window.__pg.frames += 1; __pgStatus(); if (window.__pg.frames < 1000000) requestAnimationFrame(tick); }}
+  var svg = document.getElementById("pg-timeseries"), cursor = document.getElementById("pg-cursor");
+  function tick() {{
+    window.__pg.frames += 1;
+    if (svg && cursor && window.viewer && window.viewer.animator) {{
+      var secs = parseFloat(svg.getAttribute("data-seconds")) || 1;
+      var x = 4 + (svg.width.baseVal.value - 8) * Math.min(1, Math.max(0, window.viewer.animator.time / secs));
+      cursor.setAttribute("x1", x); cursor.setAttribute("x2", x);
+    }}
+    __pgStatus();
+    if (window.__pg.frames < 1000000) requestAnimationFrame(tick);
+  }}
   requestAnimationFrame(tick);
   __pgStatus();
 }})();

@@ -53,6 +53,9 @@ ROOT = "/meshcat/powergrasp"
 MODE_COLORS = (0x8E44AD, 0xE67E22, 0x16A085, 0xC0392B, 0x2C3E50, 0xD35400)
 """Colours of the uncontrollable modes u1, u2, ..."""
 
+SERIES_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf")
+"""Line colours of the contacts in the legend's margin-over-time chart."""
+
 NORMAL_COLOR = 0x1F4FBF
 CONE_COLOR = 0x3FA9F5
 POINT_COLOR = 0xFFFFFF
@@ -241,10 +244,16 @@ def _colmajor(T: np.ndarray) -> list[float]:
     return [float(x) for x in np.asarray(T, dtype=float).T.ravel()]
 
 
-def _pack(a: np.ndarray) -> dict:
-    from meshcat.geometry import pack_numpy_array
+_TYPED = {np.dtype(np.float32): ("Float32Array", 0x17), np.dtype(np.uint32): ("Uint32Array", 0x16)}
 
-    return pack_numpy_array(np.ascontiguousarray(a))
+
+def _pack(a: np.ndarray) -> dict:
+    """A (k, N) array as meshcat's typed-array extension (as ``meshcat.geometry.pack_numpy_array``)."""
+    import umsgpack
+
+    a = np.asarray(a)
+    name, code = _TYPED[a.dtype]
+    return {"itemSize": int(a.shape[0]), "type": name, "array": umsgpack.Ext(code, a.tobytes("F")), "normalized": False}
 
 
 class _Builder:
@@ -688,13 +697,14 @@ def build_scene(
 
     # --- animation of a history
     if history is not None:
-        info["animation"] = _add_history(b, grasp, history, hist_forces, fscale, st, options, legend)
+        info["animation"] = _add_history(b, grasp, history, hist_forces, fscale, st, options, legend, solution is not None)
 
     b.commands.append({"type": "set_property", "path": "/Axes", "property": "visible", "value": True})
     return Scene(b.commands, legend, info, tuple(warnings))
 
 
-def _add_history(b: _Builder, grasp, history, F: np.ndarray, fscale: float, st: _ArrowStyle, options: SceneOptions, legend):
+def _add_history(b: _Builder, grasp, history, F: np.ndarray, fscale: float, st: _ArrowStyle, options: SceneOptions, legend,
+                 solution_given: bool = False):
     """Key frames of the forces (and the load's force) over time."""
     times = np.asarray(history.times, dtype=float).ravel()
     T = len(times)
@@ -740,11 +750,19 @@ def _add_history(b: _Builder, grasp, history, F: np.ndarray, fscale: float, st: 
                 anims.append({"path": f"{path}/{part}/<object>", "clip": clip([
                     {"name": ".material.color", "type": "color", "keys": col}])})
 
+    series = []
     for i in range(grasp.n):
         name = _safe(grasp.contact_names[i])
         vecs = [F[j, i] * fscale for j in idx]
-        colors = [margin_color(slip_margin(F[j, i], grasp.normals[i], float(grasp.mu[i]))) for j in idx]
+        margins = [slip_margin(F[j, i], grasp.normals[i], float(grasp.mu[i])) for j in idx]
+        colors = [margin_color(m) for m in margins]
         arrow_tracks(f"{ROOT}/forces/{name}", grasp.points[i], vecs, colors)
+        series.append({
+            "contact": grasp.contact_names[i],
+            "color": SERIES_COLORS[i % len(SERIES_COLORS)],
+            "values": [float(m) if math.isfinite(m) else None for m in margins],
+        })
+    legend["timeseries"] = {"seconds": float(dur), "times": keyt, "t0": t0, "t1": t1, "series": series}
     loads = getattr(history, "loads", None)
     has_load_arrow = any(c.get("path") == f"{ROOT}/load" for c in b.commands)
     if loads is not None and np.asarray(loads).size:
@@ -762,7 +780,8 @@ def _add_history(b: _Builder, grasp, history, F: np.ndarray, fscale: float, st: 
     })
     legend["notes"].append(
         f"Animation: the controller history, {T} samples from t = {t0:.4g} to {t1:.4g} (time units of the history) "
-        f"played in {dur:.3g} s, {len(idx)} key frames (meshcat menu: Animations)."
+        f"played in {dur:.3g} s, {len(idx)} key frames (meshcat menu: Animations). The chart shows each contact's "
+        f"slip margin over time{'' if solution_given else '; the table and the still arrows show the last sample'}."
     )
     events = tuple(getattr(history, "events", ()) or ())
     if events:

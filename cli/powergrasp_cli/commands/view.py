@@ -45,10 +45,11 @@ def view_cmd(
     solve: bool = typer.Option(False, "--solve", help="Draw the optimal contact forces (powergrasp.optimize)."),
     simulate: bool = typer.Option(False, "--simulate", help="Add the controller history as an animation (powergrasp.control)."),
     uncontrollable: bool = typer.Option(False, "--uncontrollable", help="Draw the uncontrollable internal-force modes."),
-    force_scale: float = typer.Option(None, "--force-scale", help="Arrow length per force unit [length/force] (default: automatic)."),
-    cone_height: float = typer.Option(None, "--cone-height", help="Height of the friction cones [length] (default: 18% of the scene)."),
+    force_scale: float = typer.Option(None, "--force-scale", help="Arrow length per force unit, in length units per force unit (default: automatic)."),
+    cone_height: float = typer.Option(None, "--cone-height", help="Height of the friction cones, in length units (default: 18% of the scene size)."),
     max_faces: int = typer.Option(4000, "--max-faces", help="Face budget per mesh; larger meshes are decimated."),
     view_dir: str = typer.Option("1,-0.7,0.8", "--view-dir", help="Initial camera direction from the scene centre, 'x,y,z'."),
+    links: bool = typer.Option(True, "--links/--no-links", help="In the PNG, draw each link's bounding box."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace existing output files."),
 ) -> None:
     """Show a grasp: hand, contacts, normals, friction cones and (with --solve) the optimal forces."""
@@ -101,7 +102,7 @@ def view_cmd(
     if png:
         from powergrasp.plot import plot_grasp
 
-        r = plot_grasp(loaded, png, solution, analysis, options=opts, overwrite=overwrite)
+        r = plot_grasp(loaded, png, solution, analysis, options=opts, links=links, overwrite=overwrite)
         out.print(f"wrote {png}" + (f" (1 force unit = {r['force_scale']:g} length units)" if r["force_scale"] else ""))
     if serve:
         _serve(scene)
