@@ -114,3 +114,22 @@ def test_serve_says_where_it_listens():
     finally:
         p.terminate()
         p.wait(timeout=30)
+
+
+def test_missing_mesh_is_a_warning_not_an_error(tmp_path):
+    """Also a hand without any joint (Hand.point_jacobians used to segfault on nv = 0)."""
+    urdf = tmp_path / "h.urdf"
+    urdf.write_text("""<?xml version="1.0"?>
+<robot name="h">
+  <link name="base">
+    <visual><geometry><mesh filename="package://no_such_pkg/meshes/gone.stl"/></geometry></visual>
+    <visual><geometry><box size="1 1 0.2"/></geometry></visual>
+  </link>
+</robot>
+""")
+    yml = tmp_path / "c.yaml"
+    yml.write_text("contacts:\n  - {name: a, link: base, point: [0, 0, 0.1], normal: [0, 0, 1]}\n")
+    r = run("view", urdf, yml, "--html", tmp_path / "h.html", "--png", tmp_path / "h.png")
+    assert r.returncode == 0, r.stderr
+    assert r.stderr.count("gone.stl") == 1 and "warning" in r.stderr and "drawn without it" in r.stderr
+    assert (tmp_path / "h.html").stat().st_size > 0 and (tmp_path / "h.png").stat().st_size > 0

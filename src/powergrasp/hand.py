@@ -194,6 +194,10 @@ class Hand:
         pin.updateFramePlacements(model, data)
         nv = model.nv
         out = np.zeros((3 * len(links), nv))
+        if nv == 0:  # a hand without joints: getFrameJacobian would crash (segfault) on 6 x 0
+            for link in links:
+                self._frame_id(link)
+            return out
         for i, (link, c) in enumerate(zip(links, np.asarray(points, dtype=float))):
             fid = self._frame_id(link)
             J = np.asarray(pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)).reshape(6, nv)

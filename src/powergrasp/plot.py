@@ -69,15 +69,15 @@ def plot_grasp(
         overwrite: Replace an existing file.
 
     Returns:
-        ``{"force_scale", "cone_height", "size"}`` used for the picture.
+        ``{"force_scale", "cone_height", "size", "warnings"}``: the scales
+        used and the problems met (missing meshes).
 
     Raises:
         FileExistsError: ``path`` exists and ``overwrite`` is false.
     """
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from mpl_toolkits.mplot3d import Axes3D  # noqa: F401  (registers the 3-D projection)
 
     out = Path(path)
     if out.exists() and not overwrite:
@@ -85,11 +85,13 @@ def plot_grasp(
     g = loaded.grasp
     P = np.asarray(g.points, float)
     boxes = []
+    warnings: list[str] = []
     if links:
         from .scene import _shape_corners
         from .visual import link_placements, load_visuals
 
         vis = load_visuals(loaded.hand.source, max_faces=options.max_faces)
+        warnings += list(vis.warnings)
         known = set(loaded.hand.links)
         pl = link_placements(loaded.hand, loaded.q, [lk for lk in vis.links if lk in known])
         for lk, T in pl.items():
@@ -101,7 +103,8 @@ def plot_grasp(
     size = float(np.linalg.norm(hi - lo)) or 1.0
     cone_h = options.cone_height if options.cone_height is not None else 0.18 * size
 
-    fig = plt.figure(figsize=(7, 6))
+    fig = Figure(figsize=(7, 6))
+    FigureCanvasAgg(fig)  # Agg, whatever pyplot's backend is (no window, works in notebooks and CI)
     ax = fig.add_subplot(projection="3d")
     for edges in boxes:
         for e in edges:
@@ -154,5 +157,4 @@ def plot_grasp(
     ax.set_zlabel("z")
     fig.tight_layout()
     fig.savefig(out, dpi=dpi)
-    plt.close(fig)
-    return {"force_scale": fscale, "cone_height": float(cone_h), "size": size}
+    return {"force_scale": fscale, "cone_height": float(cone_h), "size": size, "warnings": tuple(warnings)}

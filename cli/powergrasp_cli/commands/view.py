@@ -103,6 +103,9 @@ def view_cmd(
         from powergrasp.plot import plot_grasp
 
         r = plot_grasp(loaded, png, solution, analysis, options=opts, links=links, overwrite=overwrite)
+        if scene is None:
+            for w in r["warnings"]:
+                print(f"powergrasp: warning: {w}", file=sys.stderr)
         out.print(f"wrote {png}" + (f" (1 force unit = {r['force_scale']:g} length units)" if r["force_scale"] else ""))
     if serve:
         _serve(scene)
