@@ -45,23 +45,20 @@ def _console_errors(stderr: str) -> list[str]:
     return [ln for ln in stderr.splitlines() if ":CONSOLE" in ln and _ERR.search(ln)]
 
 
-def _screenshot(page, tmp_path, name):
+def _open(page, tmp_path, name):
+    """Load the page once: the status JSON from the DOM, the screenshot (kept under test-artifacts/), stderr."""
     from PIL import Image
 
     ARTIFACTS.mkdir(exist_ok=True)
     shot = ARTIFACTS / f"{name}.png"
     if shot.exists():
         shot.unlink()
-    r = _run(page, tmp_path / f"prof-{name}-shot", f"--screenshot={shot}")
-    assert shot.exists(), r.stderr[-2000:]
-    return np.asarray(Image.open(shot).convert("RGB"), dtype=float), r
-
-
-def _status(page, tmp_path, name):
-    r = _run(page, tmp_path / f"prof-{name}-dom", "--dump-dom")
+    r = _run(page, tmp_path / f"prof-{name}", "--dump-dom", f"--screenshot={shot}")
     m = re.search(r'<pre id="powergrasp-status">(.*?)</pre>', r.stdout, re.S)
     assert m, r.stderr[-2000:]
-    return json.loads(m.group(1).replace("&quot;", '"').replace("&amp;", "&")), r
+    status = json.loads(m.group(1).replace("&quot;", '"').replace("&amp;", "&"))
+    assert shot.exists(), r.stderr[-2000:]
+    return status, np.asarray(Image.open(shot).convert("RGB"), dtype=float), r.stderr
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +67,8 @@ def empty_background(tmp_path_factory):
     d = tmp_path_factory.mktemp("empty")
     page = d / "empty.html"
     page.write_text(static_html([], {"title": "empty"}, {}), encoding="utf-8")
-    img, _ = _screenshot(page, d, "view-empty")
+    status, img, _ = _open(page, d, "view-empty")
+    assert status["ready"] and status["errors"] == []
     return img
 
 
@@ -100,15 +98,12 @@ def test_scene_renders_without_errors(name, tmp_path, empty_background):
     page = tmp_path / f"{name}.html"
     sc.save_html(page)
 
-    status, r = _status(page, tmp_path, name)
+    status, img, stderr = _open(page, tmp_path, f"view-{name}")
     assert status["ready"] is True, status
     assert status["commands"] == len(sc.commands)
     assert status["errors"] == [], status["errors"]
     assert status["frames"] > 0
-    assert _console_errors(r.stderr) == []
-
-    img, r2 = _screenshot(page, tmp_path, f"view-{name}")
-    assert _console_errors(r2.stderr) == []
+    assert _console_errors(stderr) == []
     assert img.shape[:2] == (H, W)
     scene_part = img[:, int(0.42 * W) :]  # right of the legend
     assert scene_part.std() > 10, "screenshot is (nearly) uniform"
@@ -123,5 +118,5 @@ def test_error_check_catches_a_broken_page(tmp_path):
     bad = umsgpack.packb({"type": "set_object", "path": "/meshcat/x", "object": {"object": {"type": "NoSuchThing"}}})
     page = tmp_path / "broken.html"
     page.write_text(static_html([b"\xc1\xc1\xc1", bad], {"title": "broken"}, {}), encoding="utf-8")
-    status, _ = _status(page, tmp_path, "broken")
+    status, _, _ = _open(page, tmp_path, "view-broken")
     assert status["errors"], status
