@@ -17,9 +17,9 @@ out = Console(highlight=False, soft_wrap=False)
 err = Console(stderr=True, highlight=False)
 
 
-def load(hand: str, contacts: str) -> LoadedGrasp:
+def load(hand: str, contacts: str, mesh_warnings: bool = True) -> LoadedGrasp:
     """Load the grasp and print its warnings on stderr."""
-    loaded = load_grasp(hand, contacts)
+    loaded = load_grasp(hand, contacts, mesh_warnings=mesh_warnings)
     for w in loaded.warnings:
         print(f"powergrasp: warning: {w}", file=sys.stderr)
     return loaded

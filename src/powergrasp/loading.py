@@ -194,12 +194,16 @@ def load_hand(hand: str | os.PathLike) -> Hand:
     return Hand.from_urdf(resolve_hand(hand))
 
 
-def load_grasp(urdf: str | os.PathLike, contacts: str | os.PathLike) -> LoadedGrasp:
-    """Load a hand (URDF path or model name) and a contacts YAML into a :class:`LoadedGrasp`."""
+def load_grasp(urdf: str | os.PathLike, contacts: str | os.PathLike, mesh_warnings: bool = True) -> LoadedGrasp:
+    """Load a hand (URDF path or model name) and a contacts YAML into a :class:`LoadedGrasp`.
+
+    ``mesh_warnings=False`` leaves out the warning about mesh files that cannot be
+    found (for callers that draw the hand and report each missing mesh themselves).
+    """
     spec = read_spec(contacts)
     hand = load_hand(urdf)
     loaded = build_grasp(hand, spec)
-    mw = missing_meshes(hand)
+    mw = missing_meshes(hand) if mesh_warnings else []
     if mw:
         from dataclasses import replace
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import typer
 
-from . import analyze, contacts, models
+from . import analyze, contacts, models, view
 
 
 def register(app: typer.Typer) -> None:
@@ -12,3 +12,4 @@ def register(app: typer.Typer) -> None:
     analyze.register(app)
     contacts.register(app)
     models.register(app)
+    view.register(app)
