@@ -1,0 +1,171 @@
+"""Second-order-cone programs on the grasp forces, solved with Clarabel.
+
+The three constraints of a contact are cones in the contact force p_i:
+max force ``||p_i|| <= f_max,i`` and friction ``alpha_i ||p_i|| <= p_i^T n_i``
+are second-order cones, the minimum normal force ``p_i^T n_i >= f_min,i`` is
+linear. With ``p = P0 + E y + s L`` (affine in the unknowns ``x = (y, s)``)
+two problems are SOCPs:
+
+* :func:`max_min_margin` (phase 1 of the optimiser): maximise ``s`` such that
+  ``sigma_ij(y) + s * f_scale_i <= 0``: the largest smallest margin,
+  normalised by each contact's f_max. ``s > 0`` iff a strictly feasible y
+  exists; the dual multipliers name the constraints that limit it.
+* :func:`max_load_multiple`: the largest ``s`` such that the load
+  ``w0 + s d`` is resisted by some y (every ``sigma <= 0``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from .cost import CONSTRAINTS, ForceCost
+
+__all__ = ["ConicResult", "max_min_margin", "max_load_multiple", "equilibrium_residual"]
+
+
+@dataclass(frozen=True)
+class ConicResult:
+    """Result of one SOCP.
+
+    Attributes:
+        ok: The solver reported an (almost) optimal solution.
+        status: Clarabel's status text.
+        s: Optimal value of ``s`` (normalised margin, or load multiple).
+        y: Optimal y (h,).
+        multipliers: Dual multiplier of every constraint, (n, 3), columns
+            :data:`~powergrasp.cost.CONSTRAINTS` (first component of the
+            cone duals); the constraints with a large multiplier are those
+            that limit ``s``.
+        active: ``(contact index, constraint name)`` of the limiting
+            constraints, strongest first.
+    """
+
+    ok: bool
+    status: str
+    s: float
+    y: np.ndarray
+    multipliers: np.ndarray
+    active: tuple[tuple[int, str], ...]
+
+
+def equilibrium_residual(cost: ForceCost, w) -> float:
+    """Relative residual ``||G (-G_K^R w) + w|| / ||w||`` (0 when w is in R(G), i.e. resistible in principle)."""
+    w = np.asarray(w, dtype=float)
+    nw = float(np.linalg.norm(w))
+    if nw == 0:
+        return 0.0
+    G = cost.analysis.G
+    # compare in a unit-free way: moments divided by a length scale
+    P = cost.grasp.points
+    L = float(np.sqrt(np.mean(np.sum((P - P.mean(0)) ** 2, axis=1)))) or 1.0
+    r = G @ cost.particular(w).ravel() + w
+    sc = np.r_[np.ones(3), np.full(3, 1.0 / L)]
+    return float(np.linalg.norm(r * sc) / max(np.linalg.norm(w * sc), 1e-300))
+
+
+def _solve(cost: ForceCost, P0: np.ndarray, L: np.ndarray, S: np.ndarray, *, s_bounds=None) -> ConicResult:
+    """maximise s s.t. the cones of every contact with p = P0 + E y + s L and margins s*S (n, 3)."""
+    import clarabel
+
+    n, h = cost.n, cost.h
+    nv = h + 1
+    En, Nn, a = cost.En, cost.normals, cost.alpha
+    nL = np.einsum("ni,ni->n", Nn, L)
+    nP0 = np.einsum("ni,ni->n", Nn, P0)
+    rows_A, rows_b, cones = [], [], []
+    # linear (min normal) first: one nonnegative cone with n rows
+    A_lin = np.zeros((n, nv))
+    A_lin[:, :h] = -cost.NE
+    A_lin[:, h] = -nL + S[:, 1]
+    rows_A.append(A_lin)
+    rows_b.append(nP0 - cost.f_min)
+    cones.append(clarabel.NonnegativeConeT(n))
+    for i in range(n):
+        # max force: (f_max - S s, p_i)
+        A = np.zeros((4, nv))
+        A[0, h] = S[i, 0]
+        A[1:, :h] = -En[i]
+        A[1:, h] = -L[i]
+        rows_A.append(A)
+        rows_b.append(np.r_[cost.f_max[i], P0[i]])
+        cones.append(clarabel.SecondOrderConeT(4))
+        # friction: (n.p - S s, alpha p_i)
+        A = np.zeros((4, nv))
+        A[0, :h] = -cost.NE[i]
+        A[0, h] = -nL[i] + S[i, 2]
+        A[1:, :h] = -a[i] * En[i]
+        A[1:, h] = -a[i] * L[i]
+        rows_A.append(A)
+        rows_b.append(np.r_[nP0[i], a[i] * P0[i]])
+        cones.append(clarabel.SecondOrderConeT(4))
+    if s_bounds is not None:  # lo <= s <= hi
+        lo, hi = s_bounds
+        A = np.zeros((2, nv))
+        A[0, h] = 1.0
+        A[1, h] = -1.0
+        rows_A.append(A)
+        rows_b.append(np.array([hi, -lo]))
+        cones.append(clarabel.NonnegativeConeT(2))
+    A = sp.csc_matrix(np.vstack(rows_A))
+    b = np.concatenate(rows_b)
+    q = np.zeros(nv)
+    q[h] = -1.0
+    Pm = sp.csc_matrix((nv, nv))
+    st = clarabel.DefaultSettings()
+    st.verbose = False
+    st.tol_gap_abs = 1e-10
+    st.tol_gap_rel = 1e-10
+    st.tol_feas = 1e-10
+    solver = clarabel.DefaultSolver(Pm, q, A, b, cones, st)
+    sol = solver.solve()
+    status = str(sol.status)
+    ok = status.endswith("Solved") or status.endswith("AlmostSolved")
+    x = np.asarray(sol.x, dtype=float)
+    z = np.asarray(sol.z, dtype=float)
+    mult = np.zeros((n, 3))
+    mult[:, 1] = z[:n]
+    off = n
+    for i in range(n):
+        mult[i, 0] = z[off]
+        mult[i, 2] = z[off + 4] * 1.0
+        off += 8
+    top = float(mult.max(initial=0.0))
+    active = []
+    if ok and top > 0:
+        idx = np.argwhere(mult > 1e-6 * top)
+        order = np.argsort(-mult[idx[:, 0], idx[:, 1]])
+        active = [(int(idx[k, 0]), CONSTRAINTS[int(idx[k, 1])]) for k in order]
+    return ConicResult(ok, status, float(x[h]) if ok else float("nan"), x[:h].copy(), mult, tuple(active))
+
+
+def max_min_margin(cost: ForceCost, w) -> ConicResult:
+    """Phase 1: maximise the smallest normalised margin ``min_ij (-sigma_ij / f_scale_i)`` over y.
+
+    ``s > 0`` iff a strictly feasible y exists; then ``y`` is strictly
+    feasible with every ``sigma_ij <= -s * f_scale_i``.
+    """
+    P0 = cost.particular(w).copy()
+    S = np.repeat(cost.force_scale[:, None], 3, axis=1)
+    return _solve(cost, P0, np.zeros_like(P0), S)
+
+
+def max_load_multiple(cost: ForceCost, direction, base=None) -> ConicResult:
+    """Largest s such that the load ``base + s * direction`` is resisted (every ``sigma <= 0``) by some y.
+
+    Args:
+        cost: The grasp's cost (only its constraints and E, G_K^R are used).
+        direction: Load direction d (6,) (force; moment about the grasp origin).
+        base: Load always present (6,), default zero.
+
+    ``s`` is in units of ``direction``. The caller must check first that d is
+    resistible in principle (:func:`equilibrium_residual`).
+    """
+    d = np.asarray(direction, dtype=float).reshape(6)
+    base = np.zeros(6) if base is None else np.asarray(base, dtype=float).reshape(6)
+    P0 = cost.particular(base).copy()
+    L = (-(cost.G_KR @ d)).reshape(cost.n, 3)
+    S = np.zeros((cost.n, 3))
+    return _solve(cost, P0, L, S)

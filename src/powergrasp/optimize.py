@@ -1,0 +1,321 @@
+"""Optimal grasp forces: minimise V over the controllable internal forces (paper, Section 4).
+
+:func:`optimize` finds a strictly feasible start (phase 1, :func:`~powergrasp.conic.max_min_margin`,
+or the user's ``y0`` after checking it), then minimises V by damped Newton steps
+(or by gradient steps in the metric Z) with a line search that never leaves the
+strictly feasible set and never lets V grow. It stops when the relative gradient
+``||dV/dy|| * F / V`` falls below ``tol`` (F = largest f_max, so the test is unit-free)
+and says honestly whether that happened.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .analysis import Analysis, analyze
+from .conic import ConicResult, equilibrium_residual, max_load_multiple, max_min_margin
+from .cost import CONSTRAINTS, ForceCost, Weights
+from .errors import InfeasibleError, InputError
+from .grasp import Grasp
+
+__all__ = [
+    "ForceSolution",
+    "Robustness",
+    "optimize",
+    "minimize",
+    "feasible_start",
+    "robustness",
+    "describe_constraints",
+]
+
+_ARMIJO = 1e-4
+_BACKTRACK = 0.5 ** np.arange(1, 31)  # step fractions tried after a rejected full step
+
+
+@dataclass(frozen=True)
+class ForceSolution:
+    """Optimal grasp forces.
+
+    Attributes:
+        feasible: A strictly feasible y was found (always True when returned by :func:`optimize`).
+        converged: The relative gradient test was met (``||grad|| * F / V <= tol``).
+        iterations: Newton / gradient iterations done.
+        grad_norm: Final ``||dV/dy||`` [1/force^3].
+        V: Final cost [1/force^2].
+        y: Final y (h,) [force].
+        forces: Contact forces p_i the hand applies, (n, 3) [force].
+        torques: Joint torques ``D^T t``, (m,) [force*length or force].
+        margins: sigma values (n, 3), columns max_force, min_normal, friction [force]; all < 0.
+        min_hess_eig: Smallest eigenvalue of the Hessian at y (> 0 at a strict minimum).
+        message: Human-readable summary of how the run ended.
+        load: The load w (6,) used.
+        method: ``"newton"`` or ``"gradient"``.
+        start: Starting y (h,).
+        start_margin: Smallest normalised margin of the start (``-max sigma_ij / f_max,i``).
+        events: Notable events of the run (rejected steps, fallbacks).
+    """
+
+    feasible: bool
+    converged: bool
+    iterations: int
+    grad_norm: float
+    V: float
+    y: np.ndarray
+    forces: np.ndarray
+    torques: np.ndarray
+    margins: np.ndarray
+    min_hess_eig: float
+    message: str
+    load: np.ndarray
+    method: str = "newton"
+    start: np.ndarray | None = None
+    start_margin: float = float("nan")
+    events: tuple[str, ...] = ()
+
+    @property
+    def min_margin(self) -> float:
+        """Smallest margin ``min_ij -sigma_ij`` [force] (load-independent robustness of the optimum)."""
+        return float(-self.margins.max()) if self.margins.size else float("inf")
+
+    def limiting(self, grasp: Grasp) -> tuple[str, str]:
+        """(contact name, constraint) of the smallest margin."""
+        i, j = np.unravel_index(int(np.argmax(self.margins)), self.margins.shape)
+        return grasp.contact_names[i], CONSTRAINTS[j]
+
+
+@dataclass(frozen=True)
+class Robustness:
+    """How far a load can grow along a direction (``--max-load``).
+
+    Attributes:
+        direction: Load direction d (6,).
+        base: Load always present (6,).
+        s_max: Largest s with ``base + s d`` resistible [units of d]; 0 when
+            d cannot be resisted at all, ``nan`` when even ``base`` is not.
+        limiting: ``(contact, constraint)`` pairs that bound s_max.
+        message: Explanation.
+    """
+
+    direction: np.ndarray
+    base: np.ndarray
+    s_max: float
+    limiting: tuple[tuple[str, str], ...]
+    message: str
+
+
+def describe_constraints(grasp: Grasp, active) -> str:
+    """``c2.friction, c3.friction`` from ``(index, name)`` pairs."""
+    return ", ".join(f"{grasp.contact_names[i]}.{c}" for i, c in active)
+
+
+def _resolve(grasp, analysis, load, weights) -> tuple[ForceCost, np.ndarray]:
+    if analysis is None:
+        analysis = analyze(grasp)
+    w = grasp.load if load is None else load
+    w = np.zeros(6) if w is None else np.asarray(w, dtype=float).reshape(6)
+    return ForceCost(grasp, analysis, weights or Weights()), w
+
+
+def _source(grasp: Grasp):
+    return grasp.meta.get("contacts") if grasp.meta else None
+
+
+def feasible_start(cost: ForceCost, w) -> tuple[np.ndarray, ConicResult]:
+    """A strictly feasible y for load w (phase 1), or :class:`InfeasibleError` naming the conflicting constraints."""
+    grasp = cost.grasp
+    res_eq = equilibrium_residual(cost, w)
+    if res_eq > 1e-9:
+        raise InfeasibleError(
+            f"the load {np.round(w, 6).tolist()} has a part no contact force can resist "
+            f"(relative equilibrium residual {res_eq:.2e}; rank G = {cost.analysis.rank_G})",
+            file=_source(grasp),
+            field="load",
+        )
+    res = max_min_margin(cost, w)
+    if not res.ok:
+        raise InfeasibleError(
+            f"the feasibility problem could not be solved ({res.status})", file=_source(grasp), field="load"
+        )
+    y = res.y
+    strict = res.s > 1e-9 and np.all(cost.sigma(y, w) < 0)
+    if not strict:
+        names = describe_constraints(grasp, res.active[:8]) or "(none identified)"
+        raise InfeasibleError(
+            f"no strictly feasible grasp forces: the constraints {names} cannot be met together "
+            f"(best smallest margin {res.s:.4g} x f_max; it must be > 0)",
+            file=_source(grasp),
+            field="load",
+            hint="raise f_max or mu, lower f_min, or reduce the load",
+        )
+    return y, res
+
+
+def _check_y0(cost: ForceCost, y0, w) -> np.ndarray:
+    y0 = np.asarray(y0, dtype=float).ravel()
+    if y0.shape != (cost.h,):
+        raise InputError(f"must have h = {cost.h} components, got {y0.size}", field="y0")
+    if not np.all(np.isfinite(y0)):
+        raise InputError("must be finite", field="y0")
+    sig = cost.sigma(y0, w)
+    bad = np.argwhere(sig >= 0)
+    if bad.size:
+        names = ", ".join(
+            f"{cost.grasp.contact_names[i]}.{CONSTRAINTS[j]} (sigma = {sig[i, j]:.4g})" for i, j in bad[:8]
+        )
+        raise InputError(
+            f"the given y0 is not strictly feasible: {names}",
+            field="y0",
+            hint="omit y0 to let powergrasp find a strictly feasible start",
+        )
+    return y0
+
+
+def _min_eig(H: np.ndarray) -> float:
+    if H.size == 0:
+        return float("inf")
+    if not np.all(np.isfinite(H)):
+        return float("nan")
+    return float(np.linalg.eigvalsh(0.5 * (H + H.T))[0])
+
+
+def minimize(cost: ForceCost, w, y0, *, method="newton", Z=None, tol=1e-8, max_iter=200):
+    """Minimise V(.; w) from the strictly feasible y0.
+
+    Returns ``(y, V, grad, H, iterations, converged, message, events)``.
+    Each accepted step satisfies the Armijo condition, so V strictly decreases
+    and every iterate stays strictly feasible.
+    """
+    if method not in ("newton", "gradient"):
+        raise InputError(f"unknown method {method!r}", field="method", hint="newton or gradient")
+    w = np.asarray(w, dtype=float)
+    y = np.array(y0, dtype=float)
+    F = float(cost.force_scale.max()) if cost.n else 1.0
+    V, g, H = cost.derivatives(y, w)
+    if not np.isfinite(V):
+        raise InputError("the start is not strictly feasible", field="y0")
+    if Z is not None:
+        Z = np.asarray(Z, dtype=float)
+    events: list[str] = []
+    it = 0
+    if cost.h == 0:
+        return y, V, g, H, 0, True, "h = 0: no internal force to optimise", ()
+    while True:
+        gn = float(np.linalg.norm(g))
+        if gn * F <= tol * V:
+            return y, V, g, H, it, True, f"converged: relative gradient {gn * F / V:.2e} <= {tol:g}", tuple(events)
+        if it >= max_iter:
+            return y, V, g, H, it, False, (
+                f"NOT converged: {max_iter} iterations, relative gradient {gn * F / V:.2e} > {tol:g}"
+            ), tuple(events)
+        if method == "newton":
+            try:
+                L = np.linalg.cholesky(H)
+                d = -np.linalg.solve(L.T, np.linalg.solve(L, g))
+            except np.linalg.LinAlgError:
+                d = -g * (F * F / max(V, 1e-300))
+                events.append(f"iteration {it}: Hessian not positive definite, gradient step instead")
+            alpha0 = 1.0
+        else:
+            d = -(Z @ g) if Z is not None else -g
+            curv = float(d @ H @ d)
+            alpha0 = float(-(g @ d) / curv) if curv > 0 else 1.0
+        slope = float(g @ d)
+        if not slope < 0:
+            return y, V, g, H, it, False, "NOT converged: no descent direction (Hessian singular?)", tuple(events)
+        y_new = y + alpha0 * d
+        V_new = cost.value(y_new, w)
+        alpha = alpha0
+        if not V_new <= V + _ARMIJO * alpha0 * slope:
+            fr = alpha0 * _BACKTRACK
+            Vs = cost.values(y[None] + fr[:, None] * d[None], w)
+            ok = np.nonzero(Vs <= V + _ARMIJO * fr * slope)[0]
+            if ok.size == 0:
+                conv = gn * F <= 1e3 * tol * V
+                return y, V, g, H, it, False, (
+                    f"NOT converged: line search failed at relative gradient {gn * F / V:.2e}"
+                    + (" (round-off level)" if conv else "")
+                ), tuple(events)
+            k = int(ok[0])
+            alpha = float(fr[k])
+            y_new = y[None][0] + alpha * d
+        y = y_new
+        V, g, H = cost.derivatives(y, w)
+        it += 1
+
+
+def optimize(
+    grasp: Grasp,
+    analysis: Analysis | None = None,
+    *,
+    load=None,
+    method: str = "newton",
+    weights: Weights | None = None,
+    y0=None,
+    tol: float = 1e-8,
+    max_iter: int = 200,
+    Z=None,
+) -> ForceSolution:
+    """Optimal grasp forces for a load (default: the grasp's own load, or none).
+
+    Args:
+        grasp: The grasp.
+        analysis: Its analysis (computed when ``None``).
+        load: Wrench w (6,), overrides ``grasp.load``.
+        method: ``"newton"`` (eq. 34) or ``"gradient"`` (eq. 31, metric Z).
+        weights: Constraint weights of V.
+        y0: Strictly feasible start (h,); checked, :class:`InputError` if not
+            strictly feasible. ``None``: phase 1 (largest smallest margin).
+        tol: Tolerance of the relative gradient ``||grad V|| * F / V``.
+        max_iter: Iteration limit.
+        Z: Positive definite metric of the gradient method (h, h); identity when ``None``.
+
+    Raises:
+        InfeasibleError: No strictly feasible y exists for this load.
+    """
+    cost, w = _resolve(grasp, analysis, load, weights)
+    if y0 is None:
+        start, res = feasible_start(cost, w)
+        start_margin = res.s
+    else:
+        start = _check_y0(cost, y0, w)
+        start_margin = float(np.min(-cost.sigma(start, w) / cost.force_scale[:, None])) if cost.n else float("inf")
+    y, V, g, H, it, conv, msg, events = minimize(cost, w, start, method=method, Z=Z, tol=tol, max_iter=max_iter)
+    t = cost.forces(y, w)
+    return ForceSolution(
+        feasible=True,
+        converged=bool(conv),
+        iterations=int(it),
+        grad_norm=float(np.linalg.norm(g)) if g.size else 0.0,
+        V=float(V),
+        y=y,
+        forces=t.reshape(grasp.n, 3),
+        torques=grasp.D.T @ t,
+        margins=cost.sigma(y, w),
+        min_hess_eig=_min_eig(H),
+        message=msg,
+        load=w,
+        method=method,
+        start=np.asarray(start, dtype=float),
+        start_margin=float(start_margin),
+        events=tuple(events),
+    )
+
+
+def robustness(grasp: Grasp, direction, analysis: Analysis | None = None, *, base=None) -> Robustness:
+    """Largest multiple s of the load direction d still resistible, on top of ``base`` (conic solver)."""
+    cost, _ = _resolve(grasp, analysis, None, None)
+    d = np.asarray(direction, dtype=float).reshape(6)
+    b = np.zeros(6) if base is None else np.asarray(base, dtype=float).reshape(6)
+    if not np.any(d):
+        raise InputError("the load direction is zero", field="--max-load")
+    if equilibrium_residual(cost, d) > 1e-9:
+        return Robustness(d, b, 0.0, (), "the direction has a part no contact force can resist (not in R(G))")
+    if np.any(b) and equilibrium_residual(cost, b) > 1e-9:
+        return Robustness(d, b, float("nan"), (), "the base load itself cannot be resisted (not in R(G))")
+    res = max_load_multiple(cost, d, b)
+    if not res.ok:
+        return Robustness(d, b, float("nan"), (), f"no s makes the load resistible ({res.status})")
+    lim = tuple((grasp.contact_names[i], c) for i, c in res.active)
+    return Robustness(d, b, float(res.s), lim, "limited by " + ", ".join(f"{a}.{c}" for a, c in lim[:8]))
