@@ -1,0 +1,166 @@
+"""The optimiser against an independent minimiser (scipy) and an independent conic solver (cvxpy)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize as sp_minimize
+
+from powergrasp.analysis import analyze
+from powergrasp.conic import max_min_margin
+from powergrasp.cost import ForceCost, Weights
+from powergrasp.errors import InfeasibleError, InputError
+from powergrasp.grasp import Grasp
+from powergrasp.optimize import optimize, robustness
+
+from conftest import random_grasp
+
+
+def _rel_eq_residual(grasp, sol):
+    G = grasp.G
+    t = sol.forces.ravel()
+    w = sol.load
+    return np.linalg.norm(G @ t + w) / max(np.linalg.norm(w), np.linalg.norm(G @ np.abs(t)))
+
+
+def _check_optimum(grasp, sol, weights=None):
+    assert sol.feasible and sol.converged, sol.message
+    assert np.all(sol.margins < 0)
+    assert _rel_eq_residual(grasp, sol) < 1e-9
+    cost = ForceCost(grasp, analyze(grasp), weights or Weights())
+    V, g, H = cost.derivatives(sol.y, sol.load)
+    assert V == pytest.approx(sol.V, rel=1e-12)
+    F = grasp.f_max.max()
+    assert np.linalg.norm(g) * F <= 1e-8 * V
+    assert sol.min_hess_eig > 0
+    # independent minimiser from the same start, on V alone (no derivatives of ours)
+    ref = sp_minimize(lambda y: cost.value(y, sol.load), sol.start, method="Nelder-Mead",
+                      options={"xatol": 1e-10, "fatol": 1e-14, "maxiter": 20000, "maxfev": 40000})
+    assert sol.V <= ref.fun * (1 + 1e-9)
+    assert np.allclose(sol.y, ref.x, atol=1e-4 * max(1.0, np.linalg.norm(sol.y)))
+
+
+def test_fig1_optimum(fig1):
+    sol = optimize(fig1)
+    _check_optimum(fig1, sol)
+    assert sol.y.shape == (1,) and sol.torques.shape == (1,)
+    # the palm contacts need |tau| >= 11.6 Nm of squeeze for friction (NOTES.md), so the paper's -7.7371 is out
+    assert abs(sol.torques[0]) > 11.6
+
+
+def test_fig6_optimum_and_symmetry(fig6):
+    sol = optimize(fig6)
+    _check_optimum(fig6, sol)
+    assert sol.y.shape == (4,)
+    # torques of joints 1 and 4 (prismatic, contacts c1/c3 on them only push along x) are zero
+    assert np.all(np.abs(sol.torques[[0, 3]]) < 1e-8)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_random_grasps(seed):
+    rng = np.random.default_rng(1000 + seed)
+    for _ in range(50):
+        g = random_grasp(rng)
+        if analyze(g).h == 0:
+            continue
+        try:
+            sol = optimize(g, weights=Weights(1.0, 2.0, 0.5))
+        except InfeasibleError:
+            continue
+        _check_optimum(g, sol, Weights(1.0, 2.0, 0.5))
+        return
+    pytest.fail("no feasible random grasp generated")
+
+
+def test_gradient_method_reaches_same_optimum(fig6):
+    newton = optimize(fig6)
+    grad = optimize(fig6, method="gradient", max_iter=20000, tol=1e-6)
+    assert grad.converged, grad.message
+    assert grad.V == pytest.approx(newton.V, rel=1e-8)
+    assert np.allclose(grad.y, newton.y, atol=1e-3)
+
+
+def test_not_converged_is_reported(fig6):
+    sol = optimize(fig6, method="gradient", max_iter=3)
+    assert not sol.converged and sol.iterations == 3 and "NOT converged" in sol.message
+
+
+def test_invariant_under_contact_reordering(fig6):
+    sol = optimize(fig6)
+    order = [2, 0, 3, 1]
+    sol_p = optimize(fig6.permuted(order))
+    assert sol_p.V == pytest.approx(sol.V, rel=1e-9)
+    assert np.allclose(sol_p.forces, sol.forces[order], atol=1e-7)
+
+
+def test_unit_scaling(fig6):
+    # lengths in metres instead of centimetres: forces unchanged, torques scale by 0.01 (revolute) or 1 (prismatic)
+    g = fig6
+    s = 0.01
+    gm = Grasp.from_arrays(g.points * s, g.normals, g.D * s, g.K / s, mu=g.mu, f_min=g.f_min, f_max=g.f_max,
+                           load=np.r_[g.load[:3], g.load[3:] * s])
+    a, b = optimize(g), optimize(gm)
+    assert np.allclose(a.forces, b.forces, atol=1e-7)
+    assert b.V == pytest.approx(a.V, rel=1e-9)
+
+
+def test_phase1_against_cvxpy(fig1, fig6):
+    cp = pytest.importorskip("cvxpy")
+    for g in (fig1, fig6):
+        cost = ForceCost(g)
+        w = np.asarray(g.load)
+        res = max_min_margin(cost, w)
+        y, s = cp.Variable(cost.h), cp.Variable()
+        t = cost.forces(np.zeros(cost.h), w) + cost.E @ y
+        cons = []
+        for i in range(g.n):
+            p = t[3 * i : 3 * i + 3]
+            pn = g.normals[i] @ p
+            F = g.f_max[i]
+            cons += [cp.norm(p) - g.f_max[i] + s * F <= 0, g.f_min[i] - pn + s * F <= 0,
+                     cp.norm(p) / np.sqrt(1 + g.mu[i] ** 2) - pn + s * F <= 0]
+        cp.Problem(cp.Maximize(s), cons).solve()
+        assert res.s == pytest.approx(float(s.value), abs=1e-6)
+
+
+def test_infeasible_names_contacts(fig1):
+    # f_max = 5 N: the palm contacts cannot get enough normal force for friction
+    g = Grasp.from_arrays(fig1.points, fig1.normals, fig1.D, fig1.K, mu=0.7, f_min=0.1, f_max=5.0, load=fig1.load,
+                          contact_names=["finger", "palm_low", "palm_high"])
+    with pytest.raises(InfeasibleError) as exc:
+        optimize(g)
+    msg = str(exc.value)
+    assert "palm_low.friction" in msg and "palm_high.friction" in msg
+    assert exc.value.exit_code == 3
+
+
+def test_unresistible_load_direction():
+    # two contacts: no contact force makes a moment about the line through them (rank G = 5)
+    g = Grasp.from_arrays([[0, 0, 0], [1, 0, 0]], [[1, 0, 0], [-1, 0, 0]], np.eye(6), mu=0.7, f_min=0.1, f_max=10.0)
+    a = analyze(g)
+    assert a.rank_G == 5
+    with pytest.raises(InfeasibleError, match="no contact force can resist") as exc:
+        optimize(g, load=[0, 0, 0, 1.0, 0, 0])
+    assert exc.value.exit_code == 3
+    rob = robustness(g, [0, 0, 0, 1.0, 0, 0])
+    assert rob.s_max == 0.0
+
+
+def test_infeasible_user_start_is_reported(fig6):
+    with pytest.raises(InputError, match="not strictly feasible"):
+        optimize(fig6, y0=np.zeros(4))
+    with pytest.raises(InputError, match="h = 4"):
+        optimize(fig6, y0=np.zeros(3))
+    sol = optimize(fig6)
+    again = optimize(fig6, y0=sol.y + 0.1)
+    assert again.converged and again.V == pytest.approx(sol.V, rel=1e-10)
+
+
+def test_max_load_against_bisection(fig6):
+    d = np.asarray(fig6.load)
+    rob = robustness(fig6, d)
+    assert rob.s_max > 1
+    # just below s_max a strictly feasible y exists, just above none does
+    optimize(fig6, load=0.99 * rob.s_max * d)
+    with pytest.raises(InfeasibleError):
+        optimize(fig6, load=1.01 * rob.s_max * d)
