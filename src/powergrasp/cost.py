@@ -95,8 +95,14 @@ class ForceCost:
         self.En = self.E.reshape(n, 3, h)  # E_i blocks
         self.NE = np.einsum("ni,nih->nh", self.normals, self.En)  # n_i^T E_i, (n, h)
         self.EtE = np.einsum("nih,nik->nhk", self.En, self.En).reshape(n, h * h)  # E_i^T E_i
+        self.NENE = np.einsum("nh,nk->nhk", self.NE, self.NE).reshape(n, h * h)  # NE_i NE_i^T
+        # sigma = ca * ||p|| + cg * p.n + cd, rows = the three constraints (3, n)
+        self._ca = np.vstack([np.ones(n), np.zeros(n), self.alpha])
+        self._cg = np.vstack([np.zeros(n), -np.ones(n), -np.ones(n)])
+        self._cd = np.vstack([-self.f_max, self.f_min, np.zeros(n)])
         wj = self.weights.as_array()
         self._w1, self._w2, self._w3 = (float(x) for x in wj)
+        self._wcol = wj[:, None]
         # force scale used to normalise margins (unit-free comparisons)
         self.force_scale = np.where(self.f_max > 0, self.f_max, 1.0)
         self._w_key: bytes | None = None
@@ -138,11 +144,13 @@ class ForceCost:
 
     def value(self, y, w) -> float:
         """V(y; w) [1/force^2]; ``+inf`` unless every sigma < 0."""
-        _, r, pn = self._parts(y, w)
-        s1, s2, s3 = self._sig(r, pn)
-        if s1.max(initial=-1.0) >= 0 or s2.max(initial=-1.0) >= 0 or s3.max(initial=-1.0) >= 0:
+        P = self.particular(w) + (self.E @ y).reshape(self.n, 3)
+        r = np.sqrt((P * P).sum(axis=1))
+        sig = self._ca * r + self._cg * (self._pn0 + self.NE @ y) + self._cd
+        if sig.size and sig.max() >= 0:
             return float("inf")
-        return 0.5 * float(self._w1 * np.sum(1.0 / (s1 * s1)) + self._w2 * np.sum(1.0 / (s2 * s2)) + self._w3 * np.sum(1.0 / (s3 * s3)))
+        q = 1.0 / sig
+        return 0.5 * float((self._wcol * (q * q)).sum())
 
     def values(self, Y, w) -> np.ndarray:
         """V at several points at once: ``Y`` of shape (k, h) -> (k,) (``inf`` where infeasible)."""
@@ -167,29 +175,33 @@ class ForceCost:
         Outside the strictly feasible set returns ``(inf, nan..., nan...)``.
         """
         y = np.asarray(y, dtype=float)
-        P, r, pn = self._parts(y, w)
-        s1, s2, s3 = self._sig(r, pn)
+        P0 = self.particular(w)
+        P = P0 + (self.E @ y).reshape(self.n, 3)
+        r = np.sqrt((P * P).sum(axis=1))
+        pn = self._pn0 + self.NE @ y
+        sig = self._ca * r + self._cg * pn + self._cd  # (3, n): rows max_force, min_normal, friction
         h = self.h
-        if s1.max(initial=-1.0) >= 0 or s2.max(initial=-1.0) >= 0 or s3.max(initial=-1.0) >= 0:
+        if sig.size and sig.max() >= 0:
             return float("inf"), np.full(h, np.nan), np.full((h, h), np.nan)
-        i1, i2, i3 = 1.0 / s1, 1.0 / s2, 1.0 / s3
-        q1, q2, q3 = i1 * i1, i2 * i2, i3 * i3
-        V = 0.5 * float(self._w1 * q1.sum() + self._w2 * q2.sum() + self._w3 * q3.sum())
-        # dV/dsigma = -w/sigma^3 ; d2V/dsigma2 = 3 w / sigma^4
-        c1, c2, c3 = -self._w1 * q1 * i1, -self._w2 * q2 * i2, -self._w3 * q3 * i3
-        d1, d2, d3 = 3.0 * self._w1 * q1 * q1, 3.0 * self._w2 * q2 * q2, 3.0 * self._w3 * q3 * q3
-        U = P / r[:, None]
-        gr = np.einsum("ni,nih->nh", U, self.En)  # d||p_i||/dy, (n, h)
-        NE = self.NE
+        inv = 1.0 / sig
+        q = inv * inv
+        wq = self._wcol * q
+        V = 0.5 * float(wq.sum())
+        c = -wq * inv  # dV/dsigma = -w / sigma^3
+        d = 3.0 * wq * q  # d2V/dsigma2 = 3 w / sigma^4
         a = self.alpha
-        kr = c1 + a * c3  # coefficient of grad ||p_i||
-        grad = gr.T @ kr - NE.T @ (c2 + c3)
-        s3g = a[:, None] * gr - NE  # d sigma_3 / dy
+        gr = np.matmul((P / r[:, None])[:, None, :], self.En)[:, 0, :]  # d||p_i||/dy, (n, h)
+        NE = self.NE
+        kr = c[0] + a * c[2]  # coefficient of d||p_i||/dy in dV/dy
+        grad = kr @ gr - (c[1] + c[2]) @ NE
         kor = kr / r
-        H = (kor @ self.EtE).reshape(h, h)  # sum k_i/r_i E_i^T E_i  (curvature of ||p_i||)
-        H += gr.T @ (gr * (d1 - kor)[:, None])
-        H += NE.T @ (NE * d2[:, None])
-        H += s3g.T @ (s3g * d3[:, None])
+        ad3 = a * d[2]
+        # sum_i k_i/r_i E_i^T E_i + (d2+d3)_i NE_i NE_i^T   (curvature of ||p_i|| and the linear parts)
+        H = (kor @ self.EtE + (d[1] + d[2]) @ self.NENE).reshape(h, h)
+        H += (gr.T * (d[0] - kor + a * ad3)) @ gr
+        X = (gr.T * ad3) @ NE
+        H -= X
+        H -= X.T
         return V, grad, H
 
     def gradient(self, y, w) -> np.ndarray:

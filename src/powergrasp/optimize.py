@@ -202,7 +202,7 @@ def minimize(cost: ForceCost, w, y0, *, method="newton", Z=None, tol=1e-8, max_i
     if cost.h == 0:
         return y, V, g, H, 0, True, "h = 0: no internal force to optimise", ()
     while True:
-        gn = float(np.linalg.norm(g))
+        gn = float(np.sqrt(g @ g))
         if gn * F <= tol * V:
             return y, V, g, H, it, True, f"converged: relative gradient {gn * F / V:.2e} <= {tol:g}", tuple(events)
         if it >= max_iter:
@@ -211,9 +211,10 @@ def minimize(cost: ForceCost, w, y0, *, method="newton", Z=None, tol=1e-8, max_i
             ), tuple(events)
         if method == "newton":
             try:
-                L = np.linalg.cholesky(H)
-                d = -np.linalg.solve(L.T, np.linalg.solve(L, g))
+                d = -np.linalg.solve(H, g)
             except np.linalg.LinAlgError:
+                d = None
+            if d is None or not float(g @ d) < 0:  # H singular or not positive definite
                 d = -g * (F * F / max(V, 1e-300))
                 events.append(f"iteration {it}: Hessian not positive definite, gradient step instead")
             alpha0 = 1.0

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import typer
 
-from . import analyze
+from . import analyze, optimize
 
 
 def register(app: typer.Typer) -> None:
     """Add every subcommand to ``app``."""
     analyze.register(app)
+    optimize.register(app)
