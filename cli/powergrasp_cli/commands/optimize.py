@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import typer
+from rich import box
 from rich.table import Table
 
 from powergrasp.analysis import analyze
@@ -113,7 +114,7 @@ def solution_dict(grasp, a, sol: ForceSolution, rob=None) -> dict:
 
 
 def _num(x: float) -> str:
-    return "0" if abs(x) < 1e-12 else f"{x:.5g}"
+    return "0" if abs(x) < 1e-12 else f"{x:.4g}"
 
 
 def render(grasp, a, sol: ForceSolution, rob=None) -> None:
@@ -122,20 +123,22 @@ def render(grasp, a, sol: ForceSolution, rob=None) -> None:
         f"Grasp: n = {grasp.n} contacts, m = {grasp.m} joints; g = {a.g}, q = {a.q}, h = {a.h} "
         f"(controllable internal forces); load w = {fmt_vec(sol.load)}"
     )
-    t = Table(title="Optimal contact forces p_i (applied by the hand to the object)", title_justify="left")
-    for col in ("contact", "force p_i", "p.n", "|p_t|", "|p|", "s_max", "s_min", "s_fric"):
-        t.add_column(col, justify="left" if col in ("contact", "force") else "right")
+    t = Table(title="Optimal contact forces p_i (applied by the hand to the object)", title_justify="left",
+              box=box.SIMPLE_HEAD)
+    for col in ("contact", "force p_i", "p.n", "|p_t|", "s_max", "s_min", "s_fric"):
+        t.add_column(col, justify="left" if col in ("contact", "force p_i") else "right", no_wrap=True)
     for i, c in enumerate(grasp.contact_names):
         p = sol.forces[i]
         pn = float(p @ grasp.normals[i])
         pt = float(np.linalg.norm(p - pn * grasp.normals[i]))
-        t.add_row(c, fmt_vec(p), _num(pn), _num(pt), _num(np.linalg.norm(p)), *[_num(x) for x in sol.margins[i]])
+        t.add_row(c, fmt_vec(p), _num(pn), _num(pt), *[_num(x) for x in sol.margins[i]])
     out.print(t)
     out.print(
         "  p.n normal part, |p_t| tangential part; sigma values (< 0, force units): s_max = |p| - f_max,"
         " s_min = f_min - p.n, s_fric = |p|/sqrt(1+mu^2) - p.n"
     )
-    tq = Table(title="Joint torques tau = D^T t", title_justify="left")
+    out.print("Joint torques tau = D^T t")
+    tq = Table(box=box.SIMPLE_HEAD)
     tq.add_column("joint")
     tq.add_column("torque", justify="right")
     for j, v in zip(grasp.joint_names, sol.torques):
