@@ -32,7 +32,7 @@ __all__ = ["ContactSpec", "GraspSpec", "read_spec", "parse_spec", "DEFAULTS"]
 DEFAULTS = {"mu": 0.7, "f_min": 0.1, "f_max": 10.0, "stiffness": 1.0}
 """Defaults used when neither ``defaults:`` nor the contact give a value."""
 
-TOP_KEYS = ("configuration", "actuated", "object", "defaults", "contacts", "load")
+TOP_KEYS = ("configuration", "actuated", "object", "defaults", "contacts", "load", "history", "controller")
 CONTACT_KEYS = ("name", "link", "point", "normal", "frame", "mu", "f_min", "f_max", "stiffness")
 DEFAULT_KEYS = ("mu", "f_min", "f_max", "stiffness")
 OBJECT_KEYS = ("origin",)

@@ -1,0 +1,367 @@
+"""The grasp-force controller of Section 5, run quasi-statically in discrete time.
+
+Control law (eq. 29): ``tau = -D^T G_K^R w_c + D^T E y`` with, per time step dt,
+
+* gradient law (eq. 31): ``y+ = y - dt zeta Z dV/dy``;
+* Newton law (eq. 34): ``y+ = y - dt zeta (d2V/dy2)^-1 dV/dy``.
+
+A step that would make V grow, or leave the strictly feasible set (V = +inf),
+is halved until it does not (the paper's "reduce zeta"); the log says so.
+
+Two implementations of the disturbance compensation (paper, figs. 2 and 3):
+
+* ``servo`` (hybrid): the joint position servos produce the particular solution
+  ``-G_K^R w_d`` by themselves, instantly: the contact forces are
+  ``t = -G_K^R w_d + E y`` and the controller only adds ``D^T E y``.
+* ``measured``: the load is measured (wrist sensor) and reaches the controller
+  after ``delay`` seconds: ``w_c(t) = w_d(t - delay)`` is used in the feed-forward
+  and in V. The hand is then modelled as an elastic structure under torque
+  control: the contact forces are ``t = K M x`` with ``M = [D, G^T]`` and
+  ``M^T K M x = [tau; -w_d]`` (joint and object equilibrium), which equals
+  ``-G_K^R w_d + E y`` when ``w_c = w_d`` and otherwise shows what the delayed
+  compensation does to the margins.
+
+When the current y is infeasible for a new load, y is re-planned by phase 1 (the
+planner of the paper) if the load is resistible; if it is not, the run stops
+with a report naming the constraints that cannot be met.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from .analysis import Analysis, analyze
+from .conic import equilibrium_residual, max_min_margin
+from .cost import CONSTRAINTS, ForceCost
+from .errors import InfeasibleError, InputError
+from .grasp import Grasp
+from .optimize import describe_constraints
+from .scenario import Controller, LoadHistory
+
+__all__ = ["History", "simulate", "TorquePlant"]
+
+
+@dataclass(frozen=True)
+class History:
+    """A simulated run; row k is time ``times[k]``.
+
+    Attributes:
+        times: (T,) [s].
+        loads: True load w_d(t), (T, 6).
+        y: Controller state, (T, h) [force].
+        torques: Commanded joint torques (incl. compensation), (T, m).
+        forces: Contact forces actually applied, (T, n, 3) [force].
+        V: Cost of the actual forces, (T,) (inf when a constraint is violated).
+        margins: sigma of the actual forces, (T, n, 3) [force].
+        events: Log: step reductions, re-plans, constraint violations, stop.
+        stopped: The run stopped early (an unresistible load).
+        message: One-line summary.
+        measured_loads: Load seen by the controller, (T, 6).
+        controller: The settings used.
+        contact_names, joint_names: Labels.
+    """
+
+    times: np.ndarray
+    loads: np.ndarray
+    y: np.ndarray
+    torques: np.ndarray
+    forces: np.ndarray
+    V: np.ndarray
+    margins: np.ndarray
+    events: tuple[str, ...]
+    stopped: bool = False
+    message: str = ""
+    measured_loads: np.ndarray | None = None
+    controller: Controller | None = None
+    contact_names: tuple[str, ...] = ()
+    joint_names: tuple[str, ...] = ()
+
+    @property
+    def min_margin(self) -> np.ndarray:
+        """Smallest margin ``min_ij -sigma_ij`` at each time (T,) [force] (negative: a constraint is violated)."""
+        return -self.margins.reshape(len(self.times), -1).max(axis=1)
+
+    def to_dict(self) -> dict:
+        """Plain-JSON form (arrays as nested lists)."""
+        return {
+            "times": self.times,
+            "loads": self.loads,
+            "measured_loads": self.measured_loads,
+            "y": self.y,
+            "torques": {j: self.torques[:, k] for k, j in enumerate(self.joint_names)},
+            "forces": {c: self.forces[:, i] for i, c in enumerate(self.contact_names)},
+            "V": self.V,
+            "min_margin": self.min_margin,
+            "margins": {
+                c: {k: self.margins[:, i, j] for j, k in enumerate(CONSTRAINTS)} for i, c in enumerate(self.contact_names)
+            },
+            "events": list(self.events),
+            "stopped": self.stopped,
+            "message": self.message,
+            "final": {
+                "time": float(self.times[-1]),
+                "y": self.y[-1],
+                "torques": {j: float(self.torques[-1, k]) for k, j in enumerate(self.joint_names)},
+                "V": float(self.V[-1]),
+                "min_margin": float(self.min_margin[-1]),
+            },
+            "worst_min_margin": float(self.min_margin.min()),
+        }
+
+
+class TorquePlant:
+    """Contact forces of a torque-controlled elastic hand: ``t = K M x``, ``M^T K M x = [tau; -w]``, ``M = [D, G^T]``."""
+
+    def __init__(self, grasp: Grasp, analysis: Analysis):
+        K = grasp.K
+        self.M = np.hstack([grasp.D, analysis.G.T])
+        # unit-free pseudo-inverse: scale columns
+        KM = K @ self.M
+        self.KM = KM
+        self.pinv = np.linalg.pinv(self.M.T @ KM, rcond=1e-12)
+        self.m = grasp.m
+
+    def forces(self, tau, w) -> np.ndarray:
+        """Contact forces (3n,) under joint torques tau (m,) and load w (6,)."""
+        b = np.concatenate([np.asarray(tau, dtype=float), -np.asarray(w, dtype=float)])
+        return self.KM @ (self.pinv @ b)
+
+
+def _sigma_of_forces(cost: ForceCost, t: np.ndarray) -> np.ndarray:
+    P = t.reshape(cost.n, 3)
+    r = np.linalg.norm(P, axis=1)
+    pn = np.einsum("ni,ni->n", P, cost.normals)
+    return np.stack([r - cost.f_max, cost.f_min - pn, cost.alpha * r - pn], axis=1)
+
+
+def _value_of_sigma(cost: ForceCost, sig: np.ndarray) -> float:
+    if sig.size and sig.max() >= 0:
+        return float("inf")
+    return 0.5 * float(np.sum(cost._wcol.T / sig**2))
+
+
+def _violated(cost: ForceCost, sig) -> str:
+    bad = np.argwhere(sig >= 0)
+    return describe_constraints(cost.grasp, [(int(i), CONSTRAINTS[int(j)]) for i, j in bad[:8]])
+
+
+class _Log:
+    """Event log that merges runs of the same repeated event."""
+
+    def __init__(self):
+        self.items: list[list] = []  # [kind, first_t, last_t, count, text]
+
+    def add(self, kind: str, t: float, text: str, merge: bool = False):
+        if merge and self.items and self.items[-1][0] == kind:
+            it = self.items[-1]
+            it[2], it[3] = t, it[3] + 1
+            return
+        self.items.append([kind, t, t, 1, text])
+
+    def lines(self) -> tuple[str, ...]:
+        out = []
+        for kind, t0, t1, k, text in self.items:
+            if k == 1:
+                out.append(f"t = {t0:.4g} s: {text}")
+            else:
+                out.append(f"t = {t0:.4g} .. {t1:.4g} s ({k} steps): {text}")
+        return tuple(out)
+
+
+def simulate(
+    grasp: Grasp,
+    analysis: Analysis | None = None,
+    *,
+    history: LoadHistory | None = None,
+    controller: Controller | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> History:
+    """Simulate the controller of Section 5 under the load history.
+
+    Args:
+        grasp: The grasp.
+        analysis: Its analysis (computed when ``None``).
+        history: Load history w_d(t); default: the grasp's constant load.
+        controller: Settings; default :class:`Controller`.
+        progress: Called as ``progress(k, steps)`` after each step.
+
+    Raises:
+        InfeasibleError: The load at t = 0 cannot be resisted.
+        InputError: ``controller.y0`` has the wrong length or is not strictly feasible.
+    """
+    if analysis is None:
+        analysis = analyze(grasp)
+    ctrl = controller or Controller()
+    hist = history or LoadHistory.constant(grasp.load)
+    cost = ForceCost(grasp, analysis, ctrl.weights)
+    h, n, m = cost.h, grasp.n, grasp.m
+    Z = ctrl.metric(h)
+    if Z.shape != (h, h):
+        raise InputError(f"must be (h, h) = ({h}, {h}), got {Z.shape}", field="controller.Z")
+    measured = ctrl.compensation == "measured"
+    plant = TorquePlant(grasp, analysis) if measured else None
+    DtE = grasp.D.T @ cost.E
+    DtG = grasp.D.T @ cost.G_KR
+    src = grasp.meta.get("contacts") if grasp.meta else None
+    F = float(cost.force_scale.max()) if n else 1.0
+
+    def w_true(t):
+        return hist.wrench(t)
+
+    def w_ctrl(t):
+        return hist.wrench(t - ctrl.delay) if measured else hist.wrench(t)
+
+    def phase1(w):
+        """(y, None) if strictly feasible y exists for w, else (None, reason)."""
+        if equilibrium_residual(cost, w) > 1e-9:
+            return None, f"the load {np.round(w, 6).tolist()} has a part no contact force can resist"
+        res = max_min_margin(cost, w)
+        if res.ok and res.s > 1e-9 and np.all(cost.sigma(res.y, w) < 0):
+            return res.y, None
+        names = describe_constraints(grasp, res.active[:8]) or "(none identified)"
+        return None, (
+            f"the load {np.round(w, 6).tolist()} cannot be resisted: {names} cannot be met together "
+            f"(best smallest margin {res.s:.4g} x f_max)"
+        )
+
+    log = _Log()
+    steps = ctrl.steps
+    dt = ctrl.dt
+    t0 = 0.0
+    wc0 = w_ctrl(t0)
+    if ctrl.y0 is None:
+        y, why = phase1(wc0)
+        if y is None:
+            raise InfeasibleError(why + " at t = 0", file=src, field="load")
+        log.add("start", t0, "y0 = phase-1 point (largest smallest margin)")
+    else:
+        y = np.asarray(ctrl.y0, dtype=float).ravel()
+        if y.shape != (h,):
+            raise InputError(f"must have h = {h} components, got {y.size}", file=src, field="controller.y0")
+        sig = cost.sigma(y, wc0)
+        if np.any(sig >= 0):
+            raise InputError(
+                f"y0 is not strictly feasible at t = 0: {_violated(cost, sig)}",
+                file=src,
+                field="controller.y0",
+                hint="use y0: auto, or a y with every constraint satisfied",
+            )
+
+    T = steps + 1
+    times = np.zeros(T)
+    loads = np.zeros((T, 6))
+    mloads = np.zeros((T, 6))
+    Ys = np.zeros((T, h))
+    taus = np.zeros((T, m))
+    forces = np.zeros((T, n, 3))
+    Vs = np.zeros(T)
+    margins = np.zeros((T, n, 3))
+    stopped = False
+    message = ""
+    violated_now = False
+    k_last = 0
+
+    def record(k, t, y, wt, wc):
+        nonlocal violated_now
+        tau = DtE @ y - DtG @ wc
+        if measured:
+            tt = plant.forces(tau, wt)
+        else:
+            tt = cost.forces(y, wt)
+        sig = _sigma_of_forces(cost, tt)
+        times[k], loads[k], mloads[k], Ys[k], taus[k] = t, wt, wc, y, tau
+        forces[k] = tt.reshape(n, 3)
+        margins[k] = sig
+        Vs[k] = _value_of_sigma(cost, sig)
+        bad = bool(np.any(sig >= 0))
+        if bad and not violated_now:
+            log.add("violate", t, f"the actual contact forces violate {_violated(cost, sig)}"
+                    + (" (the measured load is late)" if measured else ""))
+        elif not bad and violated_now:
+            log.add("recover", t, "the actual contact forces are feasible again")
+        violated_now = bad
+
+    record(0, t0, y, w_true(t0), wc0)
+    for k in range(1, T):
+        t_prev, t = (k - 1) * dt, k * dt
+        wc = w_ctrl(t_prev)
+        # controller update at t_prev with the load it knows
+        V, g, H = cost.derivatives(y, wc)
+        at_rest = np.isfinite(V) and float(np.sqrt(g @ g)) * F <= 1e-12 * V  # stationary to round-off
+        if np.isfinite(V) and h and not at_rest:
+            if ctrl.method == "newton":
+                try:
+                    d = -np.linalg.solve(H, g)
+                except np.linalg.LinAlgError:
+                    d = None
+                if d is None or not float(g @ d) < 0:
+                    d = -(Z @ g)
+                    log.add("hess", t_prev, "Hessian not positive definite: gradient step", merge=True)
+            else:
+                d = -(Z @ g)
+            step = dt * ctrl.zeta * d
+            frac = 1.0
+            reason = ""
+            for _ in range(ctrl.max_reductions + 1):
+                Vn = cost.value(y + frac * step, wc)
+                if Vn <= V:
+                    break
+                reason = reason or ("the step would leave the feasible set" if not np.isfinite(Vn) else "V would grow")
+                frac *= 0.5
+            else:
+                frac = 0.0
+            if frac < 1.0:
+                log.add(
+                    "reduce", t_prev,
+                    f"step reduced ({reason})" if frac > 0 else f"step rejected ({reason}); y kept",
+                    merge=True,
+                )
+            y = y + frac * step
+        # time advances: new load
+        wt, wc_new = w_true(t), w_ctrl(t)
+        if not np.isfinite(cost.value(y, wc_new)):
+            y_new, why = phase1(wc_new)
+            if y_new is None:
+                stopped = True
+                message = f"stopped at t = {t:.4g} s: {why}"
+                log.add("stop", t, why + "; simulation stopped")
+                break
+            sig = cost.sigma(y, wc_new)
+            log.add("replan", t, f"the new load makes y infeasible ({_violated(cost, sig)}): y re-planned by phase 1")
+            y = y_new
+        if measured:
+            # the true load must stay resistible, whatever the controller believes
+            if not np.isfinite(cost.value(y, wt)):
+                y_chk, why = phase1(wt)
+                if y_chk is None:
+                    stopped = True
+                    message = f"stopped at t = {t:.4g} s: {why}"
+                    log.add("stop", t, why + "; simulation stopped")
+                    break
+        record(k, t, y, wt, wc_new)
+        k_last = k
+        if progress is not None:
+            progress(k, steps)
+    K = k_last + 1
+    if not message:
+        wm = float(-margins[:K].reshape(K, -1).max(axis=1).min())
+        message = f"ran {K - 1} steps to t = {times[K - 1]:.4g} s; smallest margin over the run {wm:.4g}"
+    return History(
+        times=times[:K],
+        loads=loads[:K],
+        y=Ys[:K],
+        torques=taus[:K],
+        forces=forces[:K],
+        V=Vs[:K],
+        margins=margins[:K],
+        events=log.lines(),
+        stopped=stopped,
+        message=message,
+        measured_loads=mloads[:K],
+        controller=ctrl,
+        contact_names=grasp.contact_names,
+        joint_names=grasp.joint_names,
+    )
