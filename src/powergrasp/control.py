@@ -41,7 +41,10 @@ from .grasp import Grasp
 from .optimize import describe_constraints
 from .scenario import Controller, LoadHistory
 
-__all__ = ["History", "simulate", "TorquePlant"]
+__all__ = ["History", "simulate", "TorquePlant", "V_ROUNDOFF"]
+
+V_ROUNDOFF = 4e-15
+"""Relative round-off allowed when checking that a step does not make V grow (about 18 ulp)."""
 
 
 @dataclass(frozen=True)
@@ -307,13 +310,17 @@ def simulate(
             reason = ""
             for _ in range(ctrl.max_reductions + 1):
                 Vn = cost.value(y + frac * step, wc)
-                if Vn <= V:
+                if Vn <= V * (1.0 + V_ROUNDOFF):  # V does not grow (beyond the round-off of its evaluation)
+                    break
+                if frac == 1.0 and abs(float(g @ step)) <= 1e-12 * V:
+                    # the predicted decrease is below what V resolves: at rest (y kept, nothing to log)
+                    frac, reason = 0.0, "rest"
                     break
                 reason = reason or ("the step would leave the feasible set" if not np.isfinite(Vn) else "V would grow")
                 frac *= 0.5
             else:
                 frac = 0.0
-            if frac < 1.0:
+            if frac < 1.0 and reason != "rest":
                 log.add(
                     "reduce", t_prev,
                     f"step reduced ({reason})" if frac > 0 else f"step rejected ({reason}); y kept",

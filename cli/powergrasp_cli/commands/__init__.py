@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import typer
 
-from . import analyze, optimize
+from . import analyze, optimize, simulate
 
 
 def register(app: typer.Typer) -> None:
     """Add every subcommand to ``app``."""
     analyze.register(app)
     optimize.register(app)
+    simulate.register(app)

@@ -1,0 +1,255 @@
+"""``powergrasp simulate``: the grasp-force controller of Section 5 under a load history (figs. 4, 5, 7)."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import sys
+from pathlib import Path
+from typing import List, Optional
+
+import numpy as np
+import typer
+
+from powergrasp.analysis import analyze
+from powergrasp.control import History, simulate
+from powergrasp.cost import CONSTRAINTS
+from powergrasp.errors import InfeasibleError, InputError
+from powergrasp.optimize import optimize
+from powergrasp.scenario import COMPENSATIONS, METHODS, scenario_from_spec
+
+from ..common import err, fmt_vec, load, out, print_json
+from ._args import parse_vector, parse_weights
+
+
+def register(app: typer.Typer) -> None:
+    app.command("simulate")(simulate_cmd)
+
+
+def simulate_cmd(
+    hand: str = typer.Argument(..., help="URDF file of the hand."),
+    contacts: str = typer.Argument(..., help="Contacts YAML file (load, history:, controller:)."),
+    json_out: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
+    csv_file: str = typer.Option(None, "--csv", help="Write the histories to this CSV file."),
+    plot_file: str = typer.Option(None, "--plot", help="Write plots (torques, y, V, smallest margin) to this PNG."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Allow --csv/--plot to replace existing files."),
+    method: str = typer.Option(None, "--method", help="newton or gradient (overrides controller.method)."),
+    zeta: float = typer.Option(None, "--zeta", help="Gain zeta [1/s] (overrides controller.zeta)."),
+    dt: float = typer.Option(None, "--dt", help="Time step [s]."),
+    duration: float = typer.Option(None, "--duration", help="Simulated time [s]."),
+    y0: Optional[List[str]] = typer.Option(
+        None, "--y0", help="Start y0 (h comma-separated values, or 'auto'); repeat for several runs in one plot."
+    ),
+    compensation: str = typer.Option(None, "--compensation", help="servo (hybrid, fig. 3) or measured (fig. 2)."),
+    delay: float = typer.Option(None, "--delay", help="Sensor delay of the measured load [s] (implies measured)."),
+    weights: str = typer.Option(None, "--weights", help="Weights of max_force,min_normal,friction."),
+) -> None:
+    """Simulate the grasp-force controller (quasi-static, discrete time) under the file's load history."""
+    for name, path in (("--csv", csv_file), ("--plot", plot_file)):
+        if path is not None:
+            p = Path(path)
+            if p.exists() and not overwrite:
+                raise InputError("file exists; refusing to overwrite it", file=path, field=name, hint="pass --overwrite")
+            if p.parent and not p.parent.exists():
+                raise InputError("folder does not exist", file=path, field=name)
+    if plot_file is not None and not plot_file.lower().endswith(".png"):
+        raise InputError("must be a .png file", file=plot_file, field="--plot")
+    loaded = load(hand, contacts)
+    grasp = loaded.grasp
+    a = analyze(grasp)
+    hist, ctrl = scenario_from_spec(loaded.spec, a.h)
+    changes: dict = {}
+    if method is not None:
+        if method not in METHODS:
+            raise InputError(f"must be newton or gradient, got {method!r}", field="--method")
+        changes["method"] = method
+    for name, val in (("zeta", zeta), ("dt", dt), ("duration", duration)):
+        if val is not None:
+            if not val > 0:
+                raise InputError(f"must be > 0, got {val:g}", field=f"--{name}")
+            changes[name] = val
+    if compensation is not None:
+        if compensation not in COMPENSATIONS:
+            raise InputError(f"must be servo or measured, got {compensation!r}", field="--compensation")
+        changes["compensation"] = compensation
+    if delay is not None:
+        if not delay >= 0:
+            raise InputError(f"must be >= 0, got {delay:g}", field="--delay")
+        changes["delay"] = delay
+        if compensation is None:
+            changes["compensation"] = "measured"
+    if changes.get("compensation") == "servo" and (changes.get("delay") or 0) > 0:
+        raise InputError("a sensor delay needs --compensation measured", field="--delay")
+    if weights is not None:
+        changes["weights"] = parse_weights(weights)
+    ctrl = dataclasses.replace(ctrl, **changes)
+    if ctrl.compensation == "servo" and ctrl.delay > 0:
+        ctrl = dataclasses.replace(ctrl, delay=0.0)
+    if ctrl.dt > ctrl.duration:
+        raise InputError("the time step exceeds the duration", field="--dt")
+    starts = [ctrl.y0] if not y0 else [None if s.strip() == "auto" else np.array(parse_vector(s, "--y0", a.h)) for s in y0]
+
+    runs: list[History] = []
+    for s in starts:
+        c = dataclasses.replace(ctrl, y0=s)
+        try:
+            runs.append(_run(grasp, a, hist, c))
+        except InputError as exc:
+            if exc.field == "controller.y0" and y0:
+                raise InputError(exc.message, field="--y0", hint=exc.hint) from None
+            raise
+    # what the delay does: the same run with servo compensation (no delay)
+    reference = None
+    if ctrl.compensation == "measured" and ctrl.delay > 0:
+        reference = _run(grasp, a, hist, dataclasses.replace(ctrl, compensation="servo", delay=0.0, y0=starts[0]))
+    final_w = runs[0].loads[-1]
+    try:
+        opt = optimize(grasp, a, load=final_w, weights=ctrl.weights)
+    except InfeasibleError:
+        opt = None
+
+    if csv_file is not None:
+        write_csv(csv_file, runs, grasp)
+    if plot_file is not None:
+        write_plot(plot_file, runs, grasp, opt, reference)
+    if json_out:
+        print_json(to_json(runs, a, opt, reference))
+    else:
+        render(runs, grasp, a, opt, reference)
+    if csv_file is not None:
+        err.print(f"powergrasp: wrote {csv_file}")
+    if plot_file is not None:
+        err.print(f"powergrasp: wrote {plot_file}")
+
+
+def _run(grasp, a, hist, ctrl) -> History:
+    if not sys.stderr.isatty():
+        return simulate(grasp, a, history=hist, controller=ctrl)
+    from rich.progress import Progress
+
+    with Progress(console=err, transient=True) as bar:
+        task = bar.add_task("simulating", total=ctrl.steps)
+        return simulate(grasp, a, history=hist, controller=ctrl, progress=lambda k, n: bar.update(task, completed=k))
+
+
+def _summary(h: History) -> dict:
+    d = h.to_dict()
+    return d
+
+
+def to_json(runs, a, opt, reference) -> dict:
+    """JSON: the run (or ``runs``), the optimum for the final load, the delay comparison."""
+    out_d: dict = {"g": a.g, "q": a.q, "h": a.h}
+    ctrl = runs[0].controller
+    out_d["controller"] = {
+        "method": ctrl.method, "zeta": ctrl.zeta, "dt": ctrl.dt, "duration": ctrl.duration,
+        "compensation": ctrl.compensation, "delay": ctrl.delay,
+    }
+    dicts = []
+    for h in runs:
+        d = h.to_dict()
+        d["y0"] = h.y[0]
+        dicts.append(d)
+    if len(dicts) == 1:
+        out_d.update(dicts[0])
+    else:
+        out_d["runs"] = dicts
+    if opt is not None:
+        out_d["optimum_final_load"] = {"y": opt.y, "V": opt.V, "torques": dict(zip(opt_names(runs), opt.torques))}
+    if reference is not None:
+        out_d["delay_effect"] = {
+            "delay": ctrl.delay,
+            "worst_min_margin_measured": float(runs[0].min_margin.min()),
+            "worst_min_margin_servo": float(reference.min_margin.min()),
+        }
+    return out_d
+
+
+def opt_names(runs):
+    return list(runs[0].joint_names)
+
+
+def render(runs, grasp, a, opt, reference) -> None:
+    ctrl = runs[0].controller
+    out.print(
+        f"Controller: {ctrl.method} law, zeta = {ctrl.zeta:g} 1/s, dt = {ctrl.dt:g} s, duration = {ctrl.duration:g} s, "
+        f"{ctrl.compensation} compensation" + (f", sensor delay {ctrl.delay:g} s" if ctrl.compensation == "measured" else "")
+    )
+    out.print(f"Grasp: h = {a.h} controllable internal forces; joints {', '.join(grasp.joint_names)}")
+    for r, h in enumerate(runs):
+        lab = f"Run {r + 1}: " if len(runs) > 1 else ""
+        out.print(f"{lab}y0 = {fmt_vec(h.y[0], 6)}; {h.message}")
+        out.print(f"  final y = {fmt_vec(h.y[-1], 6)}  V = {h.V[-1]:.8g}  smallest margin {h.min_margin[-1]:.5g}")
+        out.print("  final torques: " + ", ".join(f"{j} = {v:.5g}" for j, v in zip(h.joint_names, h.torques[-1])))
+        for e in h.events:
+            out.print(f"  event: {e}")
+    if opt is not None:
+        out.print(
+            f"Optimum for the final load (powergrasp optimize): y = {fmt_vec(opt.y, 6)}, V = {opt.V:.8g}; "
+            f"|y_final - y*| = {np.linalg.norm(runs[0].y[-1] - opt.y):.3e}"
+        )
+    if reference is not None:
+        out.print(
+            f"Sensor delay {ctrl.delay:g} s: worst smallest margin {runs[0].min_margin.min():.5g} "
+            f"(servo compensation, no delay: {reference.min_margin.min():.5g})"
+        )
+
+
+def write_csv(path: str, runs, grasp) -> None:
+    """One row per time step (and run): time, load, y, torques, V, smallest margin, every sigma."""
+    h = runs[0].y.shape[1]
+    header = ["run", "time"] + [f"w_{c}" for c in ("fx", "fy", "fz", "mx", "my", "mz")]
+    header += [f"y{k + 1}" for k in range(h)] + [f"tau_{j}" for j in grasp.joint_names] + ["V", "min_margin"]
+    header += [f"sigma_{c}_{k}" for c in grasp.contact_names for k in CONSTRAINTS]
+    with open(path, "x" if not Path(path).exists() else "w", newline="") as fh:
+        wr = csv.writer(fh)
+        wr.writerow(header)
+        for r, H in enumerate(runs):
+            mm = H.min_margin
+            for k in range(len(H.times)):
+                row = [r + 1, f"{H.times[k]:.10g}"] + [f"{x:.12g}" for x in H.loads[k]]
+                row += [f"{x:.12g}" for x in H.y[k]] + [f"{x:.12g}" for x in H.torques[k]]
+                row += [f"{H.V[k]:.12g}" if np.isfinite(H.V[k]) else "inf", f"{mm[k]:.12g}"]
+                row += [f"{x:.12g}" for x in H.margins[k].ravel()]
+                wr.writerow(row)
+
+
+def write_plot(path: str, runs, grasp, opt, reference) -> None:
+    """Figs. 4, 5, 7 of the paper: torque histories; plus y, V and the smallest margin."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
+    ax_t, ax_y, ax_v, ax_m = axes.ravel()
+    styles = ["-", "--", ":", "-."]
+    for r, H in enumerate(runs):
+        ls = styles[r % len(styles)]
+        lab = f" (run {r + 1})" if len(runs) > 1 else ""
+        for k, j in enumerate(H.joint_names):
+            ax_t.plot(H.times, H.torques[:, k], ls, label=f"{j}{lab}")
+        for k in range(H.y.shape[1]):
+            ax_y.plot(H.times, H.y[:, k], ls, label=f"y{k + 1}{lab}")
+        V = np.where(np.isfinite(H.V), H.V, np.nan)
+        ax_v.semilogy(H.times, V, ls, label=f"V{lab}")
+        ax_m.plot(H.times, H.min_margin, ls, label=f"smallest margin{lab}")
+    if reference is not None:
+        ax_m.plot(reference.times, reference.min_margin, "k:", label="servo, no delay")
+    if opt is not None:
+        for v in opt.torques:
+            ax_t.axhline(v, color="0.6", lw=0.8, ls=":")
+    ax_m.axhline(0, color="r", lw=0.8)
+    ctrl = runs[0].controller
+    ax_t.set_title(f"joint torques ({ctrl.method} law, zeta = {ctrl.zeta:g})")
+    ax_y.set_title("grasp variables y")
+    ax_v.set_title("cost V")
+    ax_m.set_title("smallest margin min(-sigma) [force]")
+    for ax in axes.ravel():
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    for ax in axes[1]:
+        ax.set_xlabel("time [s]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
