@@ -126,11 +126,23 @@ class TorquePlant:
         self.KM = KM
         self.pinv = np.linalg.pinv(self.M.T @ KM, rcond=1e-12)
         self.m = grasp.m
+        self.G = analysis.G
+        self.G_KR = analysis.G_KR
 
     def forces(self, tau, w) -> np.ndarray:
-        """Contact forces (3n,) under joint torques tau (m,) and load w (6,)."""
-        b = np.concatenate([np.asarray(tau, dtype=float), -np.asarray(w, dtype=float)])
-        return self.KM @ (self.pinv @ b)
+        """Contact forces (3n,) under joint torques tau (m,) and load w (6,).
+
+        Where joint motions equal rigid motions of the object (dependent columns
+        of M), part of a torque error has no static equilibrium (hand and object
+        would move together); that part is dropped (least squares) and the object
+        equilibrium ``G t + w = 0`` is restored by the elastic response
+        ``-G_K^R r`` to the residual wrench r.
+        """
+        w = np.asarray(w, dtype=float)
+        b = np.concatenate([np.asarray(tau, dtype=float), -w])
+        t = self.KM @ (self.pinv @ b)
+        r = self.G @ t + w
+        return t - self.G_KR @ r
 
 
 def _sigma_of_forces(cost: ForceCost, t: np.ndarray) -> np.ndarray:
