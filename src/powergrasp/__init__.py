@@ -6,16 +6,31 @@ cannot, the optimal grasp forces and the grasp-force controller.
 """
 
 from .analysis import DEFAULT_TOL, Analysis, ContactShare, analyze, stiffness_right_inverse
+from .control import History, simulate
+from .cost import ForceCost, Weights
 from .errors import InfeasibleError, InputError, PowerGraspError
 from .grasp import Grasp, grasp_matrix, wrench_from_force
 from .hand import Hand
 from .loading import LoadedGrasp, build_grasp, load_grasp
+from .optimize import ForceSolution, Robustness, optimize, robustness
+from .scenario import Controller, LoadEvent, LoadHistory
 from .spec import GraspSpec, parse_spec, read_spec
 
 __version__ = "0.1.0"
 
 __all__ = [
     "Analysis",
+    "Controller",
+    "ForceCost",
+    "ForceSolution",
+    "History",
+    "LoadEvent",
+    "LoadHistory",
+    "Robustness",
+    "Weights",
+    "optimize",
+    "robustness",
+    "simulate",
     "ContactShare",
     "DEFAULT_TOL",
     "Grasp",
