@@ -105,3 +105,16 @@ def test_simulate_two_starts_and_delay(capsys):
 def test_simulate_bad_y0_exit_2(capsys):
     code, _, err = run(capsys, "simulate", *FIG1, "--y0=-30")
     assert code == 2 and "--y0" in err and "not strictly feasible" in err
+
+
+def test_simulate_unresistible_history_exit_3(capsys, tmp_path):
+    text = (ROOT / "contacts" / "fig6.yaml").read_text() + (
+        "history:\n  - {kind: ramp, start: 0.1, end: 0.5, force: [0, 0, 60], at: [1, 1.5, 1]}\n"
+        "controller: {duration: 0.6}\n"
+    )
+    f = tmp_path / "ramp.yaml"
+    f.write_text(text)
+    code, out, err = run(capsys, "simulate", FIG6[0], str(f), "--json")
+    assert code == 3 and "cannot be resisted" in err and "Traceback" not in err
+    d = json.loads(out)
+    assert d["stopped"] and "null" not in out.replace("\"measured_loads\": null", "")

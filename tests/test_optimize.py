@@ -164,3 +164,36 @@ def test_max_load_against_bisection(fig6):
     optimize(fig6, load=0.99 * rob.s_max * d)
     with pytest.raises(InfeasibleError):
         optimize(fig6, load=1.01 * rob.s_max * d)
+
+
+def test_h_zero_path():
+    # three palm contacts (D = 0): nothing to optimise, the particular solution is the answer.
+    # (analyze() currently reports h = 1 here from a round-off-level A B1, see E_agrees = False; the
+    # analysis is forced to h = 0 to exercise the optimiser's h = 0 path.)
+    import dataclasses
+
+    P = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0.0]])
+    N = np.array([[0, 0, 1.0]] * 3)
+    g = Grasp.from_arrays(P, N, np.zeros((9, 1)), load=[0, 0, -3, -1, 1, 0])
+    a = dataclasses.replace(analyze(g), E=np.zeros((9, 0)), h=0)
+    sol = optimize(g, a)
+    assert sol.converged and sol.iterations == 0 and sol.y.shape == (0,)
+    assert np.allclose(sol.forces[:, 2], 1.0) and np.all(sol.margins < 0)
+
+
+def test_rigid_motion_invariance(fig6):
+    from scipy.spatial.transform import Rotation
+
+    R = Rotation.from_rotvec([0.3, -0.5, 0.9]).as_matrix()
+    p = np.array([1.0, -2.0, 0.5])
+    g = fig6
+    Rb = np.kron(np.eye(g.n), R)
+    w = np.asarray(g.load)
+    # wrench about the moved origin (the origin moves with the scene)
+    wm = np.r_[R @ w[:3], R @ w[3:]]
+    gm = Grasp.from_arrays(g.points @ R.T + p, g.normals @ R.T, Rb @ g.D, Rb @ g.K @ Rb.T, mu=g.mu, f_min=g.f_min,
+                           f_max=g.f_max, origin=R @ g.origin + p, load=wm)
+    a, b = optimize(g), optimize(gm)
+    assert b.V == pytest.approx(a.V, rel=1e-9)
+    assert np.allclose(b.forces, a.forces @ R.T, atol=1e-7)
+    assert np.allclose(b.torques, a.torques, atol=1e-7)

@@ -283,6 +283,11 @@ def optimize(
         start = _check_y0(cost, y0, w)
         start_margin = float(np.min(-cost.sigma(start, w) / cost.force_scale[:, None])) if cost.n else float("inf")
     y, V, g, H, it, conv, msg, events = minimize(cost, w, start, method=method, Z=Z, tol=tol, max_iter=max_iter)
+    if not cost.analysis.E_agrees:
+        events = events + (
+            f"warning: the analysis' two constructions of E disagree (h = {cost.h}, "
+            f"E_check has {cost.analysis.E_check.shape[1]} columns); the optimum is over R(E)",
+        )
     t = cost.forces(y, w)
     return ForceSolution(
         feasible=True,

@@ -120,6 +120,9 @@ def simulate_cmd(
         err.print(f"powergrasp: wrote {csv_file}")
     if plot_file is not None:
         err.print(f"powergrasp: wrote {plot_file}")
+    stopped = [h for h in runs if h.stopped]
+    if stopped:  # the histories up to the stop were written; the exit code says the load became unresistible
+        raise InfeasibleError(stopped[0].message, file=contacts, field="history")
 
 
 def _run(grasp, a, hist, ctrl) -> History:
