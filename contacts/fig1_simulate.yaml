@@ -28,7 +28,7 @@ history:         # 1 N more along +x at the same point from t = 0.6 s (total 5 N
   - {kind: step, time: 0.6, force: [1, 0, 0], at: [0, 1, 2]}
 controller:
   method: gradient   # eq. (31); Z = 1
-  zeta: 0.3          # [1/s]; the Hessian of V is about 165 here, so zeta * dt * 165 ~ 0.5 per step
+  zeta: 0.1          # [1/s]; the Hessian of V is about 165 here, so zeta * dt * 165 ~ 0.17 per step (try --zeta 0.3)
   dt: 0.01
   duration: 1.2
   y0: auto

@@ -166,11 +166,14 @@ def _violated(cost: ForceCost, sig) -> str:
 class _Log:
     """Event log that merges runs of the same repeated event."""
 
-    def __init__(self):
+    def __init__(self, dt: float):
+        self.dt = dt
         self.items: list[list] = []  # [kind, first_t, last_t, count, text]
 
     def add(self, kind: str, t: float, text: str, merge: bool = False):
-        if merge and self.items and self.items[-1][0] == kind:
+        """Log an event; ``merge`` joins it to the previous one if same kind and text on the previous step."""
+        last = self.items[-1] if self.items else None
+        if merge and last and last[0] == kind and last[4] == text and t - last[2] <= 1.5 * self.dt:
             it = self.items[-1]
             it[2], it[3] = t, it[3] + 1
             return
@@ -242,7 +245,7 @@ def simulate(
             f"(best smallest margin {res.s:.4g} x f_max)"
         )
 
-    log = _Log()
+    log = _Log(ctrl.dt)
     steps = ctrl.steps
     dt = ctrl.dt
     t0 = 0.0
