@@ -197,3 +197,17 @@ def test_rigid_motion_invariance(fig6):
     assert b.V == pytest.approx(a.V, rel=1e-9)
     assert np.allclose(b.forces, a.forces @ R.T, atol=1e-7)
     assert np.allclose(b.torques, a.torques, atol=1e-7)
+
+
+@pytest.mark.parametrize("method", ["newton", "gradient"])
+def test_V_decreases_and_iterates_stay_feasible(fig6, method):
+    from powergrasp.optimize import feasible_start, minimize
+
+    cost = ForceCost(fig6)
+    w = np.asarray(fig6.load)
+    y0, _ = feasible_start(cost, w)
+    trail = []
+    minimize(cost, w, y0, method=method, max_iter=300, callback=lambda y, V: trail.append((y, V)))
+    Vs = np.array([V for _, V in trail])
+    assert len(Vs) > 3 and np.all(np.diff(Vs) < 0)
+    assert all(np.all(cost.sigma(y, w) < 0) for y, _ in trail)

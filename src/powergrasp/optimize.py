@@ -10,7 +10,7 @@ and says honestly whether that happened.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -180,12 +180,13 @@ def _min_eig(H: np.ndarray) -> float:
     return float(np.linalg.eigvalsh(0.5 * (H + H.T))[0])
 
 
-def minimize(cost: ForceCost, w, y0, *, method="newton", Z=None, tol=1e-8, max_iter=200):
+def minimize(cost: ForceCost, w, y0, *, method="newton", Z=None, tol=1e-8, max_iter=200, callback=None):
     """Minimise V(.; w) from the strictly feasible y0.
 
     Returns ``(y, V, grad, H, iterations, converged, message, events)``.
     Each accepted step satisfies the Armijo condition, so V strictly decreases
-    and every iterate stays strictly feasible.
+    and every iterate stays strictly feasible. ``callback(y, V)`` is called at
+    the start and after every accepted step.
     """
     if method not in ("newton", "gradient"):
         raise InputError(f"unknown method {method!r}", field="method", hint="newton or gradient")
@@ -199,6 +200,8 @@ def minimize(cost: ForceCost, w, y0, *, method="newton", Z=None, tol=1e-8, max_i
         Z = np.asarray(Z, dtype=float)
     events: list[str] = []
     it = 0
+    if callback is not None:
+        callback(y.copy(), V)
     if cost.h == 0:
         return y, V, g, H, 0, True, "h = 0: no internal force to optimise", ()
     while True:
@@ -244,6 +247,8 @@ def minimize(cost: ForceCost, w, y0, *, method="newton", Z=None, tol=1e-8, max_i
         y = y_new
         V, g, H = cost.derivatives(y, w)
         it += 1
+        if callback is not None:
+            callback(y.copy(), V)
 
 
 def optimize(

@@ -61,8 +61,6 @@ def optimize_cmd(
         raise
     except InputError as exc:
         if exc.field == "y0":
-            exc.field = "--y0"
-            exc.message = exc.message
             raise InputError(exc.message, field="--y0", hint=exc.hint) from None
         raise
     rob = robustness(grasp, direction, a) if direction is not None else None

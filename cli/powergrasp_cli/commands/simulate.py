@@ -135,11 +135,6 @@ def _run(grasp, a, hist, ctrl) -> History:
         return simulate(grasp, a, history=hist, controller=ctrl, progress=lambda k, n: bar.update(task, completed=k))
 
 
-def _summary(h: History) -> dict:
-    d = h.to_dict()
-    return d
-
-
 def to_json(runs, a, opt, reference) -> dict:
     """JSON: the run (or ``runs``), the optimum for the final load, the delay comparison."""
     out_d: dict = {"g": a.g, "q": a.q, "h": a.h}
@@ -158,7 +153,7 @@ def to_json(runs, a, opt, reference) -> dict:
     else:
         out_d["runs"] = dicts
     if opt is not None:
-        out_d["optimum_final_load"] = {"y": opt.y, "V": opt.V, "torques": dict(zip(opt_names(runs), opt.torques))}
+        out_d["optimum_final_load"] = {"y": opt.y, "V": opt.V, "torques": dict(zip(runs[0].joint_names, opt.torques))}
     if reference is not None:
         out_d["delay_effect"] = {
             "delay": ctrl.delay,
@@ -166,10 +161,6 @@ def to_json(runs, a, opt, reference) -> dict:
             "worst_min_margin_servo": float(reference.min_margin.min()),
         }
     return out_d
-
-
-def opt_names(runs):
-    return list(runs[0].joint_names)
 
 
 def render(runs, grasp, a, opt, reference) -> None:
