@@ -54,7 +54,7 @@ class Weights:
     def __post_init__(self):
         for k in CONSTRAINTS:
             v = getattr(self, k)
-            if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
+            if isinstance(v, bool) or not (isinstance(v, (int, float, np.floating)) and np.isfinite(v) and v > 0):
                 raise ValueError(f"weight {k} must be a finite number > 0, got {v!r}")
 
     def as_array(self) -> np.ndarray:

@@ -34,14 +34,14 @@ def simulate_cmd(
     plot_file: str = typer.Option(None, "--plot", help="Write plots (torques, y, V, smallest margin) to this PNG."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Allow --csv/--plot to replace existing files."),
     method: str = typer.Option(None, "--method", help="newton or gradient (overrides controller.method)."),
-    zeta: float = typer.Option(None, "--zeta", help="Gain zeta [1/s] (overrides controller.zeta)."),
-    dt: float = typer.Option(None, "--dt", help="Time step [s]."),
-    duration: float = typer.Option(None, "--duration", help="Simulated time [s]."),
+    zeta: float = typer.Option(None, "--zeta", help="Gain zeta, in 1/s (overrides controller.zeta)."),
+    dt: float = typer.Option(None, "--dt", help="Time step, in s."),
+    duration: float = typer.Option(None, "--duration", help="Simulated time, in s."),
     y0: Optional[List[str]] = typer.Option(
         None, "--y0", help="Start y0 (h comma-separated values, or 'auto'); repeat for several runs in one plot."
     ),
     compensation: str = typer.Option(None, "--compensation", help="servo (hybrid, fig. 3) or measured (fig. 2)."),
-    delay: float = typer.Option(None, "--delay", help="Sensor delay of the measured load [s] (implies measured)."),
+    delay: float = typer.Option(None, "--delay", help="Sensor delay of the measured load, in s (implies measured)."),
     weights: str = typer.Option(None, "--weights", help="Weights of max_force,min_normal,friction."),
 ) -> None:
     """Simulate the grasp-force controller (quasi-static, discrete time) under the file's load history."""
