@@ -229,8 +229,7 @@ def minimize(cost: ForceCost, w, y0, *, method="newton", Z=None, tol=1e-8, max_i
         if not slope < 0:
             return y, V, g, H, it, False, "NOT converged: no descent direction (Hessian singular?)", tuple(events)
         y_new = y + alpha0 * d
-        V_new = cost.value(y_new, w)
-        alpha = alpha0
+        V_new, g_new, H_new = cost.derivatives(y_new, w)  # reused when the full step is accepted (the usual case)
         if not V_new <= V + _ARMIJO * alpha0 * slope:
             fr = alpha0 * _BACKTRACK
             Vs = cost.values(y[None] + fr[:, None] * d[None], w)
@@ -241,11 +240,9 @@ def minimize(cost: ForceCost, w, y0, *, method="newton", Z=None, tol=1e-8, max_i
                     f"NOT converged: line search failed at relative gradient {gn * F / V:.2e}"
                     + (" (round-off level)" if conv else "")
                 ), tuple(events)
-            k = int(ok[0])
-            alpha = float(fr[k])
-            y_new = y[None][0] + alpha * d
-        y = y_new
-        V, g, H = cost.derivatives(y, w)
+            y_new = y + float(fr[int(ok[0])]) * d
+            V_new, g_new, H_new = cost.derivatives(y_new, w)
+        y, V, g, H = y_new, V_new, g_new, H_new
         it += 1
         if callback is not None:
             callback(y.copy(), V)
