@@ -1,4 +1,6 @@
-"""Shared fixtures: the paper's two examples and random grasps."""
+"""Helpers of the optimiser/controller tests: the paper's two grasps from the bundled files, random grasps.
+
+Imported by the test modules (not a conftest, so it does not clash with tests/conftest.py)."""
 
 from __future__ import annotations
 

@@ -9,7 +9,7 @@ import pytest
 
 from powergrasp_cli.main import main
 
-from conftest import FIG1, FIG6, ROOT
+from optimize_helpers import FIG1, FIG6, ROOT
 
 
 def run(capsys, *argv):

@@ -13,6 +13,8 @@ from powergrasp.optimize import optimize
 from powergrasp.scenario import Controller, LoadEvent, LoadHistory, parse_controller, parse_history
 from powergrasp.spec import parse_spec
 
+from optimize_helpers import fig1, fig6  # noqa: F401  (fixtures)
+
 
 def _controller_V(grasp, H):
     """V of the controller's own iterates, recomputed independently of the History's bookkeeping."""

@@ -13,7 +13,7 @@ from powergrasp.errors import InfeasibleError, InputError
 from powergrasp.grasp import Grasp
 from powergrasp.optimize import optimize, robustness
 
-from conftest import random_grasp
+from optimize_helpers import fig1, fig6, random_grasp  # noqa: F401  (fig1, fig6: fixtures)
 
 
 def _rel_eq_residual(grasp, sol):
