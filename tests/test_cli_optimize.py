@@ -118,3 +118,13 @@ def test_simulate_unresistible_history_exit_3(capsys, tmp_path):
     assert code == 3 and "cannot be resisted" in err and "Traceback" not in err
     d = json.loads(out)
     assert d["stopped"] and "null" not in out.replace("\"measured_loads\": null", "")
+
+
+def test_simulate_bad_controller_yaml_exit_2(capsys, tmp_path):
+    f = tmp_path / "bad.yaml"
+    f.write_text((ROOT / "contacts" / "fig6.yaml").read_text() + "controller: {zeta: -1}\n")
+    code, _, err = run(capsys, "simulate", FIG6[0], str(f))
+    assert code == 2 and f"{f}: controller.zeta: must be > 0" in err
+    # the other commands accept the two sections
+    code, out, err = run(capsys, "optimize", FIG1[0], str(ROOT / "contacts" / "fig1_simulate.yaml"), "--json")
+    assert code == 0 and json.loads(out)["converged"]
