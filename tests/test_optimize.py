@@ -167,18 +167,17 @@ def test_max_load_against_bisection(fig6):
 
 
 def test_h_zero_path():
-    # three palm contacts (D = 0): nothing to optimise, the particular solution is the answer.
-    # (analyze() currently reports h = 1 here from a round-off-level A B1, see E_agrees = False; the
-    # analysis is forced to h = 0 to exercise the optimiser's h = 0 path.)
-    import dataclasses
-
+    # three palm contacts (D = 0): nothing to optimise, the particular solution is the answer
     P = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0.0]])
     N = np.array([[0, 0, 1.0]] * 3)
     g = Grasp.from_arrays(P, N, np.zeros((9, 1)), load=[0, 0, -3, -1, 1, 0])
-    a = dataclasses.replace(analyze(g), E=np.zeros((9, 0)), h=0)
+    a = analyze(g)
+    assert a.h == 0
     sol = optimize(g, a)
-    assert sol.converged and sol.iterations == 0 and sol.y.shape == (0,)
+    assert sol.converged and sol.iterations == 0 and sol.y.shape == (0,) and not sol.events
     assert np.allclose(sol.forces[:, 2], 1.0) and np.all(sol.margins < 0)
+    with pytest.raises(InfeasibleError):  # squeezing is impossible, so a load that needs it is not resistible
+        optimize(g, a, load=[0, 0, -3, 1, -1, 0])
 
 
 def test_rigid_motion_invariance(fig6):
