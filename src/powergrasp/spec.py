@@ -35,7 +35,7 @@ __all__ = ["ContactSpec", "GraspSpec", "TransmissionSpec", "read_spec", "parse_s
 DEFAULTS = {"mu": 0.7, "f_min": 0.1, "f_max": 10.0, "stiffness": 1.0}
 """Defaults used when neither ``defaults:`` nor the contact give a value."""
 
-TOP_KEYS = ("configuration", "actuated", "root", "transmission", "object", "defaults", "contacts", "load")
+TOP_KEYS = ("configuration", "actuated", "root", "transmission", "object", "defaults", "contacts", "load", "history", "controller")
 CONTACT_KEYS = ("name", "link", "point", "normal", "frame", "mu", "f_min", "f_max", "stiffness", "snap")
 TRANSMISSION_KEYS = ("matrix", "joints", "actuators")
 DEFAULT_KEYS = ("mu", "f_min", "f_max", "stiffness")

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import typer
 
-from . import analyze, contacts, models, view
+from . import analyze, contacts, models, optimize, simulate, view
 
 
 def register(app: typer.Typer) -> None:
-    """Add every subcommand to ``app``."""
+    """Add every subcommand to ``app`` (in the order of ``powergrasp --help``)."""
     analyze.register(app)
+    optimize.register(app)
+    simulate.register(app)
+    view.register(app)
     contacts.register(app)
     models.register(app)
-    view.register(app)
