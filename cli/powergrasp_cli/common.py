@@ -13,7 +13,8 @@ from powergrasp.loading import LoadedGrasp, load_grasp
 
 __all__ = ["out", "err", "load", "print_json", "jsonable", "fmt_vec"]
 
-out = Console(highlight=False, soft_wrap=False)
+# Tables keep a readable width when piped (rich falls back to 80 columns without a terminal).
+out = Console(highlight=False, soft_wrap=False, width=None if sys.stdout.isatty() else 120)
 err = Console(stderr=True, highlight=False)
 
 
@@ -50,5 +51,8 @@ def print_json(obj) -> None:
 
 
 def fmt_vec(v, digits: int = 4) -> str:
-    """Compact vector text: ``(0, -0.866, 0.5)``."""
-    return "(" + ", ".join(f"{float(x):.{digits}g}" if abs(float(x)) > 1e-12 else "0" for x in v) + ")"
+    """Compact vector text: ``(0, -0.866, 0.5)``; entries below 1e-6 of the largest (invisible at 4 digits) print as 0."""
+    v = [float(x) for x in v]
+    big = max((abs(x) for x in v), default=0.0)
+    zero = max(1e-12, 1e-6 * big)
+    return "(" + ", ".join(f"{x:.{digits}g}" if abs(x) > zero else "0" for x in v) + ")"
