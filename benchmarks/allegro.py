@@ -50,8 +50,8 @@ CONTACT_LINKS = (
     ("link_15.0", 0.0423),
 )
 
-AXIS_POINT = np.array([0.045, 0.0, 0.0])  # a point of the bar's axis [m]; the axis is along y
-PALM_POINT = np.array([0.0111, 0.0, -0.02])  # on the palm face (box front at x = 0.0111 m)
+AXIS_POINT = np.array([0.045, 0.0, -0.01])  # a point of the bar's axis [m]; the axis is along y
+PALM_POINT = np.array([0.0111, 0.0, AXIS_POINT[2]])  # foot of the axis on the palm face (box front at x = 0.0111 m)
 
 
 def allegro_urdf() -> Path:

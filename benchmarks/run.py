@@ -93,22 +93,40 @@ def v_ok(v_ours, v_theirs) -> bool:
 
 # ----------------------------------------------------------------------------------------------- our controller step
 def newton_step(cost: ForceCost, y: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """One discrete Newton-law step (eq. 34, zeta dt = 1) of the controller from y for load w.
+    """One discrete Newton-law step (eq. 34) of the controller from y for load w, zeta dt = 1.
 
-    Gradient and Hessian (ForceCost.derivatives), Newton solve, backtracking
-    line search (Armijo, never leaving the strictly feasible set, never
-    increasing V). Returns the new y.
+    The operations of one step of :func:`powergrasp.control.simulate` (which has
+    the step inline): gradient and Hessian (``ForceCost.derivatives``), Newton
+    solve, and the step halved while V would grow or the step would leave the
+    strictly feasible set. Returns the new y.
     """
     V, g, H = cost.derivatives(y, w)
-    d = np.linalg.solve(H, -g)
-    slope = float(g @ d)
-    a = 1.0
-    for _ in range(30):
-        y_new = y + a * d
-        if cost.value(y_new, w) <= V + 1e-4 * a * slope:
+    d = -np.linalg.solve(H, g)
+    frac = 1.0
+    for _ in range(41):
+        y_new = y + frac * d
+        if cost.value(y_new, w) <= V:
             return y_new
-        a *= 0.5
+        frac *= 0.5
     return y
+
+
+def bench_simulate(label: str, grasp, a, opts) -> list[Row]:
+    """Controller steps inside powergrasp.control.simulate (Newton law), amortised per step."""
+    from powergrasp.control import simulate
+    from powergrasp.scenario import Controller, LoadEvent, LoadHistory
+
+    w = np.asarray(grasp.load, float)
+    y_star = optimize(grasp, a, load=w).y
+    steps = opts.sim_steps
+    hist = LoadHistory(base=w, events=(LoadEvent("step", 0.02 * w, start=0.5 * steps * 0.001),))
+    ctrl = Controller(method="newton", zeta=200.0, dt=0.001, duration=steps * 0.001, y0=y_star)
+    H = simulate(grasp, a, history=hist, controller=ctrl)
+    t = median_time(lambda: simulate(grasp, a, history=hist, controller=ctrl), 5, warmup=1) / steps
+    lab = f"{label} (n={grasp.n}, m={grasp.m}, h={a.h})"
+    return [Row(lab, f"controller step inside simulate(), amortised over {steps:,} steps", t,
+                "(V: final | optimum for 1.02 w)", None, float(H.V[-1]), float(optimize(grasp, a, load=1.02 * w).V), [],
+                "Newton law, zeta dt = 0.2, +2 % load step half-way; includes recording forces, margins, torques")]
 
 
 # ----------------------------------------------------------------------------------------------- rows per problem
@@ -157,7 +175,8 @@ def bench_optimum(label: str, grasp, a, opts, *, cold_target: float | None = Non
     V_cv = pb.V(y_cv, w)
     rows.append(
         Row(label, "optimum, cold (phase 1 included)", t_auto, "cvxpy + Clarabel (same V)", t_cv, V_a, V_cv,
-            [("≥ 10x, V ≤", t_cv / t_auto >= 10 and v_ok(V_a, V_cv))], f"cvxpy status {st}")
+            ([(f"≤ {cold_target * 1e3:g} ms", t_auto <= cold_target)] if cold_target is not None else [])
+            + [("≥ 10x, V ≤", t_cv / t_auto >= 10 and v_ok(V_a, V_cv))], f"cvxpy status {st}")
     )
 
     # 3. same, vs Clarabel called directly on the same V through its power cones (problem assembled per call)
@@ -335,6 +354,7 @@ def main(argv=None) -> int:
         batch=1_000 if args.quick else 10_000,
         batch_cvxpy=50 if args.quick else 200,
         cli_runs=3 if args.quick else 5,
+        sim_steps=200 if args.quick else 1000,
     )
     sizes = [3, 4, 6, 10] if args.quick else [3, 4, 6, 10, 16, 32]
     if args.sizes:
@@ -345,6 +365,7 @@ def main(argv=None) -> int:
     rows += arows
     a6 = analyze(fig6.grasp)
     rows += bench_optimum("fig. 6", fig6.grasp, a6, opts, cold_target=2e-3, step_target=True)
+    rows += bench_simulate("fig. 6", fig6.grasp, a6, opts)
     for kind in ("full", "defective"):
         for n in sizes:
             sg = synthetic_grasp(n, kind)

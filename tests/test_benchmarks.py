@@ -1,0 +1,141 @@
+"""The benchmark's own pieces: synthetic grasps, the Allegro stand-in, the competing formulations.
+
+The benchmark compares powergrasp with other solvers of "the same problem";
+these tests check that the problems really are the same (equal optima) and
+that the generated grasps have the structure and feasibility claimed.
+No timing here (speed is measured by benchmarks/run.py only).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from powergrasp.analysis import analyze  # noqa: E402
+from powergrasp.cost import ForceCost  # noqa: E402
+from powergrasp.loading import build_grasp, load_grasp  # noqa: E402
+from powergrasp.optimize import optimize  # noqa: E402
+
+from conic import CvxpyMinV, Problem, clarabel_max_margin, clarabel_min_V  # noqa: E402
+from synthetic import synthetic_grasp  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def fig6():
+    return load_grasp(ROOT / "urdf" / "fig6_two_fingers.urdf", ROOT / "contacts" / "fig6.yaml").grasp
+
+
+@pytest.mark.parametrize("n", [3, 4, 6, 10])
+@pytest.mark.parametrize("kind", ["full", "defective"])
+def test_synthetic_structure_and_feasibility(n, kind):
+    sg = synthetic_grasp(n, kind)
+    g, a = sg.grasp, sg.analysis
+    assert g.n == n
+    np.testing.assert_allclose(np.linalg.norm(g.points, axis=1), 3.0, rtol=1e-12)
+    np.testing.assert_allclose(g.normals, -g.points / 3.0, atol=1e-12)  # inward normals
+    assert a.rank_G == 6 and a.g == 3 * n - 6
+    if kind == "full":
+        assert g.m == 3 * n and a.h == a.g
+    else:
+        assert g.m == max(1, (3 * n - 6) // 2) and a.h == g.m < a.g
+    # the load is resistible: the conic solver finds a strictly feasible y, and so does powergrasp
+    pb = Problem.from_analysis(a)
+    y, s, status = clarabel_max_margin(pb, g.load)
+    assert s == pytest.approx(sg.margin) and s > 0 and np.isfinite(pb.V(y, g.load))
+    assert np.all(pb.sigma(y, g.load) <= -0.99 * s)
+    assert optimize(g, a).converged
+
+
+def test_synthetic_is_deterministic():
+    a, b = synthetic_grasp(6, "defective", seed=3), synthetic_grasp(6, "defective", seed=3)
+    np.testing.assert_array_equal(a.grasp.points, b.grasp.points)
+    np.testing.assert_array_equal(a.grasp.D, b.grasp.D)
+    np.testing.assert_array_equal(a.grasp.load, b.grasp.load)
+    c = synthetic_grasp(6, "defective", seed=4)
+    assert not np.allclose(a.grasp.points, c.grasp.points)
+
+
+def test_reference_V_matches_forcecost(fig6):
+    """benchmarks' V (written from the paper) equals powergrasp's at random strictly feasible points."""
+    rng = np.random.default_rng(1)
+    for g in (fig6, synthetic_grasp(6, "full").grasp, synthetic_grasp(10, "defective").grasp):
+        a = analyze(g)
+        pb, cost = Problem.from_analysis(a), ForceCost(g, a)
+        y0, s, _ = clarabel_max_margin(pb, g.load)
+        for _ in range(5):
+            y = y0 + 0.3 * s * rng.normal(size=a.h) / np.sqrt(a.h)
+            np.testing.assert_allclose(pb.sigma(y, g.load), cost.sigma(y, g.load), rtol=1e-12, atol=1e-12)
+            assert pb.V(y, g.load) == pytest.approx(cost.value(y, g.load), rel=1e-12)
+        y_bad = y0 + 100.0 * rng.normal(size=a.h)
+        assert pb.V(y_bad, g.load) == np.inf == cost.value(y_bad, g.load)
+
+
+@pytest.mark.parametrize("case", ["fig6", "full4", "defective10"])
+def test_competitors_solve_the_same_problem(case, fig6):
+    """cvxpy + Clarabel, Clarabel's power cones and powergrasp reach the same optimum of V."""
+    g = {"fig6": lambda: fig6, "full4": lambda: synthetic_grasp(4, "full").grasp,
+         "defective10": lambda: synthetic_grasp(10, "defective").grasp}[case]()
+    a = analyze(g)
+    pb = Problem.from_analysis(a)
+    sol = optimize(g, a)
+    V_ours = pb.V(sol.y, g.load)
+    y_cl, st = clarabel_min_V(pb, g.load)
+    assert "Solved" in st
+    y_cv, st2 = CvxpyMinV(pb).solve(g.load)
+    assert st2 == "optimal"
+    for y in (y_cl, y_cv):
+        assert pb.V(y, g.load) == pytest.approx(V_ours, rel=1e-6)
+        np.testing.assert_allclose(y, sol.y, atol=1e-3 * np.abs(sol.y).max())
+    # and the optimum is strictly better than the phase-1 point (the comparison is not trivial)
+    y_start, _, _ = clarabel_max_margin(pb, g.load)
+    assert pb.V(y_start, g.load) > V_ours * (1 + 1e-6)
+
+
+def test_cvxpy_problem_reused_for_new_load(fig6):
+    a = analyze(fig6)
+    pb = Problem.from_analysis(a)
+    cv = CvxpyMinV(pb)
+    w2 = 1.1 * np.asarray(fig6.load)
+    y, _ = cv.solve(w2)
+    assert pb.V(y, w2) == pytest.approx(optimize(fig6, a, load=w2).V, rel=1e-6)
+
+
+def test_newton_step_decreases_V(fig6):
+    from run import newton_step
+
+    a = analyze(fig6)
+    cost = ForceCost(fig6, a)
+    w = np.asarray(fig6.load)
+    y_star = optimize(fig6, a).y
+    w2 = 1.02 * w
+    y1 = newton_step(cost, y_star, w2)
+    V_opt = optimize(fig6, a, load=w2).V
+    assert cost.value(y1, w2) < cost.value(y_star, w2)
+    assert cost.value(y1, w2) - V_opt < 1e-3 * (cost.value(y_star, w2) - V_opt)  # Newton: near-quadratic
+
+
+def test_allegro_power_grasp():
+    from allegro import allegro_spec_text, allegro_urdf, AXIS_POINT
+    from powergrasp.hand import Hand
+    from powergrasp.spec import parse_spec
+
+    hand = Hand.from_urdf(allegro_urdf())
+    lg = build_grasp(hand, parse_spec(allegro_spec_text(hand), "allegro"))
+    g = lg.grasp
+    assert lg.warnings == ()
+    assert g.n == 12 and g.m == 16
+    a = analyze(g)
+    assert 0 < a.h < a.g  # a power grasp: some internal forces are not controllable
+    assert not np.any(g.D[:3])  # the palm contact moves with no joint
+    # normals point from each contact to the bar's axis (along y)
+    d = AXIS_POINT - g.points
+    d[:, 1] = 0
+    np.testing.assert_allclose(g.normals, d / np.linalg.norm(d, axis=1)[:, None], atol=1e-8)
+    _, s, _ = clarabel_max_margin(Problem.from_analysis(a), g.load)
+    assert s > 0  # the bar's weight is resistible
