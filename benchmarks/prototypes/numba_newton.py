@@ -79,18 +79,23 @@ def solve(cost, w, y0):
     return newton(np.asarray(y0,float), P0, pn0, np.ascontiguousarray(cost.En), np.ascontiguousarray(cost.NE), cost.f_max, cost.f_min, cost.alpha,
                   np.array([1.0,1,1]), float(cost.force_scale.max()), 1e-8, 200)
 
-probs=[]
-R = os.path.dirname(os.path.dirname(_HERE)); lg = load_grasp(os.path.join(R, "urdf/fig6_two_fingers.urdf"), os.path.join(R, "contacts/fig6.yaml")); probs.append(("fig6",lg.grasp, analyze(lg.grasp)))
-for n,k in ((3,"defective"),(6,"full"),(10,"full"),(32,"full")):
-    sg=synthetic_grasp(n,k); probs.append((f"{k}{n}",sg.grasp,sg.analysis))
-for name,g,a in probs:
-    w=np.asarray(g.load); c=ForceCost(g,a); pb=Problem.from_analysis(a)
-    y0=clarabel_max_margin(pb,w)[0]
-    ref=optimize(g,a,load=w,y0=y0)
-    y,V,it,conv = solve(c,w,y0)
-    t_nb = median_time(lambda: solve(c,w,y0), 200)
-    t_py = median_time(lambda: optimize(g,a,load=w,y0=y0), 50)
-    t_nm = median_time(lambda: spm(lambda z: c.value(z,w), y0, method="Nelder-Mead"), 3, 1)
-    V_nm = pb.V(spm(lambda z: c.value(z,w), y0, method="Nelder-Mead").x, w)
-    print(f"{name} h={a.h}: numba {t_nb*1e6:.1f} us ({it} it, conv {conv}, |dy| {np.abs(y-ref.y).max():.1e}, dV {pb.V(y,w)-ref.V:.1e}) "
-          f"| optimize {t_py*1e6:.1f} us | NM {t_nm*1e6:.0f} us -> ratio numba {t_nm/t_nb:.0f}x, V_nb<=V_nm {pb.V(y,w)<=V_nm*(1+1e-7)}")
+def main():
+    probs=[]
+    R = os.path.dirname(os.path.dirname(_HERE)); lg = load_grasp(os.path.join(R, "urdf/fig6_two_fingers.urdf"), os.path.join(R, "contacts/fig6.yaml")); probs.append(("fig6",lg.grasp, analyze(lg.grasp)))
+    for n,k in ((3,"defective"),(6,"full"),(10,"full"),(32,"full")):
+        sg=synthetic_grasp(n,k); probs.append((f"{k}{n}",sg.grasp,sg.analysis))
+    for name,g,a in probs:
+        w=np.asarray(g.load); c=ForceCost(g,a); pb=Problem.from_analysis(a)
+        y0=clarabel_max_margin(pb,w)[0]
+        ref=optimize(g,a,load=w,y0=y0)
+        y,V,it,conv = solve(c,w,y0)
+        t_nb = median_time(lambda: solve(c,w,y0), 200)
+        t_py = median_time(lambda: optimize(g,a,load=w,y0=y0), 50)
+        t_nm = median_time(lambda: spm(lambda z: c.value(z,w), y0, method="Nelder-Mead"), 3, 1)
+        V_nm = pb.V(spm(lambda z: c.value(z,w), y0, method="Nelder-Mead").x, w)
+        print(f"{name} h={a.h}: numba {t_nb*1e6:.1f} us ({it} it, conv {conv}, |dy| {np.abs(y-ref.y).max():.1e}, dV {pb.V(y,w)-ref.V:.1e}) "
+              f"| optimize {t_py*1e6:.1f} us | NM {t_nm*1e6:.0f} us -> ratio numba {t_nm/t_nb:.0f}x, V_nb<=V_nm {pb.V(y,w)<=V_nm*(1+1e-7)}")
+
+
+if __name__ == "__main__":
+    main()
