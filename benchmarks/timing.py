@@ -61,7 +61,7 @@ def _blas() -> str:
 
 
 def machine_info() -> dict:
-    """CPU model, core count, Python, numpy and its BLAS, solver versions."""
+    """CPU model, core count, Python, numpy and its BLAS, load average (1, 5, 15 min), solver versions."""
     import numpy as np
     import scipy
 
@@ -73,6 +73,10 @@ def machine_info() -> dict:
         "scipy": scipy.__version__,
         "blas": _blas(),
     }
+    try:
+        info["load average at start"] = " ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:
+        pass
     for mod in ("clarabel", "cvxpy"):
         try:
             info[mod] = __import__(mod).__version__
