@@ -9,7 +9,7 @@ import pytest
 
 from powergrasp_cli.main import main
 
-from conftest import FIG1, FIG6, ROOT
+from optimize_helpers import FIG1, FIG6, ROOT
 
 
 def run(capsys, *argv):
@@ -105,3 +105,26 @@ def test_simulate_two_starts_and_delay(capsys):
 def test_simulate_bad_y0_exit_2(capsys):
     code, _, err = run(capsys, "simulate", *FIG1, "--y0=-30")
     assert code == 2 and "--y0" in err and "not strictly feasible" in err
+
+
+def test_simulate_unresistible_history_exit_3(capsys, tmp_path):
+    text = (ROOT / "contacts" / "fig6.yaml").read_text() + (
+        "history:\n  - {kind: ramp, start: 0.1, end: 0.5, force: [0, 0, 60], at: [1, 1.5, 1]}\n"
+        "controller: {duration: 0.6}\n"
+    )
+    f = tmp_path / "ramp.yaml"
+    f.write_text(text)
+    code, out, err = run(capsys, "simulate", FIG6[0], str(f), "--json")
+    assert code == 3 and "cannot be resisted" in err and "Traceback" not in err
+    d = json.loads(out)
+    assert d["stopped"] and "null" not in out.replace("\"measured_loads\": null", "")
+
+
+def test_simulate_bad_controller_yaml_exit_2(capsys, tmp_path):
+    f = tmp_path / "bad.yaml"
+    f.write_text((ROOT / "contacts" / "fig6.yaml").read_text() + "controller: {zeta: -1}\n")
+    code, _, err = run(capsys, "simulate", FIG6[0], str(f))
+    assert code == 2 and f"{f}: controller.zeta: must be > 0" in err
+    # the other commands accept the two sections
+    code, out, err = run(capsys, "optimize", FIG1[0], str(ROOT / "contacts" / "fig1_simulate.yaml"), "--json")
+    assert code == 0 and json.loads(out)["converged"]

@@ -9,7 +9,7 @@ from powergrasp.analysis import analyze
 from powergrasp.conic import max_min_margin
 from powergrasp.cost import ForceCost, Weights
 
-from conftest import random_grasp
+from optimize_helpers import fig1, fig6, random_grasp  # noqa: F401  (fig1, fig6: fixtures)
 
 
 def _direct_V(grasp, E, GKR, y, w, wts=(1.0, 1.0, 1.0)):

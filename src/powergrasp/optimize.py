@@ -10,7 +10,7 @@ and says honestly whether that happened.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -180,12 +180,13 @@ def _min_eig(H: np.ndarray) -> float:
     return float(np.linalg.eigvalsh(0.5 * (H + H.T))[0])
 
 
-def minimize(cost: ForceCost, w, y0, *, method="newton", Z=None, tol=1e-8, max_iter=200):
+def minimize(cost: ForceCost, w, y0, *, method="newton", Z=None, tol=1e-8, max_iter=200, callback=None):
     """Minimise V(.; w) from the strictly feasible y0.
 
     Returns ``(y, V, grad, H, iterations, converged, message, events)``.
     Each accepted step satisfies the Armijo condition, so V strictly decreases
-    and every iterate stays strictly feasible.
+    and every iterate stays strictly feasible. ``callback(y, V)`` is called at
+    the start and after every accepted step.
     """
     if method not in ("newton", "gradient"):
         raise InputError(f"unknown method {method!r}", field="method", hint="newton or gradient")
@@ -199,6 +200,8 @@ def minimize(cost: ForceCost, w, y0, *, method="newton", Z=None, tol=1e-8, max_i
         Z = np.asarray(Z, dtype=float)
     events: list[str] = []
     it = 0
+    if callback is not None:
+        callback(y.copy(), V)
     if cost.h == 0:
         return y, V, g, H, 0, True, "h = 0: no internal force to optimise", ()
     while True:
@@ -226,8 +229,7 @@ def minimize(cost: ForceCost, w, y0, *, method="newton", Z=None, tol=1e-8, max_i
         if not slope < 0:
             return y, V, g, H, it, False, "NOT converged: no descent direction (Hessian singular?)", tuple(events)
         y_new = y + alpha0 * d
-        V_new = cost.value(y_new, w)
-        alpha = alpha0
+        V_new, g_new, H_new = cost.derivatives(y_new, w)  # reused when the full step is accepted (the usual case)
         if not V_new <= V + _ARMIJO * alpha0 * slope:
             fr = alpha0 * _BACKTRACK
             Vs = cost.values(y[None] + fr[:, None] * d[None], w)
@@ -238,12 +240,12 @@ def minimize(cost: ForceCost, w, y0, *, method="newton", Z=None, tol=1e-8, max_i
                     f"NOT converged: line search failed at relative gradient {gn * F / V:.2e}"
                     + (" (round-off level)" if conv else "")
                 ), tuple(events)
-            k = int(ok[0])
-            alpha = float(fr[k])
-            y_new = y[None][0] + alpha * d
-        y = y_new
-        V, g, H = cost.derivatives(y, w)
+            y_new = y + float(fr[int(ok[0])]) * d
+            V_new, g_new, H_new = cost.derivatives(y_new, w)
+        y, V, g, H = y_new, V_new, g_new, H_new
         it += 1
+        if callback is not None:
+            callback(y.copy(), V)
 
 
 def optimize(
@@ -283,6 +285,11 @@ def optimize(
         start = _check_y0(cost, y0, w)
         start_margin = float(np.min(-cost.sigma(start, w) / cost.force_scale[:, None])) if cost.n else float("inf")
     y, V, g, H, it, conv, msg, events = minimize(cost, w, start, method=method, Z=Z, tol=tol, max_iter=max_iter)
+    if not cost.analysis.E_agrees:
+        events = events + (
+            f"warning: the analysis' two constructions of E disagree (h = {cost.h}, "
+            f"E_check has {cost.analysis.E_check.shape[1]} columns); the optimum is over R(E)",
+        )
     t = cost.forces(y, w)
     return ForceSolution(
         feasible=True,

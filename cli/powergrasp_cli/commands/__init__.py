@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import typer
 
-from . import analyze, optimize, simulate
+from . import analyze, contacts, models, optimize, simulate
 
 
 def register(app: typer.Typer) -> None:
     """Add every subcommand to ``app``."""
     analyze.register(app)
+    contacts.register(app)
+    models.register(app)
     optimize.register(app)
     simulate.register(app)

@@ -34,14 +34,14 @@ def simulate_cmd(
     plot_file: str = typer.Option(None, "--plot", help="Write plots (torques, y, V, smallest margin) to this PNG."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Allow --csv/--plot to replace existing files."),
     method: str = typer.Option(None, "--method", help="newton or gradient (overrides controller.method)."),
-    zeta: float = typer.Option(None, "--zeta", help="Gain zeta [1/s] (overrides controller.zeta)."),
-    dt: float = typer.Option(None, "--dt", help="Time step [s]."),
-    duration: float = typer.Option(None, "--duration", help="Simulated time [s]."),
+    zeta: float = typer.Option(None, "--zeta", help="Gain zeta, in 1/s (overrides controller.zeta)."),
+    dt: float = typer.Option(None, "--dt", help="Time step, in s."),
+    duration: float = typer.Option(None, "--duration", help="Simulated time, in s."),
     y0: Optional[List[str]] = typer.Option(
         None, "--y0", help="Start y0 (h comma-separated values, or 'auto'); repeat for several runs in one plot."
     ),
     compensation: str = typer.Option(None, "--compensation", help="servo (hybrid, fig. 3) or measured (fig. 2)."),
-    delay: float = typer.Option(None, "--delay", help="Sensor delay of the measured load [s] (implies measured)."),
+    delay: float = typer.Option(None, "--delay", help="Sensor delay of the measured load, in s (implies measured)."),
     weights: str = typer.Option(None, "--weights", help="Weights of max_force,min_normal,friction."),
 ) -> None:
     """Simulate the grasp-force controller (quasi-static, discrete time) under the file's load history."""
@@ -120,6 +120,9 @@ def simulate_cmd(
         err.print(f"powergrasp: wrote {csv_file}")
     if plot_file is not None:
         err.print(f"powergrasp: wrote {plot_file}")
+    stopped = [h for h in runs if h.stopped]
+    if stopped:  # the histories up to the stop were written; the exit code says the load became unresistible
+        raise InfeasibleError(stopped[0].message, file=contacts, field="history")
 
 
 def _run(grasp, a, hist, ctrl) -> History:
@@ -130,11 +133,6 @@ def _run(grasp, a, hist, ctrl) -> History:
     with Progress(console=err, transient=True) as bar:
         task = bar.add_task("simulating", total=ctrl.steps)
         return simulate(grasp, a, history=hist, controller=ctrl, progress=lambda k, n: bar.update(task, completed=k))
-
-
-def _summary(h: History) -> dict:
-    d = h.to_dict()
-    return d
 
 
 def to_json(runs, a, opt, reference) -> dict:
@@ -155,7 +153,7 @@ def to_json(runs, a, opt, reference) -> dict:
     else:
         out_d["runs"] = dicts
     if opt is not None:
-        out_d["optimum_final_load"] = {"y": opt.y, "V": opt.V, "torques": dict(zip(opt_names(runs), opt.torques))}
+        out_d["optimum_final_load"] = {"y": opt.y, "V": opt.V, "torques": dict(zip(runs[0].joint_names, opt.torques))}
     if reference is not None:
         out_d["delay_effect"] = {
             "delay": ctrl.delay,
@@ -163,10 +161,6 @@ def to_json(runs, a, opt, reference) -> dict:
             "worst_min_margin_servo": float(reference.min_margin.min()),
         }
     return out_d
-
-
-def opt_names(runs):
-    return list(runs[0].joint_names)
 
 
 def render(runs, grasp, a, opt, reference) -> None:
