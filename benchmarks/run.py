@@ -282,7 +282,10 @@ def bench_analysis(opts) -> list[Row]:
         Row(f"Allegro power (n={ga.n}, m={ga.m}, h={aa.h})", "analysis: D, K + analyze", t_full,
             targets=[("≤ 5 ms", t_full <= 5e-3)], note=f"analyze() alone {fmt_t(t_an)}; g={aa.g}; grasp from {src}")
     )
-    return rows, fig6
+    # The optimum needs a load: use the benchmark's own Allegro power grasp (a bar's weight, feasible).
+    spec_b = parse_spec(allegro_spec_text(hand), "benchmarks/allegro.py")
+    g_b = build_grasp(hand, spec_b).grasp
+    return rows, fig6, g_b
 
 
 def bench_cli(opts) -> list[Row]:
@@ -361,11 +364,12 @@ def main(argv=None) -> int:
         sizes = [int(s) for s in args.sizes.split(",")]
     info = machine_info()
     rows: list[Row] = []
-    arows, fig6 = bench_analysis(opts)
+    arows, fig6, allegro_bar = bench_analysis(opts)
     rows += arows
     a6 = analyze(fig6.grasp)
     rows += bench_optimum("fig. 6", fig6.grasp, a6, opts, cold_target=2e-3, step_target=True)
     rows += bench_simulate("fig. 6", fig6.grasp, a6, opts)
+    rows += bench_optimum("Allegro bar", allegro_bar, analyze(allegro_bar), opts)
     for kind in ("full", "defective"):
         for n in sizes:
             sg = synthetic_grasp(n, kind)
