@@ -35,6 +35,7 @@ import numpy as np  # noqa: E402
 
 import powergrasp  # noqa: E402
 from powergrasp.analysis import analyze  # noqa: E402
+from powergrasp.control import V_ROUNDOFF  # noqa: E402
 from powergrasp.cost import ForceCost  # noqa: E402
 from powergrasp.hand import Hand  # noqa: E402
 from powergrasp.loading import build_grasp, load_grasp  # noqa: E402
@@ -105,7 +106,7 @@ def newton_step(cost: ForceCost, y: np.ndarray, w: np.ndarray) -> np.ndarray:
     frac = 1.0
     for _ in range(41):
         y_new = y + frac * d
-        if cost.value(y_new, w) <= V:
+        if cost.value(y_new, w) <= V * (1.0 + V_ROUNDOFF):
             return y_new
         frac *= 0.5
     return y
