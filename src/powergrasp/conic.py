@@ -41,6 +41,9 @@ class ConicResult:
             that limit ``s``.
         active: ``(contact index, constraint name)`` of the limiting
             constraints, strongest first.
+        s_upper: Upper bound on the optimal s (equal to s for Clarabel; for the
+            barrier phase 1 of :func:`powergrasp.optimize.feasible_start`, its duality bound).
+        method: ``"clarabel"`` or ``"barrier"``.
     """
 
     ok: bool
@@ -49,6 +52,8 @@ class ConicResult:
     y: np.ndarray
     multipliers: np.ndarray
     active: tuple[tuple[int, str], ...]
+    s_upper: float = float("nan")
+    method: str = "clarabel"
 
 
 def equilibrium_residual(cost: ForceCost, w) -> float:
@@ -66,51 +71,64 @@ def equilibrium_residual(cost: ForceCost, w) -> float:
     return float(np.linalg.norm(r * sc) / max(np.linalg.norm(w * sc), 1e-300))
 
 
-def _solve(cost: ForceCost, P0: np.ndarray, L: np.ndarray, S: np.ndarray, *, s_bounds=None) -> ConicResult:
-    """maximise s s.t. the cones of every contact with p = P0 + E y + s L and margins s*S (n, 3)."""
+def _matrix(cost: ForceCost, L: np.ndarray, S: np.ndarray, s_bounds):
+    """(A (sparse), cones) of the SOCP; rows: n min-normal, then per contact 4 max-force and 4 friction rows."""
     import clarabel
 
     n, h = cost.n, cost.h
     nv = h + 1
     En, Nn, a = cost.En, cost.normals, cost.alpha
     nL = np.einsum("ni,ni->n", Nn, L)
-    nP0 = np.einsum("ni,ni->n", Nn, P0)
-    rows_A, rows_b, cones = [], [], []
-    # linear (min normal) first: one nonnegative cone with n rows
     A_lin = np.zeros((n, nv))
     A_lin[:, :h] = -cost.NE
     A_lin[:, h] = -nL + S[:, 1]
-    rows_A.append(A_lin)
-    rows_b.append(nP0 - cost.f_min)
-    cones.append(clarabel.NonnegativeConeT(n))
-    for i in range(n):
-        # max force: (f_max - S s, p_i)
-        A = np.zeros((4, nv))
-        A[0, h] = S[i, 0]
-        A[1:, :h] = -En[i]
-        A[1:, h] = -L[i]
-        rows_A.append(A)
-        rows_b.append(np.r_[cost.f_max[i], P0[i]])
-        cones.append(clarabel.SecondOrderConeT(4))
-        # friction: (n.p - S s, alpha p_i)
-        A = np.zeros((4, nv))
-        A[0, :h] = -cost.NE[i]
-        A[0, h] = -nL[i] + S[i, 2]
-        A[1:, :h] = -a[i] * En[i]
-        A[1:, h] = -a[i] * L[i]
-        rows_A.append(A)
-        rows_b.append(np.r_[nP0[i], a[i] * P0[i]])
-        cones.append(clarabel.SecondOrderConeT(4))
+    B = np.zeros((n, 8, nv))
+    B[:, 0, h] = S[:, 0]  # max force: (f_max - S s, p_i)
+    B[:, 1:4, :h] = -En
+    B[:, 1:4, h] = -L
+    B[:, 4, :h] = -cost.NE  # friction: (n.p - S s, alpha p_i)
+    B[:, 4, h] = -nL + S[:, 2]
+    B[:, 5:8, :h] = -a[:, None, None] * En
+    B[:, 5:8, h] = -a[:, None] * L
+    rows = [A_lin, B.reshape(8 * n, nv)]
+    cones = [clarabel.NonnegativeConeT(n)] + [clarabel.SecondOrderConeT(4)] * (2 * n)
     if s_bounds is not None:  # lo <= s <= hi
-        lo, hi = s_bounds
-        A = np.zeros((2, nv))
-        A[0, h] = 1.0
-        A[1, h] = -1.0
-        rows_A.append(A)
-        rows_b.append(np.array([hi, -lo]))
+        Ab = np.zeros((2, nv))
+        Ab[0, h] = 1.0
+        Ab[1, h] = -1.0
+        rows.append(Ab)
         cones.append(clarabel.NonnegativeConeT(2))
-    A = sp.csc_matrix(np.vstack(rows_A))
-    b = np.concatenate(rows_b)
+    return sp.csc_matrix(np.vstack(rows)), cones
+
+
+def _solve(cost: ForceCost, P0: np.ndarray, L: np.ndarray, S: np.ndarray, *, s_bounds=None,
+           cache_key=None) -> ConicResult:
+    """maximise s s.t. the cones of every contact with p = P0 + E y + s L and margins s*S (n, 3).
+
+    With ``cache_key`` the constraint matrix and cones (which do not depend on P0) are kept on the
+    cost object and only the right-hand side is rebuilt.
+    """
+    import clarabel
+
+    n, h = cost.n, cost.h
+    nv = h + 1
+    cache = cost.__dict__.setdefault("_conic_cache", {})
+    if cache_key is not None and cache_key in cache:
+        A, cones = cache[cache_key]
+    else:
+        A, cones = _matrix(cost, L, S, s_bounds)
+        if cache_key is not None:
+            cache[cache_key] = (A, cones)
+    nP0 = np.einsum("ni,ni->n", cost.normals, P0)
+    Bb = np.empty((n, 8))
+    Bb[:, 0] = cost.f_max
+    Bb[:, 1:4] = P0
+    Bb[:, 4] = nP0
+    Bb[:, 5:8] = cost.alpha[:, None] * P0
+    parts = [nP0 - cost.f_min, Bb.ravel()]
+    if s_bounds is not None:
+        parts.append(np.array([s_bounds[1], -s_bounds[0]]))
+    b = np.concatenate(parts)
     q = np.zeros(nv)
     q[h] = -1.0
     Pm = sp.csc_matrix((nv, nv))
@@ -127,18 +145,17 @@ def _solve(cost: ForceCost, P0: np.ndarray, L: np.ndarray, S: np.ndarray, *, s_b
     z = np.asarray(sol.z, dtype=float)
     mult = np.zeros((n, 3))
     mult[:, 1] = z[:n]
-    off = n
-    for i in range(n):
-        mult[i, 0] = z[off]
-        mult[i, 2] = z[off + 4] * 1.0
-        off += 8
+    zc = z[n:n + 8 * n].reshape(n, 8)
+    mult[:, 0] = zc[:, 0]
+    mult[:, 2] = zc[:, 4]
     top = float(mult.max(initial=0.0))
     active = []
     if ok and top > 0:
         idx = np.argwhere(mult > 1e-6 * top)
         order = np.argsort(-mult[idx[:, 0], idx[:, 1]])
         active = [(int(idx[k, 0]), CONSTRAINTS[int(idx[k, 1])]) for k in order]
-    return ConicResult(ok, status, float(x[h]) if ok else float("nan"), x[:h].copy(), mult, tuple(active))
+    s_opt = float(x[h]) if ok else float("nan")
+    return ConicResult(ok, status, s_opt, x[:h].copy(), mult, tuple(active), s_upper=s_opt)
 
 
 def max_min_margin(cost: ForceCost, w) -> ConicResult:
@@ -149,7 +166,7 @@ def max_min_margin(cost: ForceCost, w) -> ConicResult:
     """
     P0 = cost.particular(w).copy()
     S = np.repeat(cost.force_scale[:, None], 3, axis=1)
-    return _solve(cost, P0, np.zeros_like(P0), S)
+    return _solve(cost, P0, np.zeros_like(P0), S, cache_key="max_min_margin")
 
 
 def max_load_multiple(cost: ForceCost, direction, base=None) -> ConicResult:

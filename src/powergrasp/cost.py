@@ -19,8 +19,10 @@ force units (E is orthonormal).
 
 :class:`ForceCost` precomputes everything that depends only on the grasp
 (the blocks ``E_i`` of E, ``n_i^T E_i``, ``E_i^T E_i``), so one evaluation
-of V, its gradient and its Hessian is a handful of small numpy operations,
-vectorised over the contacts.
+of V, its gradient and its Hessian is one call of a kernel: compiled (numba) or
+pure numpy, vectorised over the contacts (see :mod:`powergrasp.backend`; both give
+the same numbers to round-off). :func:`cost_for` returns the cost of a grasp from a
+small cache, so repeated calls on one grasp (a batch of loads, a controller) build it once.
 """
 
 from __future__ import annotations
@@ -30,9 +32,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .analysis import Analysis, analyze
+from .backend import kernels, resolve_backend
 from .grasp import Grasp
 
-__all__ = ["Weights", "ForceCost", "CONSTRAINTS"]
+__all__ = ["Weights", "ForceCost", "CONSTRAINTS", "cost_for"]
 
 CONSTRAINTS = ("max_force", "min_normal", "friction")
 """Names of the three constraints per contact, in the column order of :meth:`ForceCost.sigma`."""
@@ -69,8 +72,11 @@ class ForceCost:
         grasp: The grasp.
         analysis: Its :class:`~powergrasp.analysis.Analysis` (computed when ``None``).
         weights: Constraint weights.
+        backend: Kernel backend, ``"auto"``, ``"numba"`` or ``"numpy"`` (``None``: the environment
+            variable ``POWERGRASP_BACKEND``, default auto); see :mod:`powergrasp.backend`.
 
     Attributes:
+        backend: The backend in use (``"numba"`` or ``"numpy"``).
         h: Dimension of y (columns of E).
         n: Number of contacts.
         E: Controllable internal forces, (3n, h).
@@ -78,7 +84,8 @@ class ForceCost:
         alpha: Friction coefficients ``1/sqrt(1+mu^2)``, (n,).
     """
 
-    def __init__(self, grasp: Grasp, analysis: Analysis | None = None, weights: Weights = Weights()):
+    def __init__(self, grasp: Grasp, analysis: Analysis | None = None, weights: Weights = Weights(),
+                 backend: str | None = None):
         if analysis is None:
             analysis = analyze(grasp)
         self.grasp = grasp
@@ -108,6 +115,17 @@ class ForceCost:
         self._w_key: bytes | None = None
         self._P0 = np.zeros((n, 3))
         self._pn0 = np.zeros(n)
+        self.backend = resolve_backend(backend)
+        self.kernels = kernels(self.backend)
+        self.K = self.kernels.pack(self.En, self.NE, self.f_max, self.f_min, self.alpha, wj)
+        self.G3 = np.ascontiguousarray(self.G_KR.reshape(n, 3, 6))
+        self.F = float(self.force_scale.max()) if n else 1.0  # force scale of the unit-free tests
+
+    def with_backend(self, backend: str | None) -> "ForceCost":
+        """This cost with another kernel backend (self when it is already that backend)."""
+        if resolve_backend(backend) == self.backend:
+            return self
+        return ForceCost(self.grasp, self.analysis, self.weights, backend)
 
     # ----------------------------------------------------------------- load
     def particular(self, w) -> np.ndarray:
@@ -115,10 +133,14 @@ class ForceCost:
         w = np.asarray(w, dtype=float)
         key = w.tobytes()
         if key != self._w_key:
-            self._P0 = (-(self.G_KR @ w)).reshape(self.n, 3)
-            self._pn0 = np.einsum("ni,ni->n", self._P0, self.normals)
+            self._P0, self._pn0 = self.kernels.particular(w, self.G3, self.normals)
             self._w_key = key
         return self._P0
+
+    def load_terms(self, w) -> tuple[np.ndarray, np.ndarray]:
+        """``(P0 (n, 3), pn0 (n,))``: ``-G_K^R w`` per contact and its normal components (the kernels' load input)."""
+        self.particular(w)
+        return self._P0, self._pn0
 
     def forces(self, y, w) -> np.ndarray:
         """Contact forces ``t = -G_K^R w + E y``, shape (3n,) [force]."""
@@ -144,65 +166,27 @@ class ForceCost:
 
     def value(self, y, w) -> float:
         """V(y; w) [1/force^2]; ``+inf`` unless every sigma < 0."""
-        P = self.particular(w) + (self.E @ y).reshape(self.n, 3)
-        r = np.sqrt((P * P).sum(axis=1))
-        sig = self._ca * r + self._cg * (self._pn0 + self.NE @ y) + self._cd
-        if sig.size and sig.max() >= 0:
-            return float("inf")
-        q = 1.0 / sig
-        return 0.5 * float((self._wcol * (q * q)).sum())
+        P0, pn0 = self.load_terms(w)
+        return float(self.kernels.value(np.asarray(y, dtype=float), P0, pn0, self.K))
 
     def values(self, Y, w) -> np.ndarray:
         """V at several points at once: ``Y`` of shape (k, h) -> (k,) (``inf`` where infeasible)."""
-        Y = np.asarray(Y, dtype=float)
-        k = Y.shape[0]
-        P = self.particular(w)[None] + (Y @ self.E.T).reshape(k, self.n, 3)
-        r = np.sqrt(np.einsum("kni,kni->kn", P, P))
-        pn = self._pn0[None] + Y @ self.NE.T
-        s1 = r - self.f_max
-        s2 = self.f_min - pn
-        s3 = self.alpha * r - pn
-        with np.errstate(divide="ignore"):
-            V = 0.5 * (self._w1 * np.sum(1.0 / (s1 * s1), axis=1) + self._w2 * np.sum(1.0 / (s2 * s2), axis=1)
-                       + self._w3 * np.sum(1.0 / (s3 * s3), axis=1))
-        bad = (s1.max(axis=1, initial=-1.0) >= 0) | (s2.max(axis=1, initial=-1.0) >= 0) | (s3.max(axis=1, initial=-1.0) >= 0)
-        V[bad] = np.inf
-        return V
+        from ._kernels_numpy import pack, values
+
+        P0, pn0 = self.load_terms(w)
+        if not hasattr(self, "_Knp"):
+            self._Knp = self.K if self.backend == "numpy" else pack(self.En, self.NE, self.f_max, self.f_min,
+                                                                    self.alpha, self.weights.as_array())
+        return values(np.asarray(Y, dtype=float), P0, pn0, self._Knp)
 
     def derivatives(self, y, w):
         """``(V, grad (h,), hess (h, h))`` at y (eqs. 25-28).
 
         Outside the strictly feasible set returns ``(inf, nan..., nan...)``.
         """
-        y = np.asarray(y, dtype=float)
-        P0 = self.particular(w)
-        P = P0 + (self.E @ y).reshape(self.n, 3)
-        r = np.sqrt((P * P).sum(axis=1))
-        pn = self._pn0 + self.NE @ y
-        sig = self._ca * r + self._cg * pn + self._cd  # (3, n): rows max_force, min_normal, friction
-        h = self.h
-        if sig.size and sig.max() >= 0:
-            return float("inf"), np.full(h, np.nan), np.full((h, h), np.nan)
-        inv = 1.0 / sig
-        q = inv * inv
-        wq = self._wcol * q
-        V = 0.5 * float(wq.sum())
-        c = -wq * inv  # dV/dsigma = -w / sigma^3
-        d = 3.0 * wq * q  # d2V/dsigma2 = 3 w / sigma^4
-        a = self.alpha
-        gr = np.matmul((P / r[:, None])[:, None, :], self.En)[:, 0, :]  # d||p_i||/dy, (n, h)
-        NE = self.NE
-        kr = c[0] + a * c[2]  # coefficient of d||p_i||/dy in dV/dy
-        grad = kr @ gr - (c[1] + c[2]) @ NE
-        kor = kr / r
-        ad3 = a * d[2]
-        # sum_i k_i/r_i E_i^T E_i + (d2+d3)_i NE_i NE_i^T   (curvature of ||p_i|| and the linear parts)
-        H = (kor @ self.EtE + (d[1] + d[2]) @ self.NENE).reshape(h, h)
-        H += (gr.T * (d[0] - kor + a * ad3)) @ gr
-        X = (gr.T * ad3) @ NE
-        H -= X
-        H -= X.T
-        return V, grad, H
+        P0, pn0 = self.load_terms(w)
+        V, g, H = self.kernels.derivatives(np.asarray(y, dtype=float), P0, pn0, self.K)
+        return float(V), g, H
 
     def gradient(self, y, w) -> np.ndarray:
         """dV/dy (h,) (eq. 25)."""
@@ -222,3 +206,28 @@ class ForceCost:
         dr = np.einsum("ni,nij->nj", U, Gi)
         dpn = np.einsum("ni,nij->nj", self.normals, Gi)
         return dr.T @ (c1 + self.alpha * c3) - dpn.T @ (c2 + c3)
+
+
+_CACHE: dict = {}
+_CACHE_SIZE = 16
+
+
+def cost_for(grasp: Grasp, analysis: Analysis | None = None, weights: Weights | None = None,
+             backend: str | None = None) -> ForceCost:
+    """The :class:`ForceCost` of a grasp, built once and kept in a small cache.
+
+    Keyed by the identity of ``grasp`` and of ``analysis`` (both immutable; ``None``: the grasp's
+    default analysis, computed once), the weights and the resolved backend. The cache holds the
+    last 16 costs (and so keeps their grasps alive); the oldest is dropped first.
+    """
+    weights = weights if weights is not None else Weights()
+    be = resolve_backend(backend)
+    key = (id(grasp), None if analysis is None else id(analysis), weights, be)
+    cost = _CACHE.get(key)
+    if cost is not None and cost.grasp is grasp and (analysis is None or cost.analysis is analysis):
+        return cost
+    cost = ForceCost(grasp, analysis, weights, be)
+    if len(_CACHE) >= _CACHE_SIZE:
+        _CACHE.pop(next(iter(_CACHE)))
+    _CACHE[key] = cost
+    return cost

@@ -1,11 +1,18 @@
 """Optimal grasp forces: minimise V over the controllable internal forces (paper, Section 4).
 
-:func:`optimize` finds a strictly feasible start (phase 1, :func:`~powergrasp.conic.max_min_margin`,
-or the user's ``y0`` after checking it), then minimises V by damped Newton steps
-(or by gradient steps in the metric Z) with a line search that never leaves the
-strictly feasible set and never lets V grow. It stops when the relative gradient
-``||dV/dy|| * F / V`` falls below ``tol`` (F = largest f_max, so the test is unit-free)
-and says honestly whether that happened.
+:func:`optimize` finds a strictly feasible start (phase 1, or the user's ``y0`` after
+checking it), then minimises V by damped Newton steps (or by gradient steps in the
+metric Z) with a line search that never leaves the strictly feasible set and never
+lets V grow. It stops when the relative gradient ``||dV/dy|| * F / V`` falls below
+``tol`` (F = largest f_max, so the test is unit-free), or when the line search can no
+longer resolve the decrease the step predicts (``-alpha g.d <= 1e-12 V``: converged to
+round-off, said so in the message), and says honestly which happened.
+
+Phase 1 (:func:`feasible_start`) is a log-barrier method on (y, s) that maximises the
+smallest normalised margin s (kernel ``phase1`` of :mod:`powergrasp.backend`); it stops
+once s > 0 and its duality bound shows ``s >= s_max / (1 + PHASE1_KAPPA)``. When it
+cannot show s > 0, the second-order-cone program of :func:`~powergrasp.conic.max_min_margin`
+(Clarabel) decides, and names the constraints that cannot be met together.
 """
 
 from __future__ import annotations
@@ -16,7 +23,7 @@ import numpy as np
 
 from .analysis import Analysis, analyze
 from .conic import ConicResult, equilibrium_residual, max_load_multiple, max_min_margin
-from .cost import CONSTRAINTS, ForceCost, Weights
+from .cost import CONSTRAINTS, ForceCost, Weights, cost_for
 from .errors import InfeasibleError, InputError
 from .grasp import Grasp
 
@@ -30,8 +37,11 @@ __all__ = [
     "describe_constraints",
 ]
 
-_ARMIJO = 1e-4
-_BACKTRACK = 0.5 ** np.arange(1, 31)  # step fractions tried after a rejected full step
+PHASE1_KAPPA = 0.25
+"""Barrier phase 1 stops once its bound shows s >= s_max / (1 + PHASE1_KAPPA) (s_max: the largest smallest margin)."""
+_PHASE1 = dict(mu=8.0, lam_center=0.25, max_newton=200, s_floor=1e-9)
+ROUNDOFF = 1e-12
+"""A failed line search counts as converged when the predicted decrease ``-alpha g.d`` is <= ROUNDOFF * V."""
 
 
 @dataclass(frozen=True)
@@ -110,20 +120,34 @@ def describe_constraints(grasp: Grasp, active) -> str:
     return ", ".join(f"{grasp.contact_names[i]}.{c}" for i, c in active)
 
 
-def _resolve(grasp, analysis, load, weights) -> tuple[ForceCost, np.ndarray]:
-    if analysis is None:
-        analysis = analyze(grasp)
+def _resolve(grasp, analysis, load, weights, backend=None) -> tuple[ForceCost, np.ndarray]:
     w = grasp.load if load is None else load
     w = np.zeros(6) if w is None else np.asarray(w, dtype=float).reshape(6)
-    return ForceCost(grasp, analysis, weights or Weights()), w
+    return cost_for(grasp, analysis, weights or Weights(), backend), w
 
 
 def _source(grasp: Grasp):
     return grasp.meta.get("contacts") if grasp.meta else None
 
 
-def feasible_start(cost: ForceCost, w) -> tuple[np.ndarray, ConicResult]:
-    """A strictly feasible y for load w (phase 1), or :class:`InfeasibleError` naming the conflicting constraints."""
+def barrier_start(cost: ForceCost, w) -> ConicResult | None:
+    """Barrier phase 1 (kernel): a ConicResult with s > 0 and a strictly feasible y, or None when it cannot show one."""
+    P0, pn0 = cost.load_terms(w)
+    y, s, status, steps, bound = cost.kernels.phase1(P0, pn0, cost.K, cost.force_scale, PHASE1_KAPPA,
+                                                     _PHASE1["mu"], _PHASE1["lam_center"], _PHASE1["max_newton"],
+                                                     _PHASE1["s_floor"])
+    if status != 0 or not np.isfinite(cost.kernels.value(y, P0, pn0, cost.K)):
+        return None
+    return ConicResult(True, f"barrier phase 1: {steps} Newton steps, s_max <= s + {bound:.3g}", float(s), y,
+                       np.zeros((cost.n, 3)), (), s_upper=float(s + bound), method="barrier")
+
+
+def feasible_start(cost: ForceCost, w, *, phase1: str = "auto") -> tuple[np.ndarray, ConicResult]:
+    """A strictly feasible y for load w (phase 1), or :class:`InfeasibleError` naming the conflicting constraints.
+
+    ``phase1``: ``"auto"`` (barrier, then Clarabel if the barrier cannot show s > 0), ``"barrier"``
+    (same) or ``"clarabel"`` (the SOCP only: the largest smallest margin itself).
+    """
     grasp = cost.grasp
     res_eq = equilibrium_residual(cost, w)
     if res_eq > 1e-9:
@@ -133,6 +157,12 @@ def feasible_start(cost: ForceCost, w) -> tuple[np.ndarray, ConicResult]:
             file=_source(grasp),
             field="load",
         )
+    if phase1 not in ("auto", "barrier", "clarabel"):
+        raise InputError(f"unknown phase 1 {phase1!r}", field="phase1", hint="auto, barrier or clarabel")
+    if phase1 != "clarabel":
+        res = barrier_start(cost, w)
+        if res is not None:
+            return res.y, res
     res = max_min_margin(cost, w)
     if not res.ok:
         raise InfeasibleError(
@@ -158,6 +188,8 @@ def _check_y0(cost: ForceCost, y0, w) -> np.ndarray:
         raise InputError(f"must have h = {cost.h} components, got {y0.size}", field="y0")
     if not np.all(np.isfinite(y0)):
         raise InputError("must be finite", field="y0")
+    if np.isfinite(cost.value(y0, w)):
+        return y0
     sig = cost.sigma(y0, w)
     bad = np.argwhere(sig >= 0)
     if bad.size:
@@ -180,72 +212,50 @@ def _min_eig(H: np.ndarray) -> float:
     return float(np.linalg.eigvalsh(0.5 * (H + H.T))[0])
 
 
+_STATUS = {
+    2: "NOT converged: line search failed at relative gradient {r:.2e}",
+    4: "NOT converged: no descent direction (Hessian singular?)",
+}
+
+
 def minimize(cost: ForceCost, w, y0, *, method="newton", Z=None, tol=1e-8, max_iter=200, callback=None):
-    """Minimise V(.; w) from the strictly feasible y0.
+    """Minimise V(.; w) from the strictly feasible y0 (kernel ``minimize`` of the cost's backend).
 
     Returns ``(y, V, grad, H, iterations, converged, message, events)``.
     Each accepted step satisfies the Armijo condition, so V strictly decreases
-    and every iterate stays strictly feasible. ``callback(y, V)`` is called at
-    the start and after every accepted step.
+    and every iterate stays strictly feasible. ``callback(y, V)`` is called for
+    the start and every accepted iterate (after the run: the kernel records them).
     """
     if method not in ("newton", "gradient"):
         raise InputError(f"unknown method {method!r}", field="method", hint="newton or gradient")
     w = np.asarray(w, dtype=float)
-    y = np.array(y0, dtype=float)
-    F = float(cost.force_scale.max()) if cost.n else 1.0
-    V, g, H = cost.derivatives(y, w)
-    if not np.isfinite(V):
+    y0 = np.ascontiguousarray(y0, dtype=float)
+    h = cost.h
+    Zm = np.eye(h) if Z is None else np.ascontiguousarray(Z, dtype=float)
+    P0, pn0 = cost.load_terms(w)
+    Y, Vs, fb, status, it, g, H, slope = cost.kernels.minimize(
+        y0, P0, pn0, cost.K, cost.F, float(tol), int(max_iter), 0 if method == "newton" else 1, Zm, ROUNDOFF)
+    if status == 5:
         raise InputError("the start is not strictly feasible", field="y0")
-    if Z is not None:
-        Z = np.asarray(Z, dtype=float)
-    events: list[str] = []
-    it = 0
     if callback is not None:
-        callback(y.copy(), V)
-    if cost.h == 0:
+        for k in range(len(Vs)):
+            callback(Y[k].copy(), float(Vs[k]))
+    y, V = Y[-1].copy(), float(Vs[-1])
+    events = tuple(f"iteration {k}: Hessian not positive definite, gradient step instead" for k in np.flatnonzero(fb))
+    if h == 0:
         return y, V, g, H, 0, True, "h = 0: no internal force to optimise", ()
-    while True:
-        gn = float(np.sqrt(g @ g))
-        if gn * F <= tol * V:
-            return y, V, g, H, it, True, f"converged: relative gradient {gn * F / V:.2e} <= {tol:g}", tuple(events)
-        if it >= max_iter:
-            return y, V, g, H, it, False, (
-                f"NOT converged: {max_iter} iterations, relative gradient {gn * F / V:.2e} > {tol:g}"
-            ), tuple(events)
-        if method == "newton":
-            try:
-                d = -np.linalg.solve(H, g)
-            except np.linalg.LinAlgError:
-                d = None
-            if d is None or not float(g @ d) < 0:  # H singular or not positive definite
-                d = -g * (F * F / max(V, 1e-300))
-                events.append(f"iteration {it}: Hessian not positive definite, gradient step instead")
-            alpha0 = 1.0
-        else:
-            d = -(Z @ g) if Z is not None else -g
-            curv = float(d @ H @ d)
-            alpha0 = float(-(g @ d) / curv) if curv > 0 else 1.0
-        slope = float(g @ d)
-        if not slope < 0:
-            return y, V, g, H, it, False, "NOT converged: no descent direction (Hessian singular?)", tuple(events)
-        y_new = y + alpha0 * d
-        V_new, g_new, H_new = cost.derivatives(y_new, w)  # reused when the full step is accepted (the usual case)
-        if not V_new <= V + _ARMIJO * alpha0 * slope:
-            fr = alpha0 * _BACKTRACK
-            Vs = cost.values(y[None] + fr[:, None] * d[None], w)
-            ok = np.nonzero(Vs <= V + _ARMIJO * fr * slope)[0]
-            if ok.size == 0:
-                conv = gn * F <= 1e3 * tol * V
-                return y, V, g, H, it, False, (
-                    f"NOT converged: line search failed at relative gradient {gn * F / V:.2e}"
-                    + (" (round-off level)" if conv else "")
-                ), tuple(events)
-            y_new = y + float(fr[int(ok[0])]) * d
-            V_new, g_new, H_new = cost.derivatives(y_new, w)
-        y, V, g, H = y_new, V_new, g_new, H_new
-        it += 1
-        if callback is not None:
-            callback(y.copy(), V)
+    r = float(np.sqrt(g @ g)) * cost.F / V
+    if status == 0:
+        msg, conv = f"converged: relative gradient {r:.2e} <= {tol:g}", True
+    elif status == 1:
+        msg, conv = f"NOT converged: {max_iter} iterations, relative gradient {r:.2e} > {tol:g}", False
+    elif status == 3:
+        msg, conv = (f"converged to round-off: relative gradient {r:.2e} > {tol:g}, but the step fails the line "
+                     f"search while the decrease it predicts ({-slope / V:.1e} V) is below what V resolves "
+                     f"(<= {ROUNDOFF:g} V)"), True
+    else:
+        msg, conv = _STATUS[status].format(r=r), False
+    return y, V, g, H, int(it), conv, msg, events
 
 
 def optimize(
@@ -259,6 +269,8 @@ def optimize(
     tol: float = 1e-8,
     max_iter: int = 200,
     Z=None,
+    backend: str | None = None,
+    phase1: str = "auto",
 ) -> ForceSolution:
     """Optimal grasp forces for a load (default: the grasp's own load, or none).
 
@@ -273,13 +285,15 @@ def optimize(
         tol: Tolerance of the relative gradient ``||grad V|| * F / V``.
         max_iter: Iteration limit.
         Z: Positive definite metric of the gradient method (h, h); identity when ``None``.
+        backend: Kernel backend ``"auto"``, ``"numba"`` or ``"numpy"`` (``None``: ``POWERGRASP_BACKEND``).
+        phase1: ``"auto"`` (barrier phase 1, Clarabel when it cannot show a margin > 0) or ``"clarabel"``.
 
     Raises:
         InfeasibleError: No strictly feasible y exists for this load.
     """
-    cost, w = _resolve(grasp, analysis, load, weights)
+    cost, w = _resolve(grasp, analysis, load, weights, backend)
     if y0 is None:
-        start, res = feasible_start(cost, w)
+        start, res = feasible_start(cost, w, phase1=phase1)
         start_margin = res.s
     else:
         start = _check_y0(cost, y0, w)

@@ -1,0 +1,484 @@
+"""Compiled (numba) kernels of the hot paths; the same algorithms as :mod:`powergrasp._kernels_numpy`.
+
+Imported only through :func:`powergrasp.backend.kernels` (never by ``powergrasp analyze``): importing
+this module imports numba and loads (or, on the first run, compiles and caches on disk) the kernels.
+
+Every function has the signature and the meaning of its namesake in :mod:`powergrasp._kernels_numpy`
+(see there for the arguments); the numbers agree to round-off (the tests compare both backends).
+The loops run over contacts and over the entries of y; nothing allocates inside the per-contact loop.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+__all__ = ["pack", "particular", "derivatives", "value", "minimize", "controller_step", "phase1", "BACKEND"]
+
+BACKEND = "numba"
+
+_ARMIJO = 1e-4
+_V_ROUNDOFF = 4e-15  # relative round-off of an evaluation of V (about 18 ulp; powergrasp.control.V_ROUNDOFF)
+_BIG = 1e300
+
+
+@njit(cache=True)
+def particular(w, G3, normals):
+    """(-G_K^R w as (n, 3), its normal parts (n,))."""
+    n = G3.shape[0]
+    P0 = np.empty((n, 3))
+    pn0 = np.empty(n)
+    for i in range(n):
+        acc_n = 0.0
+        for k in range(3):
+            acc = 0.0
+            for j in range(6):
+                acc += G3[i, k, j] * w[j]
+            P0[i, k] = -acc
+            acc_n += P0[i, k] * normals[i, k]
+        pn0[i] = acc_n
+    return P0, pn0
+
+
+@njit(cache=True)
+def _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, want, g, H):
+    """V at y; with ``want`` also fills g (h,) and H (h, h) (zeroed here). Returns inf when infeasible."""
+    n = E3.shape[0]
+    h = E3.shape[2]
+    if want:
+        for j in range(h):
+            g[j] = 0.0
+            for l in range(h):
+                H[j, l] = 0.0
+    V = 0.0
+    p = np.empty(3)
+    gr = np.empty(h)
+    s3g = np.empty(h)
+    for i in range(n):
+        for k in range(3):
+            acc = P0[i, k]
+            for j in range(h):
+                acc += E3[i, k, j] * y[j]
+            p[k] = acc
+        r = np.sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2])
+        pn = pn0[i]
+        for j in range(h):
+            pn += NE[i, j] * y[j]
+        s1 = r - fmax[i]
+        s2 = fmin[i] - pn
+        s3 = a[i] * r - pn
+        if s1 >= 0.0 or s2 >= 0.0 or s3 >= 0.0:
+            return np.inf
+        i1 = 1.0 / s1
+        i2 = 1.0 / s2
+        i3 = 1.0 / s3
+        q1 = wv[0] * (i1 * i1)
+        q2 = wv[1] * (i2 * i2)
+        q3 = wv[2] * (i3 * i3)
+        V += q1 + q2 + q3
+        if not want:
+            continue
+        c1 = -q1 * i1
+        c2 = -q2 * i2
+        c3 = -q3 * i3
+        d1 = 3.0 * q1 * (i1 * i1)
+        d2 = 3.0 * q2 * (i2 * i2)
+        d3 = 3.0 * q3 * (i3 * i3)
+        u0 = p[0] / r
+        u1 = p[1] / r
+        u2 = p[2] / r
+        for j in range(h):
+            gr[j] = u0 * E3[i, 0, j] + u1 * E3[i, 1, j] + u2 * E3[i, 2, j]
+            s3g[j] = a[i] * gr[j] - NE[i, j]
+        kr = c1 + a[i] * c3
+        kor = kr / r
+        c23 = c2 + c3
+        for j in range(h):
+            g[j] += kr * gr[j] - c23 * NE[i, j]
+        dk = d1 - kor
+        for j in range(h):
+            for l in range(j, h):
+                eij = E3[i, 0, j] * E3[i, 0, l] + E3[i, 1, j] * E3[i, 1, l] + E3[i, 2, j] * E3[i, 2, l]
+                H[j, l] += kor * eij + dk * gr[j] * gr[l] + d2 * NE[i, j] * NE[i, l] + d3 * s3g[j] * s3g[l]
+    if want:
+        for j in range(h):
+            for l in range(j):
+                H[j, l] = H[l, j]
+    return 0.5 * V
+
+
+@njit(cache=True)
+def _derivatives(y, P0, pn0, E3, NE, fmax, fmin, a, wv):
+    """(V, grad (h,), hess (h, h)); (inf, nan, nan) outside the strictly feasible set."""
+    h = E3.shape[2]
+    g = np.empty(h)
+    H = np.empty((h, h))
+    V = _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, True, g, H)
+    if not np.isfinite(V):
+        g[:] = np.nan
+        H[:, :] = np.nan
+    return V, g, H
+
+
+@njit(cache=True)
+def _value(y, P0, pn0, E3, NE, fmax, fmin, a, wv):
+    """V at y (inf outside the strictly feasible set)."""
+    dummy_g = np.empty(0)
+    dummy_H = np.empty((0, 0))
+    return _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, False, dummy_g, dummy_H)
+
+
+@njit(cache=True)
+def _solve(H, g):
+    """(-H^-1 g, ok) by LU with partial pivoting (LAPACK gesv, as numpy.linalg.solve)."""
+    try:
+        d = -np.linalg.solve(H, g)
+        return d, True
+    except Exception:
+        return np.zeros_like(g), False
+
+
+@njit(cache=True)
+def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, F, tol, max_iter, method, Z, roundoff):
+    """Damped Newton (method 0) or metric-gradient (method 1) minimisation of V from a strictly feasible y0.
+
+    Returns ``(Y (k+1, h) iterates, Vs (k+1,), hess_fallback (k,), status, k, g, H, slope)``.
+    status: 0 converged (relative gradient <= tol), 1 iteration limit, 2 line search failed,
+    3 line search failed at round-off (converged), 4 no descent direction, 5 start infeasible.
+    """
+    h = E3.shape[2]
+    Y = np.empty((max_iter + 1, h))
+    Vs = np.empty(max_iter + 1)
+    fb = np.zeros(max_iter, dtype=np.bool_)
+    y = y0.copy()
+    g = np.empty(h)
+    H = np.empty((h, h))
+    gn_ = np.empty(h)
+    Hn_ = np.empty((h, h))
+    V = _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, True, g, H)
+    Y[0] = y
+    Vs[0] = V
+    if not np.isfinite(V):
+        return Y[:1], Vs[:1], fb[:0], 5, 0, g, H, 0.0
+    if h == 0:
+        return Y[:1], Vs[:1], fb[:0], 0, 0, g, H, 0.0
+    it = 0
+    status = 1
+    slope = 0.0
+    yn = np.empty(h)
+    while True:
+        gn = np.sqrt(np.dot(g, g))
+        if gn * F <= tol * V:
+            status = 0
+            break
+        if it >= max_iter:
+            status = 1
+            break
+        if method == 0:
+            d, ok = _solve(H, g)
+            if not ok or not np.dot(g, d) < 0.0:
+                sc = F * F / max(V, 1e-300)
+                for j in range(h):
+                    d[j] = -g[j] * sc
+                fb[it] = True
+            alpha0 = 1.0
+        else:
+            d = -(Z @ g)
+            curv = np.dot(d, H @ d)
+            alpha0 = -np.dot(g, d) / curv if curv > 0.0 else 1.0
+        slope = np.dot(g, d)
+        if not slope < 0.0:
+            status = 4
+            break
+        for j in range(h):
+            yn[j] = y[j] + alpha0 * d[j]
+        Vn = _eval(yn, P0, pn0, E3, NE, fmax, fmin, a, wv, True, gn_, Hn_)
+        if not Vn <= V + _ARMIJO * alpha0 * slope:
+            if -alpha0 * slope <= roundoff * V:
+                # V cannot resolve the predicted decrease: take the step if V does not grow and the
+                # gradient shrinks (the Newton step is reliable there), else stop: optimal to round-off
+                if Vn <= V * (1.0 + _V_ROUNDOFF) and np.dot(gn_, gn_) < np.dot(g, g):
+                    y[:] = yn
+                    V = Vn
+                    g[:] = gn_
+                    H[:, :] = Hn_
+                    it += 1
+                    Y[it] = y
+                    Vs[it] = V
+                    continue
+                status = 3
+                break
+            found = False
+            fr = alpha0
+            for _ in range(30):
+                fr *= 0.5
+                for j in range(h):
+                    yn[j] = y[j] + fr * d[j]
+                Vk = _eval(yn, P0, pn0, E3, NE, fmax, fmin, a, wv, False, gn_, Hn_)
+                if Vk <= V + _ARMIJO * fr * slope:
+                    found = True
+                    break
+            if not found:
+                status = 3 if -alpha0 * slope <= roundoff * V else 2
+                break
+            Vn = _eval(yn, P0, pn0, E3, NE, fmax, fmin, a, wv, True, gn_, Hn_)
+        y[:] = yn
+        V = Vn
+        g[:] = gn_
+        H[:, :] = Hn_
+        it += 1
+        Y[it] = y
+        Vs[it] = V
+    return Y[: it + 1], Vs[: it + 1], fb[:it], status, it, g, H, slope
+
+
+@njit(cache=True)
+def _controller_step(y, P0, pn0, E3, NE, fmax, fmin, a, wv, F, method, Z, step_scale, max_reductions, v_roundoff):
+    """One discrete controller step (Newton law: method 0, gradient law: method 1).
+
+    Returns ``(y_new, V, frac, reason, hess_fallback)``; reason: 0 full or reduced step accepted,
+    1 at rest (y kept, nothing to log), 2 the step would leave the feasible set, 3 V would grow,
+    4 not moved (V infinite at y, h = 0, or stationary to round-off).
+    """
+    h = E3.shape[2]
+    g = np.empty(h)
+    H = np.empty((h, h))
+    V = _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, True, g, H)
+    if not np.isfinite(V) or h == 0:
+        return y.copy(), V, 0.0, 4, False
+    if np.sqrt(np.dot(g, g)) * F <= 1e-12 * V:
+        return y.copy(), V, 0.0, 4, False
+    fbk = False
+    if method == 0:
+        d, ok = _solve(H, g)
+        if not ok or not np.dot(g, d) < 0.0:
+            d = -(Z @ g)
+            fbk = True
+    else:
+        d = -(Z @ g)
+    step = step_scale * d
+    frac = 1.0
+    reason = 0
+    yn = np.empty(h)
+    done = False
+    for _ in range(max_reductions + 1):
+        for j in range(h):
+            yn[j] = y[j] + frac * step[j]
+        Vn = _eval(yn, P0, pn0, E3, NE, fmax, fmin, a, wv, False, g[:0], H[:0, :0])
+        if Vn <= V * (1.0 + v_roundoff):
+            done = True
+            break
+        if frac == 1.0 and abs(np.dot(g, step)) <= 1e-12 * V:
+            frac = 0.0
+            reason = 1
+            done = True
+            break
+        if reason == 0:
+            reason = 2 if not np.isfinite(Vn) else 3
+        frac *= 0.5
+    if not done:
+        frac = 0.0
+    out = np.empty(h)
+    for j in range(h):
+        out[j] = y[j] + frac * step[j]
+    return out, V, frac, reason, fbk
+
+
+# ------------------------------------------------------------------------------------------ phase 1 (log barrier)
+@njit(cache=True)
+def _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Fs, t, want, g, H):
+    """f_t(x) = -t s + phi(x), phi the log barrier of the phase-1 cones; inf outside. Fills g, H when want."""
+    n = E3.shape[0]
+    h = E3.shape[2]
+    s = x[h]
+    if want:
+        for j in range(h + 1):
+            g[j] = 0.0
+            for l in range(h + 1):
+                H[j, l] = 0.0
+        g[h] = -t
+    f = -t * s
+    p = np.empty(3)
+    Ep = np.empty(h)
+    r = np.empty(h + 1)
+    c = np.empty(h + 1)
+    for i in range(n):
+        for k in range(3):
+            acc = P0[i, k]
+            for j in range(h):
+                acc += E3[i, k, j] * x[j]
+            p[k] = acc
+        pp = p[0] * p[0] + p[1] * p[1] + p[2] * p[2]
+        pn = pn0[i]
+        for j in range(h):
+            pn += NE[i, j] * x[j]
+        Fi = Fs[i]
+        ai = a[i]
+        u1 = fmax[i] - s * Fi
+        D1 = u1 * u1 - pp
+        u3 = pn - s * Fi
+        D3 = u3 * u3 - ai * ai * pp
+        l2 = pn - fmin[i] - s * Fi
+        if u1 <= 0.0 or D1 <= 0.0 or u3 <= 0.0 or D3 <= 0.0 or l2 <= 0.0:
+            return np.inf
+        f -= np.log(D1) + np.log(D3) + np.log(l2)
+        if not want:
+            continue
+        for j in range(h):
+            Ep[j] = E3[i, 0, j] * p[0] + E3[i, 1, j] * p[1] + E3[i, 2, j] * p[2]
+        # max-force cone (u1, p): r = u1 cu - q, cu = -F e_s, q = (E^T p, 0)
+        for j in range(h):
+            r[j] = -Ep[j]
+        r[h] = -u1 * Fi
+        k1 = 2.0 / D1
+        k1b = 4.0 / (D1 * D1)
+        # friction cone (u3, a p): cu = (NE, -F), q = a^2 (E^T p, 0)
+        a2 = ai * ai
+        for j in range(h):
+            c[j] = u3 * NE[i, j] - a2 * Ep[j]
+        c[h] = -u3 * Fi
+        k3 = 2.0 / D3
+        k3b = 4.0 / (D3 * D3)
+        il = 1.0 / l2
+        il2 = il * il
+        for j in range(h + 1):
+            nej = NE[i, j] if j < h else -Fi
+            g[j] += -k1 * r[j] - k3 * c[j] - il * nej
+        for j in range(h + 1):
+            nej = NE[i, j] if j < h else -Fi
+            for l in range(j, h + 1):
+                nel = NE[i, l] if l < h else -Fi
+                eij = 0.0
+                if j < h and l < h:
+                    eij = E3[i, 0, j] * E3[i, 0, l] + E3[i, 1, j] * E3[i, 1, l] + E3[i, 2, j] * E3[i, 2, l]
+                cs1 = Fi * Fi if (j == h and l == h) else 0.0
+                H[j, l] += (k1b * r[j] * r[l] + k1 * (eij - cs1)
+                            + k3b * c[j] * c[l] + k3 * (a2 * eij - nej * nel)
+                            + il2 * nej * nel)
+    if want:
+        for j in range(h + 1):
+            for l in range(j):
+                H[j, l] = H[l, j]
+    return f
+
+
+@njit(cache=True)
+def _chol_solve(H, b):
+    """(H^-1 b, ok) by Cholesky; ok False when H is not numerically positive definite."""
+    m = H.shape[0]
+    L = np.zeros((m, m))
+    for j in range(m):
+        acc = H[j, j]
+        for k in range(j):
+            acc -= L[j, k] * L[j, k]
+        if not acc > 0.0:
+            return np.zeros(m), False
+        L[j, j] = np.sqrt(acc)
+        for i in range(j + 1, m):
+            acc = H[i, j]
+            for k in range(j):
+                acc -= L[i, k] * L[j, k]
+            L[i, j] = acc / L[j, j]
+    z = np.empty(m)
+    for i in range(m):
+        acc = b[i]
+        for k in range(i):
+            acc -= L[i, k] * z[k]
+        z[i] = acc / L[i, i]
+    xx = np.empty(m)
+    for i in range(m - 1, -1, -1):
+        acc = z[i]
+        for k in range(i + 1, m):
+            acc -= L[k, i] * xx[k]
+        xx[i] = acc / L[i, i]
+    return xx, True
+
+
+@njit(cache=True)
+def _phase1(P0, pn0, E3, NE, fmax, fmin, a, Fs, kappa, mu, lam_center, max_newton, s_floor):
+    """Barrier phase 1 (see :func:`powergrasp._kernels_numpy.phase1`). Returns ``(y, s, status, newton, bound)``."""
+    n = E3.shape[0]
+    h = E3.shape[2]
+    nu = 5.0 * n
+    x = np.zeros(h + 1)
+    # start: y = 0, s one unit below the smallest normalised margin at y = 0
+    smin = np.inf
+    for i in range(n):
+        pp = P0[i, 0] ** 2 + P0[i, 1] ** 2 + P0[i, 2] ** 2
+        r = np.sqrt(pp)
+        m1 = (fmax[i] - r) / Fs[i]
+        m2 = (pn0[i] - fmin[i]) / Fs[i]
+        m3 = (pn0[i] - a[i] * r) / Fs[i]
+        smin = min(smin, m1, m2, m3)
+    x[h] = smin - 1.0
+    g = np.empty(h + 1)
+    H = np.empty((h + 1, h + 1))
+    g2 = np.empty(0)
+    H2 = np.empty((0, 0))
+    # t0: the s-component of grad phi at the start (so the start is nearly centred in s)
+    _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Fs, 0.0, True, g, H)
+    t = max(g[h], 1e-8)
+    newton = 0
+    bound = np.inf
+    xn = np.empty(h + 1)
+    while newton < max_newton:
+        f = _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Fs, t, True, g, H)
+        dx, ok = _chol_solve(H, -g)
+        if not ok:
+            return x[:h].copy(), x[h], 3, newton, bound
+        lam2 = -np.dot(g, dx)
+        lam = np.sqrt(max(lam2, 0.0))
+        if lam <= lam_center:
+            bound = (nu + (lam + np.sqrt(nu)) * lam / (1.0 - lam)) / t
+            s = x[h]
+            if s > 0.0 and bound <= kappa * s:
+                return x[:h].copy(), s, 0, newton, bound
+            if s + bound <= s_floor:
+                return x[:h].copy(), s, 1, newton, bound
+            t *= mu
+            continue
+        # damped Newton step 1/(1+lam) (stays inside the domain of a self-concordant barrier); halve if round-off
+        step = 1.0 / (1.0 + lam) if lam > 0.25 else 1.0
+        accepted = False
+        for _ in range(40):
+            for j in range(h + 1):
+                xn[j] = x[j] + step * dx[j]
+            fn = _barrier(xn, P0, pn0, E3, NE, fmax, fmin, a, Fs, t, False, g2, H2)
+            if fn <= f + 0.25 * step * np.dot(g, dx):
+                accepted = True
+                break
+            step *= 0.5
+        newton += 1
+        if not accepted:
+            return x[:h].copy(), x[h], 3, newton, bound
+        x[:] = xn
+    return x[:h].copy(), x[h], 2, newton, bound
+
+
+# ------------------------------------------------------------------------------------------ Python entry points
+def pack(E3, NE, fmax, fmin, alpha, wv):
+    """The per-grasp arrays, in the order the kernels take them (contiguous float64)."""
+    c = np.ascontiguousarray
+    return (c(E3, dtype=float), c(NE, dtype=float), c(fmax, dtype=float), c(fmin, dtype=float),
+            c(alpha, dtype=float), c(wv, dtype=float))
+
+
+def derivatives(y, P0, pn0, K):
+    return _derivatives(y, P0, pn0, *K)
+
+
+def value(y, P0, pn0, K):
+    return _value(y, P0, pn0, *K)
+
+
+def minimize(y0, P0, pn0, K, F, tol, max_iter, method, Z, roundoff):
+    return _minimize(y0, P0, pn0, *K, F, tol, max_iter, method, Z, roundoff)
+
+
+def controller_step(y, P0, pn0, K, F, method, Z, step_scale, max_reductions, v_roundoff):
+    return _controller_step(y, P0, pn0, *K, F, method, Z, step_scale, max_reductions, v_roundoff)
+
+
+def phase1(P0, pn0, K, Fs, kappa, mu, lam_center, max_newton, s_floor):
+    E3, NE, fmax, fmin, a, _ = K
+    return _phase1(P0, pn0, E3, NE, fmax, fmin, a, Fs, kappa, mu, lam_center, max_newton, s_floor)
