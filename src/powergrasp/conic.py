@@ -19,7 +19,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 
 from .cost import CONSTRAINTS, ForceCost
 
@@ -74,6 +73,7 @@ def equilibrium_residual(cost: ForceCost, w) -> float:
 def _matrix(cost: ForceCost, L: np.ndarray, S: np.ndarray, s_bounds):
     """(A (sparse), cones) of the SOCP; rows: n min-normal, then per contact 4 max-force and 4 friction rows."""
     import clarabel
+    import scipy.sparse as sp
 
     n, h = cost.n, cost.h
     nv = h + 1
@@ -109,6 +109,7 @@ def _solve(cost: ForceCost, P0: np.ndarray, L: np.ndarray, S: np.ndarray, *, s_b
     cost object and only the right-hand side is rebuilt.
     """
     import clarabel
+    import scipy.sparse as sp
 
     n, h = cost.n, cost.h
     nv = h + 1

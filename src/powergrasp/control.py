@@ -24,6 +24,10 @@ Two implementations of the disturbance compensation (paper, figs. 2 and 3):
 When the current y is infeasible for a new load, y is re-planned by phase 1 (the
 planner of the paper) if the load is resistible; if it is not, the run stops
 with a report naming the constraints that cannot be met.
+
+:func:`controller_step` is one step of the controller (one kernel call, compiled or
+numpy, see :mod:`powergrasp.backend`); :func:`simulate` runs it in a loop and records
+torques, forces, margins and V of the whole run at once after the loop.
 """
 
 from __future__ import annotations
@@ -35,16 +39,69 @@ import numpy as np
 
 from .analysis import Analysis, analyze
 from .conic import equilibrium_residual, max_min_margin
-from .cost import CONSTRAINTS, ForceCost
+from .cost import CONSTRAINTS, ForceCost, cost_for
 from .errors import InfeasibleError, InputError
 from .grasp import Grasp
-from .optimize import describe_constraints
+from .optimize import PHASE1_KAPPA, barrier_start, describe_constraints
 from .scenario import Controller, LoadHistory
 
-__all__ = ["History", "simulate", "TorquePlant", "V_ROUNDOFF"]
+__all__ = ["History", "simulate", "TorquePlant", "V_ROUNDOFF", "StepResult", "controller_step"]
 
 V_ROUNDOFF = 4e-15
 """Relative round-off allowed when checking that a step does not make V grow (about 18 ulp)."""
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """One controller step.
+
+    Attributes:
+        y: New y (h,) [force].
+        V: V at the old y (inf when the old y is not strictly feasible for the load).
+        frac: Fraction of the step ``dt zeta d`` taken (1: full step, 0: y kept).
+        reason: Why the step was reduced: ``""`` (not reduced), ``"rest"`` (the predicted decrease is
+            below what V resolves: y kept), ``"the step would leave the feasible set"``,
+            ``"V would grow"``, or ``"not moved"`` (V infinite at y, h = 0, or stationary to round-off).
+        hess_fallback: The Newton law met a Hessian that is not positive definite and took ``-Z g``.
+    """
+
+    y: np.ndarray
+    V: float
+    frac: float
+    reason: str
+    hess_fallback: bool
+
+
+_REASONS = ("", "rest", "the step would leave the feasible set", "V would grow", "not moved")
+
+
+def controller_step(cost: ForceCost, y, w, *, method: str = "newton", zeta: float = 1.0, dt: float = 1.0,
+                    Z=None, max_reductions: int = 40) -> StepResult:
+    """One discrete step of the controller of Section 5 from y for the load w the controller knows.
+
+    Newton law (eq. 34) ``y+ = y - dt zeta H^-1 g`` or gradient law (eq. 31) ``y+ = y - dt zeta Z g``
+    (also taken by the Newton law when H is not positive definite); the step is halved while V
+    would grow beyond ``V (1 + V_ROUNDOFF)`` or leave the strictly feasible set, at most
+    ``max_reductions`` times (then y is kept). One call of the cost's kernel (gradient, Hessian,
+    Newton solve, line search). ``Z``: metric (h, h), identity when ``None``.
+    """
+    P0, pn0 = cost.load_terms(w)
+    h = cost.h
+    Zm = _eye(h) if Z is None else np.ascontiguousarray(Z, dtype=float)
+    y_new, V, frac, reason, fb = cost.kernels.controller_step(
+        np.ascontiguousarray(y, dtype=float), P0, pn0, cost.K, cost.F, 0 if method == "newton" else 1, Zm,
+        float(dt * zeta), int(max_reductions), V_ROUNDOFF)
+    return StepResult(y_new, float(V), float(frac), _REASONS[reason], bool(fb))
+
+
+_EYES: dict = {}
+
+
+def _eye(h: int) -> np.ndarray:
+    e = _EYES.get(h)
+    if e is None:
+        e = _EYES[h] = np.eye(h)
+    return e
 
 
 @dataclass(frozen=True)
@@ -144,18 +201,29 @@ class TorquePlant:
         r = self.G @ t + w
         return t - self.G_KR @ r
 
+    def forces_many(self, taus, W) -> np.ndarray:
+        """:meth:`forces` for T torque vectors (T, m) and loads (T, 6) at once -> (T, 3n)."""
+        W = np.asarray(W, dtype=float)
+        B = np.hstack([np.asarray(taus, dtype=float), -W])
+        Tt = (B @ self.pinv.T) @ self.KM.T
+        R = Tt @ self.G.T + W
+        return Tt - R @ self.G_KR.T
+
 
 def _sigma_of_forces(cost: ForceCost, t: np.ndarray) -> np.ndarray:
-    P = t.reshape(cost.n, 3)
-    r = np.linalg.norm(P, axis=1)
-    pn = np.einsum("ni,ni->n", P, cost.normals)
-    return np.stack([r - cost.f_max, cost.f_min - pn, cost.alpha * r - pn], axis=1)
+    """sigma (..., n, 3) of contact forces t (..., 3n)."""
+    P = t.reshape(t.shape[:-1] + (cost.n, 3))
+    r = np.sqrt(np.einsum("...ni,...ni->...n", P, P))
+    pn = np.einsum("...ni,ni->...n", P, cost.normals)
+    return np.stack([r - cost.f_max, cost.f_min - pn, cost.alpha * r - pn], axis=-1)
 
 
-def _value_of_sigma(cost: ForceCost, sig: np.ndarray) -> float:
-    if sig.size and sig.max() >= 0:
-        return float("inf")
-    return 0.5 * float(np.sum(cost._wcol.T / sig**2))
+def _value_of_sigma(cost: ForceCost, sig: np.ndarray) -> np.ndarray:
+    """V (...,) of sigma (..., n, 3); inf where some sigma >= 0."""
+    with np.errstate(divide="ignore"):
+        V = 0.5 * np.sum(cost._wcol.T / sig**2, axis=(-2, -1))
+    bad = (sig >= 0).reshape(sig.shape[:-2] + (-1,)).any(axis=-1)
+    return np.where(bad, np.inf, V)
 
 
 def _violated(cost: ForceCost, sig) -> str:
@@ -196,6 +264,7 @@ def simulate(
     history: LoadHistory | None = None,
     controller: Controller | None = None,
     progress: Callable[[int, int], None] | None = None,
+    backend: str | None = None,
 ) -> History:
     """Simulate the controller of Section 5 under the load history.
 
@@ -205,6 +274,7 @@ def simulate(
         history: Load history w_d(t); default: the grasp's constant load.
         controller: Settings; default :class:`Controller`.
         progress: Called as ``progress(k, steps)`` after each step.
+        backend: Kernel backend ``"auto"``, ``"numba"`` or ``"numpy"`` (``None``: ``POWERGRASP_BACKEND``).
 
     Raises:
         InfeasibleError: The load at t = 0 cannot be resisted.
@@ -214,9 +284,9 @@ def simulate(
         analysis = analyze(grasp)
     ctrl = controller or Controller()
     hist = history or LoadHistory.constant(grasp.load)
-    cost = ForceCost(grasp, analysis, ctrl.weights)
+    cost = cost_for(grasp, analysis, ctrl.weights, backend)
     h, n, m = cost.h, grasp.n, grasp.m
-    Z = ctrl.metric(h)
+    Z = np.ascontiguousarray(ctrl.metric(h), dtype=float)
     if Z.shape != (h, h):
         raise InputError(f"must be (h, h) = ({h}, {h}), got {Z.shape}", field="controller.Z")
     measured = ctrl.compensation == "measured"
@@ -224,7 +294,6 @@ def simulate(
     DtE = grasp.D.T @ cost.E
     DtG = grasp.D.T @ cost.G_KR
     src = grasp.meta.get("contacts") if grasp.meta else None
-    F = float(cost.force_scale.max()) if n else 1.0
 
     def w_true(t):
         return hist.wrench(t)
@@ -236,6 +305,9 @@ def simulate(
         """(y, None) if strictly feasible y exists for w, else (None, reason)."""
         if equilibrium_residual(cost, w) > 1e-9:
             return None, f"the load {np.round(w, 6).tolist()} has a part no contact force can resist"
+        fast = barrier_start(cost, w)
+        if fast is not None:
+            return fast.y, None
         res = max_min_margin(cost, w)
         if res.ok and res.s > 1e-9 and np.all(cost.sigma(res.y, w) < 0):
             return res.y, None
@@ -254,7 +326,7 @@ def simulate(
         y, why = phase1(wc0)
         if y is None:
             raise InfeasibleError(why + " at t = 0", file=src, field="load")
-        log.add("start", t0, "y0 = phase-1 point (largest smallest margin)")
+        log.add("start", t0, f"y0 = phase-1 point (smallest margin within a factor {1 + PHASE1_KAPPA:g} of its largest)")
     else:
         y = np.asarray(ctrl.y0, dtype=float).ravel()
         if y.shape != (h,):
@@ -273,75 +345,32 @@ def simulate(
     loads = np.zeros((T, 6))
     mloads = np.zeros((T, 6))
     Ys = np.zeros((T, h))
-    taus = np.zeros((T, m))
-    forces = np.zeros((T, n, 3))
-    Vs = np.zeros(T)
-    margins = np.zeros((T, n, 3))
     stopped = False
     message = ""
-    violated_now = False
     k_last = 0
+    # events of the loop as (step, order, kind, time, text, merge): replayed into the log after the loop in
+    # the order the steps happened (order 0: re-plan/stop at step k, 1: state of step k, 2: step k -> k+1)
+    ev: list[tuple] = []
+    for it in log.items:  # the start event
+        ev.append((0, -1, it[0], it[1], it[4], False))
+    log.items.clear()
 
-    def record(k, t, y, wt, wc):
-        nonlocal violated_now
-        tau = DtE @ y - DtG @ wc
-        if measured:
-            tt = plant.forces(tau, wt)
-        else:
-            tt = cost.forces(y, wt)
-        sig = _sigma_of_forces(cost, tt)
-        times[k], loads[k], mloads[k], Ys[k], taus[k] = t, wt, wc, y, tau
-        forces[k] = tt.reshape(n, 3)
-        margins[k] = sig
-        Vs[k] = _value_of_sigma(cost, sig)
-        bad = bool(np.any(sig >= 0))
-        if bad and not violated_now:
-            log.add("violate", t, f"the actual contact forces violate {_violated(cost, sig)}"
-                    + (" (the measured load is late)" if measured else ""))
-        elif not bad and violated_now:
-            log.add("recover", t, "the actual contact forces are feasible again")
-        violated_now = bad
+    def store(k, t, y, wt, wc):
+        times[k], loads[k], mloads[k], Ys[k] = t, wt, wc, y
 
-    record(0, t0, y, w_true(t0), wc0)
+    store(0, t0, y, w_true(t0), wc0)
     for k in range(1, T):
         t_prev, t = (k - 1) * dt, k * dt
         wc = w_ctrl(t_prev)
         # controller update at t_prev with the load it knows
-        V, g, H = cost.derivatives(y, wc)
-        at_rest = np.isfinite(V) and float(np.sqrt(g @ g)) * F <= 1e-12 * V  # stationary to round-off
-        if np.isfinite(V) and h and not at_rest:
-            if ctrl.method == "newton":
-                try:
-                    d = -np.linalg.solve(H, g)
-                except np.linalg.LinAlgError:
-                    d = None
-                if d is None or not float(g @ d) < 0:
-                    d = -(Z @ g)
-                    log.add("hess", t_prev, "Hessian not positive definite: gradient step", merge=True)
-            else:
-                d = -(Z @ g)
-            step = dt * ctrl.zeta * d
-            frac = 1.0
-            reason = ""
-            for _ in range(ctrl.max_reductions + 1):
-                Vn = cost.value(y + frac * step, wc)
-                if Vn <= V * (1.0 + V_ROUNDOFF):  # V does not grow (beyond the round-off of its evaluation)
-                    break
-                if frac == 1.0 and abs(float(g @ step)) <= 1e-12 * V:
-                    # the predicted decrease is below what V resolves: at rest (y kept, nothing to log)
-                    frac, reason = 0.0, "rest"
-                    break
-                reason = reason or ("the step would leave the feasible set" if not np.isfinite(Vn) else "V would grow")
-                frac *= 0.5
-            else:
-                frac = 0.0
-            if frac < 1.0 and reason != "rest":
-                log.add(
-                    "reduce", t_prev,
-                    f"step reduced ({reason})" if frac > 0 else f"step rejected ({reason}); y kept",
-                    merge=True,
-                )
-            y = y + frac * step
+        st = controller_step(cost, y, wc, method=ctrl.method, zeta=ctrl.zeta, dt=dt, Z=Z,
+                             max_reductions=ctrl.max_reductions)
+        if st.hess_fallback:
+            ev.append((k - 1, 2, "hess", t_prev, "Hessian not positive definite: gradient step", True))
+        if st.frac < 1.0 and st.reason not in ("rest", "not moved"):
+            ev.append((k - 1, 2, "reduce", t_prev,
+                       f"step reduced ({st.reason})" if st.frac > 0 else f"step rejected ({st.reason}); y kept", True))
+        y = st.y
         # time advances: new load
         wt, wc_new = w_true(t), w_ctrl(t)
         if not np.isfinite(cost.value(y, wc_new)):
@@ -349,10 +378,11 @@ def simulate(
             if y_new is None:
                 stopped = True
                 message = f"stopped at t = {t:.4g} s: {why}"
-                log.add("stop", t, why + "; simulation stopped")
+                ev.append((k, 0, "stop", t, why + "; simulation stopped", False))
                 break
             sig = cost.sigma(y, wc_new)
-            log.add("replan", t, f"the new load makes y infeasible ({_violated(cost, sig)}): y re-planned by phase 1")
+            ev.append((k, 0, "replan", t,
+                       f"the new load makes y infeasible ({_violated(cost, sig)}): y re-planned by phase 1", False))
             y = y_new
         if measured:
             # the true load must stay resistible, whatever the controller believes
@@ -361,13 +391,32 @@ def simulate(
                 if y_chk is None:
                     stopped = True
                     message = f"stopped at t = {t:.4g} s: {why}"
-                    log.add("stop", t, why + "; simulation stopped")
+                    ev.append((k, 0, "stop", t, why + "; simulation stopped", False))
                     break
-        record(k, t, y, wt, wc_new)
+        store(k, t, y, wt, wc_new)
         k_last = k
         if progress is not None:
             progress(k, steps)
     K = k_last + 1
+    # record the run at once: torques, actual contact forces, their margins and V
+    taus = Ys[:K] @ DtE.T - mloads[:K] @ DtG.T
+    if measured:
+        tt = plant.forces_many(taus, loads[:K])
+    else:
+        tt = Ys[:K] @ cost.E.T - loads[:K] @ cost.G_KR.T
+    forces = tt.reshape(K, n, 3)
+    margins = _sigma_of_forces(cost, tt)
+    Vs = _value_of_sigma(cost, margins)
+    bad = (margins >= 0).reshape(K, -1).any(axis=1)
+    for k in np.flatnonzero(bad != np.r_[False, bad[:-1]]):
+        if bad[k]:
+            ev.append((int(k), 1, "violate", times[k], f"the actual contact forces violate {_violated(cost, margins[k])}"
+                       + (" (the measured load is late)" if measured else ""), False))
+        else:
+            ev.append((int(k), 1, "recover", times[k], "the actual contact forces are feasible again", False))
+    ev.sort(key=lambda e: (e[0], e[1]))  # stable: within a step, the order of the loop
+    for _, _, kind, t_ev, text, merge in ev:
+        log.add(kind, t_ev, text, merge=merge)
     if not message:
         wm = float(-margins[:K].reshape(K, -1).max(axis=1).min())
         message = f"ran {K - 1} steps to t = {times[K - 1]:.4g} s; smallest margin over the run {wm:.4g}"

@@ -20,7 +20,6 @@ import os
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import block_diag
 
 from .errors import InputError
 from .grasp import Grasp
@@ -29,6 +28,15 @@ from .resources import resolve_uri
 from .spec import GraspSpec, read_spec
 
 __all__ = ["LoadedGrasp", "build_grasp", "load_grasp", "load_hand", "missing_meshes"]
+
+
+def _block_diag(blocks) -> np.ndarray:
+    """Block-diagonal matrix of 3 x 3 blocks (numpy only: scipy.linalg costs ~0.2 s of CLI start-up)."""
+    n = len(blocks)
+    K = np.zeros((3 * n, 3 * n))
+    for i, b in enumerate(blocks):
+        K[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] = np.asarray(b, dtype=float).reshape(3, 3)
+    return K
 
 
 @dataclass(frozen=True)
@@ -134,7 +142,7 @@ def build_grasp(hand: Hand, spec: GraspSpec) -> LoadedGrasp:
         S = np.asarray(tr.matrix, dtype=float)
         D = D @ S
         joint_names = list(tr.actuators)
-    K = block_diag(*[c.stiffness for c in spec.contacts])
+    K = _block_diag([c.stiffness for c in spec.contacts])
     grasp = Grasp.from_arrays(
         points,
         normals,
