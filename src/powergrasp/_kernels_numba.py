@@ -13,7 +13,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["pack", "particular", "derivatives", "value", "minimize", "controller_step", "phase1", "BACKEND"]
+__all__ = ["pack", "particular", "derivatives", "value", "state", "min_eig", "minimize", "controller_step", "phase1",
+           "BACKEND"]
 
 BACKEND = "numba"
 
@@ -41,8 +42,27 @@ def particular(w, G3, normals):
 
 
 @njit(cache=True)
-def _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, want, g, H):
-    """V at y; with ``want`` also fills g (h,) and H (h, h) (zeroed here). Returns inf when infeasible."""
+def _add_ETME(H, Ei, M, B, h):
+    """H[:h, :h] += E_i^T M E_i (upper triangle only), B (3, h) work space."""
+    for k in range(3):
+        for j in range(h):
+            B[k, j] = M[k, 0] * Ei[0, j] + M[k, 1] * Ei[1, j] + M[k, 2] * Ei[2, j]
+    for j in range(h):
+        e0 = Ei[0, j]
+        e1 = Ei[1, j]
+        e2 = Ei[2, j]
+        for l in range(j, h):
+            H[j, l] += e0 * B[0, l] + e1 * B[1, l] + e2 * B[2, l]
+
+
+@njit(cache=True)
+def _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, want, g, H):
+    """V at y; with ``want`` also fills g (h,) and H (h, h) (zeroed here). Returns inf when infeasible.
+
+    Per contact the gradient is ``E_i^T (k_r u - (c2 + c3) n)`` and the Hessian ``E_i^T M_i E_i`` with the
+    3 x 3 ``M_i = (k_r/r) I + (d1 - k_r/r) u u^T + d2 n n^T + d3 (a u - n)(a u - n)^T`` (u = p/|p|):
+    the same sums as eqs. 25-28, grouped so that E_i is touched once per contact.
+    """
     n = E3.shape[0]
     h = E3.shape[2]
     if want:
@@ -52,8 +72,10 @@ def _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, want, g, H):
                 H[j, l] = 0.0
     V = 0.0
     p = np.empty(3)
-    gr = np.empty(h)
-    s3g = np.empty(h)
+    gv = np.empty(3)
+    q = np.empty(3)
+    M = np.empty((3, 3))
+    B = np.empty((3, h))
     for i in range(n):
         for k in range(3):
             acc = P0[i, k]
@@ -84,22 +106,24 @@ def _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, want, g, H):
         d1 = 3.0 * q1 * (i1 * i1)
         d2 = 3.0 * q2 * (i2 * i2)
         d3 = 3.0 * q3 * (i3 * i3)
-        u0 = p[0] / r
-        u1 = p[1] / r
-        u2 = p[2] / r
-        for j in range(h):
-            gr[j] = u0 * E3[i, 0, j] + u1 * E3[i, 1, j] + u2 * E3[i, 2, j]
-            s3g[j] = a[i] * gr[j] - NE[i, j]
         kr = c1 + a[i] * c3
         kor = kr / r
         c23 = c2 + c3
-        for j in range(h):
-            g[j] += kr * gr[j] - c23 * NE[i, j]
         dk = d1 - kor
+        ai = a[i]
+        for k in range(3):
+            u = p[k] / r
+            gv[k] = kr * u - c23 * Nn[i, k]
+            q[k] = ai * u - Nn[i, k]
+            p[k] = u
+        for k in range(3):
+            for l in range(3):
+                M[k, l] = dk * p[k] * p[l] + d2 * Nn[i, k] * Nn[i, l] + d3 * q[k] * q[l]
+            M[k, k] += kor
+        Ei = E3[i]
         for j in range(h):
-            for l in range(j, h):
-                eij = E3[i, 0, j] * E3[i, 0, l] + E3[i, 1, j] * E3[i, 1, l] + E3[i, 2, j] * E3[i, 2, l]
-                H[j, l] += kor * eij + dk * gr[j] * gr[l] + d2 * NE[i, j] * NE[i, l] + d3 * s3g[j] * s3g[l]
+            g[j] += Ei[0, j] * gv[0] + Ei[1, j] * gv[1] + Ei[2, j] * gv[2]
+        _add_ETME(H, Ei, M, B, h)
     if want:
         for j in range(h):
             for l in range(j):
@@ -108,12 +132,12 @@ def _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, want, g, H):
 
 
 @njit(cache=True)
-def _derivatives(y, P0, pn0, E3, NE, fmax, fmin, a, wv):
+def _derivatives(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn):
     """(V, grad (h,), hess (h, h)); (inf, nan, nan) outside the strictly feasible set."""
     h = E3.shape[2]
     g = np.empty(h)
     H = np.empty((h, h))
-    V = _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, True, g, H)
+    V = _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, True, g, H)
     if not np.isfinite(V):
         g[:] = np.nan
         H[:, :] = np.nan
@@ -121,11 +145,79 @@ def _derivatives(y, P0, pn0, E3, NE, fmax, fmin, a, wv):
 
 
 @njit(cache=True)
-def _value(y, P0, pn0, E3, NE, fmax, fmin, a, wv):
+def _value(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn):
     """V at y (inf outside the strictly feasible set)."""
     dummy_g = np.empty(0)
     dummy_H = np.empty((0, 0))
-    return _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, False, dummy_g, dummy_H)
+    return _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, False, dummy_g, dummy_H)
+
+
+@njit(cache=True)
+def _state(y, P0, pn0, E3, NE, fmax, fmin, a):
+    n = E3.shape[0]
+    h = E3.shape[2]
+    P = np.empty((n, 3))
+    sig = np.empty((n, 3))
+    for i in range(n):
+        for k in range(3):
+            acc = P0[i, k]
+            for j in range(h):
+                acc += E3[i, k, j] * y[j]
+            P[i, k] = acc
+        r = np.sqrt(P[i, 0] * P[i, 0] + P[i, 1] * P[i, 1] + P[i, 2] * P[i, 2])
+        pn = pn0[i]
+        for j in range(h):
+            pn += NE[i, j] * y[j]
+        sig[i, 0] = r - fmax[i]
+        sig[i, 1] = fmin[i] - pn
+        sig[i, 2] = a[i] * r - pn
+    return P, sig
+
+
+@njit(cache=True)
+def _jacobi_min_eig(H):
+    """Smallest eigenvalue of the symmetric part of H by cyclic Jacobi rotations (small h)."""
+    h = H.shape[0]
+    if h == 0:
+        return np.inf
+    A = np.empty((h, h))
+    for j in range(h):
+        for l in range(h):
+            if not np.isfinite(H[j, l]):
+                return np.nan
+            A[j, l] = 0.5 * (H[j, l] + H[l, j])
+    for _ in range(100):
+        off = 0.0
+        tot = 0.0
+        for j in range(h):
+            tot += A[j, j] * A[j, j]
+            for l in range(j + 1, h):
+                off += A[j, l] * A[j, l]
+        if off <= 1e-32 * (tot + off):
+            break
+        for p in range(h - 1):
+            for q in range(p + 1, h):
+                apq = A[p, q]
+                if apq == 0.0:
+                    continue
+                theta = (A[q, q] - A[p, p]) / (2.0 * apq)
+                t = (1.0 if theta >= 0 else -1.0) / (abs(theta) + np.sqrt(theta * theta + 1.0))
+                c = 1.0 / np.sqrt(t * t + 1.0)
+                sn = t * c
+                for k in range(h):
+                    akp = A[k, p]
+                    akq = A[k, q]
+                    A[k, p] = c * akp - sn * akq
+                    A[k, q] = sn * akp + c * akq
+                for k in range(h):
+                    apk = A[p, k]
+                    aqk = A[q, k]
+                    A[p, k] = c * apk - sn * aqk
+                    A[q, k] = sn * apk + c * aqk
+    m = A[0, 0]
+    for j in range(1, h):
+        m = min(m, A[j, j])
+    return m
 
 
 @njit(cache=True)
@@ -139,7 +231,7 @@ def _solve(H, g):
 
 
 @njit(cache=True)
-def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, F, tol, max_iter, method, Z, roundoff):
+def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, F, tol, max_iter, method, Z, roundoff):
     """Damped Newton (method 0) or metric-gradient (method 1) minimisation of V from a strictly feasible y0.
 
     Returns ``(Y (k+1, h) iterates, Vs (k+1,), hess_fallback (k,), status, k, g, H, slope)``.
@@ -155,7 +247,7 @@ def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, F, tol, max_iter, method, 
     H = np.empty((h, h))
     gn_ = np.empty(h)
     Hn_ = np.empty((h, h))
-    V = _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, True, g, H)
+    V = _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, True, g, H)
     Y[0] = y
     Vs[0] = V
     if not np.isfinite(V):
@@ -192,7 +284,7 @@ def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, F, tol, max_iter, method, 
             break
         for j in range(h):
             yn[j] = y[j] + alpha0 * d[j]
-        Vn = _eval(yn, P0, pn0, E3, NE, fmax, fmin, a, wv, True, gn_, Hn_)
+        Vn = _eval(yn, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, True, gn_, Hn_)
         if not Vn <= V + _ARMIJO * alpha0 * slope:
             if -alpha0 * slope <= roundoff * V:
                 # V cannot resolve the predicted decrease: take the step if V does not grow and the
@@ -214,14 +306,14 @@ def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, F, tol, max_iter, method, 
                 fr *= 0.5
                 for j in range(h):
                     yn[j] = y[j] + fr * d[j]
-                Vk = _eval(yn, P0, pn0, E3, NE, fmax, fmin, a, wv, False, gn_, Hn_)
+                Vk = _eval(yn, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, False, gn_, Hn_)
                 if Vk <= V + _ARMIJO * fr * slope:
                     found = True
                     break
             if not found:
                 status = 3 if -alpha0 * slope <= roundoff * V else 2
                 break
-            Vn = _eval(yn, P0, pn0, E3, NE, fmax, fmin, a, wv, True, gn_, Hn_)
+            Vn = _eval(yn, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, True, gn_, Hn_)
         y[:] = yn
         V = Vn
         g[:] = gn_
@@ -233,7 +325,7 @@ def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, F, tol, max_iter, method, 
 
 
 @njit(cache=True)
-def _controller_step(y, P0, pn0, E3, NE, fmax, fmin, a, wv, F, method, Z, step_scale, max_reductions, v_roundoff):
+def _controller_step(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, F, method, Z, step_scale, max_reductions, v_roundoff):
     """One discrete controller step (Newton law: method 0, gradient law: method 1).
 
     Returns ``(y_new, V, frac, reason, hess_fallback)``; reason: 0 full or reduced step accepted,
@@ -243,7 +335,7 @@ def _controller_step(y, P0, pn0, E3, NE, fmax, fmin, a, wv, F, method, Z, step_s
     h = E3.shape[2]
     g = np.empty(h)
     H = np.empty((h, h))
-    V = _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, True, g, H)
+    V = _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, True, g, H)
     if not np.isfinite(V) or h == 0:
         return y.copy(), V, 0.0, 4, False
     if np.sqrt(np.dot(g, g)) * F <= 1e-12 * V:
@@ -264,7 +356,7 @@ def _controller_step(y, P0, pn0, E3, NE, fmax, fmin, a, wv, F, method, Z, step_s
     for _ in range(max_reductions + 1):
         for j in range(h):
             yn[j] = y[j] + frac * step[j]
-        Vn = _eval(yn, P0, pn0, E3, NE, fmax, fmin, a, wv, False, g[:0], H[:0, :0])
+        Vn = _eval(yn, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, False, g[:0], H[:0, :0])
         if Vn <= V * (1.0 + v_roundoff):
             done = True
             break
@@ -286,8 +378,12 @@ def _controller_step(y, P0, pn0, E3, NE, fmax, fmin, a, wv, F, method, Z, step_s
 
 # ------------------------------------------------------------------------------------------ phase 1 (log barrier)
 @njit(cache=True)
-def _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Fs, t, want, g, H):
-    """f_t(x) = -t s + phi(x), phi the log barrier of the phase-1 cones; inf outside. Fills g, H when want."""
+def _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Nn, Fs, t, want, g, H):
+    """f_t(x) = -t s + phi(x), phi the log barrier of the phase-1 cones; inf outside. Fills g, H when want.
+
+    The y-block of the Hessian of contact i is ``E_i^T M_i E_i`` (M_i 3 x 3) and its (y, s) column
+    ``E_i^T m_i``: the formulas of :func:`powergrasp._kernels_numpy._barrier` grouped per contact.
+    """
     n = E3.shape[0]
     h = E3.shape[2]
     s = x[h]
@@ -299,9 +395,11 @@ def _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Fs, t, want, g, H):
         g[h] = -t
     f = -t * s
     p = np.empty(3)
-    Ep = np.empty(h)
-    r = np.empty(h + 1)
-    c = np.empty(h + 1)
+    gam = np.empty(3)
+    gv = np.empty(3)
+    mv = np.empty(3)
+    M = np.empty((3, 3))
+    B = np.empty((3, h))
     for i in range(n):
         for k in range(3):
             acc = P0[i, k]
@@ -314,47 +412,41 @@ def _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Fs, t, want, g, H):
             pn += NE[i, j] * x[j]
         Fi = Fs[i]
         ai = a[i]
+        a2 = ai * ai
         u1 = fmax[i] - s * Fi
         D1 = u1 * u1 - pp
         u3 = pn - s * Fi
-        D3 = u3 * u3 - ai * ai * pp
+        D3 = u3 * u3 - a2 * pp
         l2 = pn - fmin[i] - s * Fi
         if u1 <= 0.0 or D1 <= 0.0 or u3 <= 0.0 or D3 <= 0.0 or l2 <= 0.0:
             return np.inf
         f -= np.log(D1) + np.log(D3) + np.log(l2)
         if not want:
             continue
-        for j in range(h):
-            Ep[j] = E3[i, 0, j] * p[0] + E3[i, 1, j] * p[1] + E3[i, 2, j] * p[2]
-        # max-force cone (u1, p): r = u1 cu - q, cu = -F e_s, q = (E^T p, 0)
-        for j in range(h):
-            r[j] = -Ep[j]
-        r[h] = -u1 * Fi
         k1 = 2.0 / D1
-        k1b = 4.0 / (D1 * D1)
-        # friction cone (u3, a p): cu = (NE, -F), q = a^2 (E^T p, 0)
-        a2 = ai * ai
-        for j in range(h):
-            c[j] = u3 * NE[i, j] - a2 * Ep[j]
-        c[h] = -u3 * Fi
+        k1b = k1 * k1
         k3 = 2.0 / D3
-        k3b = 4.0 / (D3 * D3)
+        k3b = k3 * k3
         il = 1.0 / l2
         il2 = il * il
-        for j in range(h + 1):
-            nej = NE[i, j] if j < h else -Fi
-            g[j] += -k1 * r[j] - k3 * c[j] - il * nej
-        for j in range(h + 1):
-            nej = NE[i, j] if j < h else -Fi
-            for l in range(j, h + 1):
-                nel = NE[i, l] if l < h else -Fi
-                eij = 0.0
-                if j < h and l < h:
-                    eij = E3[i, 0, j] * E3[i, 0, l] + E3[i, 1, j] * E3[i, 1, l] + E3[i, 2, j] * E3[i, 2, l]
-                cs1 = Fi * Fi if (j == h and l == h) else 0.0
-                H[j, l] += (k1b * r[j] * r[l] + k1 * (eij - cs1)
-                            + k3b * c[j] * c[l] + k3 * (a2 * eij - nej * nel)
-                            + il2 * nej * nel)
+        r_h = -u1 * Fi  # s-components of r (max force) and c (friction)
+        c_h = -u3 * Fi
+        for k in range(3):
+            gam[k] = u3 * Nn[i, k] - a2 * p[k]
+            # gradient (y part): E^T (k1 p - k3 gam - il n); max-force r_y = -E^T p
+            gv[k] = k1 * p[k] - k3 * gam[k] - il * Nn[i, k]
+            mv[k] = -k1b * r_h * p[k] + k3b * c_h * gam[k] + Fi * (k3 - il2) * Nn[i, k]
+        for k in range(3):
+            for l in range(3):
+                M[k, l] = k1b * p[k] * p[l] + k3b * gam[k] * gam[l] + (il2 - k3) * Nn[i, k] * Nn[i, l]
+            M[k, k] += k1 + k3 * a2
+        Ei = E3[i]
+        for j in range(h):
+            g[j] += Ei[0, j] * gv[0] + Ei[1, j] * gv[1] + Ei[2, j] * gv[2]
+            H[j, h] += Ei[0, j] * mv[0] + Ei[1, j] * mv[1] + Ei[2, j] * mv[2]
+        g[h] += -k1 * r_h - k3 * c_h + il * Fi
+        H[h, h] += k1b * r_h * r_h - k1 * Fi * Fi + k3b * c_h * c_h + (il2 - k3) * Fi * Fi
+        _add_ETME(H, Ei, M, B, h)
     if want:
         for j in range(h + 1):
             for l in range(j):
@@ -395,7 +487,7 @@ def _chol_solve(H, b):
 
 
 @njit(cache=True)
-def _phase1(P0, pn0, E3, NE, fmax, fmin, a, Fs, kappa, mu, lam_center, max_newton, s_floor):
+def _phase1(P0, pn0, E3, NE, fmax, fmin, a, Nn, Fs, kappa, mu, lam_center, max_newton, s_floor):
     """Barrier phase 1 (see :func:`powergrasp._kernels_numpy.phase1`). Returns ``(y, s, status, newton, bound)``."""
     n = E3.shape[0]
     h = E3.shape[2]
@@ -416,13 +508,13 @@ def _phase1(P0, pn0, E3, NE, fmax, fmin, a, Fs, kappa, mu, lam_center, max_newto
     g2 = np.empty(0)
     H2 = np.empty((0, 0))
     # t0: the s-component of grad phi at the start (so the start is nearly centred in s)
-    _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Fs, 0.0, True, g, H)
+    _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Nn, Fs, 0.0, True, g, H)
     t = max(g[h], 1e-8)
     newton = 0
     bound = np.inf
     xn = np.empty(h + 1)
     while newton < max_newton:
-        f = _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Fs, t, True, g, H)
+        f = _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Nn, Fs, t, True, g, H)
         dx, ok = _chol_solve(H, -g)
         if not ok:
             return x[:h].copy(), x[h], 3, newton, bound
@@ -437,14 +529,14 @@ def _phase1(P0, pn0, E3, NE, fmax, fmin, a, Fs, kappa, mu, lam_center, max_newto
                 return x[:h].copy(), s, 1, newton, bound
             t *= mu
             continue
-        # damped Newton step 1/(1+lam) (stays inside the domain of a self-concordant barrier); halve if round-off
-        step = 1.0 / (1.0 + lam) if lam > 0.25 else 1.0
+        # Newton step, halved until it stays inside the domain and passes the Armijo test
+        step = 1.0
         accepted = False
         for _ in range(40):
             for j in range(h + 1):
                 xn[j] = x[j] + step * dx[j]
-            fn = _barrier(xn, P0, pn0, E3, NE, fmax, fmin, a, Fs, t, False, g2, H2)
-            if fn <= f + 0.25 * step * np.dot(g, dx):
+            fn = _barrier(xn, P0, pn0, E3, NE, fmax, fmin, a, Nn, Fs, t, False, g2, H2)
+            if fn <= f + 0.01 * step * np.dot(g, dx):
                 accepted = True
                 break
             step *= 0.5
@@ -456,11 +548,11 @@ def _phase1(P0, pn0, E3, NE, fmax, fmin, a, Fs, kappa, mu, lam_center, max_newto
 
 
 # ------------------------------------------------------------------------------------------ Python entry points
-def pack(E3, NE, fmax, fmin, alpha, wv):
+def pack(E3, NE, fmax, fmin, alpha, wv, normals):
     """The per-grasp arrays, in the order the kernels take them (contiguous float64)."""
     c = np.ascontiguousarray
     return (c(E3, dtype=float), c(NE, dtype=float), c(fmax, dtype=float), c(fmin, dtype=float),
-            c(alpha, dtype=float), c(wv, dtype=float))
+            c(alpha, dtype=float), c(wv, dtype=float), c(normals, dtype=float))
 
 
 def derivatives(y, P0, pn0, K):
@@ -469,6 +561,19 @@ def derivatives(y, P0, pn0, K):
 
 def value(y, P0, pn0, K):
     return _value(y, P0, pn0, *K)
+
+
+def state(y, P0, pn0, K):
+    return _state(y, P0, pn0, *K[:5])
+
+
+def min_eig(H):
+    if H.shape[0] <= 16:
+        return float(_jacobi_min_eig(np.ascontiguousarray(H, dtype=float)))
+    # larger: numpy's LAPACK (numba's eigvalsh, through scipy's LAPACK bindings, is ~100x slower at h = 90 here)
+    from ._kernels_numpy import min_eig as np_min_eig
+
+    return np_min_eig(H)
 
 
 def minimize(y0, P0, pn0, K, F, tol, max_iter, method, Z, roundoff):
@@ -480,5 +585,5 @@ def controller_step(y, P0, pn0, K, F, method, Z, step_scale, max_reductions, v_r
 
 
 def phase1(P0, pn0, K, Fs, kappa, mu, lam_center, max_newton, s_floor):
-    E3, NE, fmax, fmin, a, _ = K
-    return _phase1(P0, pn0, E3, NE, fmax, fmin, a, Fs, kappa, mu, lam_center, max_newton, s_floor)
+    E3, NE, fmax, fmin, a, _, Nn = K
+    return _phase1(P0, pn0, E3, NE, fmax, fmin, a, Nn, Fs, kappa, mu, lam_center, max_newton, s_floor)

@@ -21,7 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["pack", "particular", "derivatives", "value", "minimize", "controller_step", "phase1", "BACKEND"]
+__all__ = ["pack", "particular", "derivatives", "value", "values", "state", "min_eig", "minimize", "controller_step",
+           "phase1", "BACKEND"]
 
 BACKEND = "numpy"
 
@@ -30,15 +31,15 @@ _V_ROUNDOFF = 4e-15  # relative round-off of an evaluation of V (about 18 ulp; p
 _BACKTRACK = 0.5 ** np.arange(1, 31)  # step fractions tried after a rejected full step
 
 
-def pack(E3, NE, fmax, fmin, alpha, wv):
-    """Per-grasp arrays: ``(E3 (n,3,h), NE (n,h), f_max, f_min, alpha (n,), w (3,), E (3n,h), EtE, NENE)``."""
+def pack(E3, NE, fmax, fmin, alpha, wv, normals):
+    """Per-grasp arrays: ``(E3 (n,3,h), NE (n,h), f_max, f_min, alpha (n,), w (3,), normals (n,3), E (3n,h), EtE, NENE)``."""
     c = np.ascontiguousarray
     E3, NE = c(E3, dtype=float), c(NE, dtype=float)
     n, _, h = E3.shape
     EtE = np.einsum("nih,nik->nhk", E3, E3).reshape(n, h * h)  # E_i^T E_i
     NENE = np.einsum("nh,nk->nhk", NE, NE).reshape(n, h * h)  # NE_i NE_i^T
     return (E3, NE, c(fmax, dtype=float), c(fmin, dtype=float), c(alpha, dtype=float), c(wv, dtype=float),
-            E3.reshape(3 * n, h), EtE, NENE)
+            c(normals, dtype=float), E3.reshape(3 * n, h), EtE, NENE)
 
 
 def particular(w, G3, normals):
@@ -49,7 +50,7 @@ def particular(w, G3, normals):
 
 
 def _sig(y, P0, pn0, K):
-    E3, NE, fmax, fmin, a, wv, E = K[:7]
+    E3, NE, fmax, fmin, a, wv, _, E = K[:8]
     n = E3.shape[0]
     P = P0 + (E @ y).reshape(n, 3)
     r = np.sqrt((P * P).sum(axis=1))
@@ -68,7 +69,7 @@ def value(y, P0, pn0, K):
 
 def values(Y, P0, pn0, K) -> np.ndarray:
     """V at several points: Y (k, h) -> (k,) (inf where infeasible)."""
-    E3, NE, fmax, fmin, a, wv, E = K[:7]
+    E3, NE, fmax, fmin, a, wv, _, E = K[:8]
     n = E3.shape[0]
     k = Y.shape[0]
     P = P0[None] + (Y @ E.T).reshape(k, n, 3)
@@ -87,7 +88,7 @@ def values(Y, P0, pn0, K) -> np.ndarray:
 
 def derivatives(y, P0, pn0, K):
     """``(V, grad (h,), hess (h, h))`` (eqs. 25-28); ``(inf, nan, nan)`` outside the strictly feasible set."""
-    E3, NE, fmax, fmin, a, wv, E, EtE, NENE = K
+    E3, NE, fmax, fmin, a, wv, _, E, EtE, NENE = K
     h = E3.shape[2]
     P, r, pn, sig = _sig(y, P0, pn0, K)
     if sig.size and sig.max() >= 0:
@@ -110,6 +111,23 @@ def derivatives(y, P0, pn0, K):
     H -= X
     H -= X.T
     return V, grad, H
+
+
+def state(y, P0, pn0, K):
+    """``(P (n, 3), sigma (n, 3))``: contact forces at y and their constraint values (columns max_force, min_normal, friction)."""
+    _, r, pn, sig = _sig(y, P0, pn0, K)
+    n = K[0].shape[0]
+    P = P0 + (K[7] @ y).reshape(n, 3)
+    return P, np.ascontiguousarray(sig.T)
+
+
+def min_eig(H):
+    """Smallest eigenvalue of the symmetric H (inf for h = 0, nan if H is not finite)."""
+    if H.size == 0:
+        return float("inf")
+    if not np.all(np.isfinite(H)):
+        return float("nan")
+    return float(np.linalg.eigvalsh(0.5 * (H + H.T))[0])
 
 
 def _newton_dir(H, g):
@@ -245,7 +263,7 @@ def _barrier(x, P0, pn0, K, Fs, t, want):
     affine ``u(x)`` (gradient c_u) and ``v(x)`` (Jacobian J): ``grad = -(2/D) r``, ``hess = (4/D^2) r r^T
     + (2/D)(J^T J - c_u c_u^T)`` with ``D = u^2 - |v|^2``, ``r = u c_u - J^T v``.
     """
-    E3, NE, fmax, fmin, a, wv, E, EtE, NENE = K
+    E3, NE, fmax, fmin, a, wv, _, E, EtE, NENE = K
     n, _, h = E3.shape
     y, s = x[:h], x[h]
     P = P0 + (E @ y).reshape(n, 3)
@@ -284,9 +302,8 @@ def _barrier(x, P0, pn0, K, Fs, t, want):
 def phase1(P0, pn0, K, Fs, kappa, mu, lam_center, max_newton, s_floor):
     """Barrier phase 1: a y with the smallest normalised margin ``s = min_ij -sigma_ij / F_i`` > 0.
 
-    Maximises s over x = (y, s) by the barrier method: minimise ``-t s + phi(x)`` by damped Newton
-    steps (step ``1/(1+lambda)``, lambda the Newton decrement, which a self-concordant barrier
-    keeps inside the domain; halved if round-off says otherwise), multiplying t by ``mu`` each time
+    Maximises s over x = (y, s) by the barrier method: minimise ``-t s + phi(x)`` by Newton steps
+    (halved until they stay inside the domain and pass an Armijo test), multiplying t by ``mu`` each time
     the point is centred (``lambda <= lam_center``). Starts at y = 0, s = (smallest margin at y = 0) - 1,
     t = ds phi there. At a centred point, ``s* - s <= bound = (nu + (lambda + sqrt(nu)) lambda / (1 -
     lambda)) / t`` (Nesterov, Introductory Lectures, Thm 4.2.7; nu = 5n).
@@ -325,12 +342,12 @@ def phase1(P0, pn0, K, Fs, kappa, mu, lam_center, max_newton, s_floor):
                 return x[:h].copy(), s, 1, newton, bound
             t *= mu
             continue
-        step = 1.0 / (1.0 + lam) if lam > 0.25 else 1.0
+        step = 1.0
         slope = float(g @ dx)
         for _ in range(40):
             xn = x + step * dx
             fn = _barrier(xn, P0, pn0, K, Fs, t, False)[0]
-            if fn <= f + 0.25 * step * slope:
+            if fn <= f + 0.01 * step * slope:
                 break
             step *= 0.5
         else:

@@ -117,7 +117,7 @@ class ForceCost:
         self._pn0 = np.zeros(n)
         self.backend = resolve_backend(backend)
         self.kernels = kernels(self.backend)
-        self.K = self.kernels.pack(self.En, self.NE, self.f_max, self.f_min, self.alpha, wj)
+        self.K = self.kernels.pack(self.En, self.NE, self.f_max, self.f_min, self.alpha, wj, self.normals)
         self.G3 = np.ascontiguousarray(self.G_KR.reshape(n, 3, 6))
         self.F = float(self.force_scale.max()) if n else 1.0  # force scale of the unit-free tests
 
@@ -176,7 +176,7 @@ class ForceCost:
         P0, pn0 = self.load_terms(w)
         if not hasattr(self, "_Knp"):
             self._Knp = self.K if self.backend == "numpy" else pack(self.En, self.NE, self.f_max, self.f_min,
-                                                                    self.alpha, self.weights.as_array())
+                                                                    self.alpha, self.weights.as_array(), self.normals)
         return values(np.asarray(Y, dtype=float), P0, pn0, self._Knp)
 
     def derivatives(self, y, w):

@@ -39,7 +39,8 @@ __all__ = [
 
 PHASE1_KAPPA = 0.25
 """Barrier phase 1 stops once its bound shows s >= s_max / (1 + PHASE1_KAPPA) (s_max: the largest smallest margin)."""
-_PHASE1 = dict(mu=8.0, lam_center=0.25, max_newton=200, s_floor=1e-9)
+_PHASE1 = dict(mu=64.0, lam_center=0.5, max_newton=200, s_floor=1e-9)
+_DEFAULT_WEIGHTS = Weights()
 ROUNDOFF = 1e-12
 """A failed line search counts as converged when the predicted decrease ``-alpha g.d`` is <= ROUNDOFF * V."""
 
@@ -123,7 +124,7 @@ def describe_constraints(grasp: Grasp, active) -> str:
 def _resolve(grasp, analysis, load, weights, backend=None) -> tuple[ForceCost, np.ndarray]:
     w = grasp.load if load is None else load
     w = np.zeros(6) if w is None else np.asarray(w, dtype=float).reshape(6)
-    return cost_for(grasp, analysis, weights or Weights(), backend), w
+    return cost_for(grasp, analysis, weights or _DEFAULT_WEIGHTS, backend), w
 
 
 def _source(grasp: Grasp):
@@ -183,33 +184,33 @@ def feasible_start(cost: ForceCost, w, *, phase1: str = "auto") -> tuple[np.ndar
 
 
 def _check_y0(cost: ForceCost, y0, w) -> np.ndarray:
-    y0 = np.asarray(y0, dtype=float).ravel()
+    y0 = np.ascontiguousarray(y0, dtype=float).ravel()
     if y0.shape != (cost.h,):
         raise InputError(f"must have h = {cost.h} components, got {y0.size}", field="y0")
+    if np.isfinite(cost.value(y0, w)):  # finite V: y0 is finite and strictly feasible
+        return y0
     if not np.all(np.isfinite(y0)):
         raise InputError("must be finite", field="y0")
-    if np.isfinite(cost.value(y0, w)):
-        return y0
     sig = cost.sigma(y0, w)
     bad = np.argwhere(sig >= 0)
-    if bad.size:
-        names = ", ".join(
-            f"{cost.grasp.contact_names[i]}.{CONSTRAINTS[j]} (sigma = {sig[i, j]:.4g})" for i, j in bad[:8]
-        )
-        raise InputError(
-            f"the given y0 is not strictly feasible: {names}",
-            field="y0",
-            hint="omit y0 to let powergrasp find a strictly feasible start",
-        )
-    return y0
+    names = ", ".join(
+        f"{cost.grasp.contact_names[i]}.{CONSTRAINTS[j]} (sigma = {sig[i, j]:.4g})" for i, j in bad[:8]
+    )
+    raise InputError(
+        f"the given y0 is not strictly feasible: {names}",
+        field="y0",
+        hint="omit y0 to let powergrasp find a strictly feasible start",
+    )
 
 
-def _min_eig(H: np.ndarray) -> float:
-    if H.size == 0:
-        return float("inf")
-    if not np.all(np.isfinite(H)):
-        return float("nan")
-    return float(np.linalg.eigvalsh(0.5 * (H + H.T))[0])
+_EYES: dict = {}
+
+
+def _eye(h: int) -> np.ndarray:
+    e = _EYES.get(h)
+    if e is None:
+        e = _EYES[h] = np.eye(h)
+    return e
 
 
 _STATUS = {
@@ -231,7 +232,7 @@ def minimize(cost: ForceCost, w, y0, *, method="newton", Z=None, tol=1e-8, max_i
     w = np.asarray(w, dtype=float)
     y0 = np.ascontiguousarray(y0, dtype=float)
     h = cost.h
-    Zm = np.eye(h) if Z is None else np.ascontiguousarray(Z, dtype=float)
+    Zm = _eye(h) if Z is None else np.ascontiguousarray(Z, dtype=float)
     P0, pn0 = cost.load_terms(w)
     Y, Vs, fb, status, it, g, H, slope = cost.kernels.minimize(
         y0, P0, pn0, cost.K, cost.F, float(tol), int(max_iter), 0 if method == "newton" else 1, Zm, ROUNDOFF)
@@ -241,7 +242,8 @@ def minimize(cost: ForceCost, w, y0, *, method="newton", Z=None, tol=1e-8, max_i
         for k in range(len(Vs)):
             callback(Y[k].copy(), float(Vs[k]))
     y, V = Y[-1].copy(), float(Vs[-1])
-    events = tuple(f"iteration {k}: Hessian not positive definite, gradient step instead" for k in np.flatnonzero(fb))
+    events = tuple(f"iteration {k}: Hessian not positive definite, gradient step instead"
+                   for k in np.flatnonzero(fb)) if fb.any() else ()
     if h == 0:
         return y, V, g, H, 0, True, "h = 0: no internal force to optimise", ()
     r = float(np.sqrt(g @ g)) * cost.F / V
@@ -292,30 +294,34 @@ def optimize(
         InfeasibleError: No strictly feasible y exists for this load.
     """
     cost, w = _resolve(grasp, analysis, load, weights, backend)
+    kern = cost.kernels
     if y0 is None:
         start, res = feasible_start(cost, w, phase1=phase1)
         start_margin = res.s
     else:
         start = _check_y0(cost, y0, w)
-        start_margin = float(np.min(-cost.sigma(start, w) / cost.force_scale[:, None])) if cost.n else float("inf")
+        P0, pn0 = cost.load_terms(w)
+        sig0 = kern.state(start, P0, pn0, cost.K)[1]
+        start_margin = float(np.min(-sig0 / cost.force_scale[:, None])) if cost.n else float("inf")
     y, V, g, H, it, conv, msg, events = minimize(cost, w, start, method=method, Z=Z, tol=tol, max_iter=max_iter)
     if not cost.analysis.E_agrees:
         events = events + (
             f"warning: the analysis' two constructions of E disagree (h = {cost.h}, "
             f"E_check has {cost.analysis.E_check.shape[1]} columns); the optimum is over R(E)",
         )
-    t = cost.forces(y, w)
+    P0, pn0 = cost.load_terms(w)
+    forces, margins = kern.state(y, P0, pn0, cost.K)
     return ForceSolution(
         feasible=True,
         converged=bool(conv),
         iterations=int(it),
-        grad_norm=float(np.linalg.norm(g)) if g.size else 0.0,
+        grad_norm=float(np.sqrt(g @ g)) if g.size else 0.0,
         V=float(V),
         y=y,
-        forces=t.reshape(grasp.n, 3),
-        torques=grasp.D.T @ t,
-        margins=cost.sigma(y, w),
-        min_hess_eig=_min_eig(H),
+        forces=forces,
+        torques=grasp.D.T @ forces.ravel(),
+        margins=margins,
+        min_hess_eig=kern.min_eig(H),
         message=msg,
         load=w,
         method=method,
