@@ -137,9 +137,13 @@ def barrier_start(cost: ForceCost, w) -> ConicResult | None:
     y, s, status, steps, bound = cost.kernels.phase1(P0, pn0, cost.K, cost.force_scale, PHASE1_KAPPA,
                                                      _PHASE1["mu"], _PHASE1["lam_center"], _PHASE1["max_newton"],
                                                      _PHASE1["s_floor"])
-    if status != 0 or not np.isfinite(cost.kernels.value(y, P0, pn0, cost.K)):
+    if status != 0:
         return None
-    return ConicResult(True, f"barrier phase 1: {steps} Newton steps, s_max <= s + {bound:.3g}", float(s), y,
+    sig = cost.kernels.state(y, P0, pn0, cost.K)[1]
+    if not np.all(sig < 0):
+        return None
+    margin = float(np.min(-sig / cost.force_scale[:, None])) if cost.n else float("inf")  # >= s (s is a slack bound)
+    return ConicResult(True, f"barrier phase 1: {steps} Newton steps, s_max <= {s + bound:.4g}", margin, y,
                        np.zeros((cost.n, 3)), (), s_upper=float(s + bound), method="barrier")
 
 
