@@ -99,7 +99,7 @@ def test_backends_same_phase1_and_optimum(grasps):
         rb = barrier_start(cost_for(g, backend="numba"), w)
         assert rn is not None and rb is not None, name
         assert rn.status == rb.status and _close(rb.y, rn.y) and rb.s == pytest.approx(rn.s, rel=RTOL), name
-        sn, sb = optimize(g, backend="numpy"), optimize(g, backend="numba")
+        sn, sb = optimize(g, backend="numpy", phase1="barrier"), optimize(g, backend="numba", phase1="barrier")
         assert sn.iterations == sb.iterations and sn.converged and sb.converged, name
         assert _close(sb.y, sn.y) and sb.V == pytest.approx(sn.V, rel=RTOL), name
         assert _close(sb.forces, sn.forces) and _close(sb.margins, sn.margins) and _close(sb.torques, sn.torques)
@@ -122,9 +122,21 @@ def test_barrier_phase1_bound_and_factor(grasps):
 def test_infeasible_load_falls_back_to_clarabel_report(fig6):
     w = 1e3 * np.asarray(fig6.load)
     assert barrier_start(cost_for(fig6), w) is None
-    with pytest.raises(InfeasibleError) as e:
-        optimize(fig6, load=w)
-    assert "cannot be met together" in str(e.value) and "c" in str(e.value)
+    msgs = []
+    for be in ("numba", "numpy"):
+        with pytest.raises(InfeasibleError) as e:
+            optimize(fig6, load=w, backend=be, phase1="barrier")
+        msgs.append(str(e.value))
+    assert msgs[0] == msgs[1] and "cannot be met together" in msgs[0]
+
+
+def test_phase1_policy(fig6):
+    assert optimize(fig6, backend="numba").phase1 == "barrier"
+    assert optimize(fig6, backend="numpy").phase1 == "clarabel"  # faster than the barrier in pure numpy
+    assert optimize(fig6, backend="numba", phase1="clarabel").phase1 == "clarabel"
+    assert optimize(fig6, y0=optimize(fig6).y).phase1 == ""
+    a, b = optimize(fig6, backend="numba"), optimize(fig6, backend="numpy")
+    assert b.V == pytest.approx(a.V, rel=1e-12) and np.allclose(a.y, b.y, rtol=1e-6, atol=1e-8)
 
 
 def test_backends_same_controller_steps_and_simulation(fig6):
@@ -138,8 +150,8 @@ def test_backends_same_controller_steps_and_simulation(fig6):
     for ctrl in (Controller(method="newton", zeta=50.0, dt=0.01, duration=0.6),
                  Controller(method="gradient", zeta=1e5, dt=0.01, duration=0.6),
                  Controller(method="newton", zeta=50.0, dt=0.01, duration=0.6, compensation="measured", delay=0.05)):
-        hn = simulate(fig6, history=hist, controller=ctrl, backend="numpy")
-        hb = simulate(fig6, history=hist, controller=ctrl, backend="numba")
+        hn = simulate(fig6, history=hist, controller=ctrl, backend="numpy", phase1="barrier")
+        hb = simulate(fig6, history=hist, controller=ctrl, backend="numba", phase1="barrier")
         assert hn.events == hb.events
         assert _close(hb.y, hn.y) and _close(hb.torques, hn.torques) and _close(hb.margins, hn.margins)
 

@@ -42,7 +42,7 @@ from .conic import equilibrium_residual, max_min_margin
 from .cost import CONSTRAINTS, ForceCost, cost_for
 from .errors import InfeasibleError, InputError
 from .grasp import Grasp
-from .optimize import PHASE1_KAPPA, barrier_start, describe_constraints
+from .optimize import PHASE1_KAPPA, barrier_start, describe_constraints, use_barrier
 from .scenario import Controller, LoadHistory
 
 __all__ = ["History", "simulate", "TorquePlant", "V_ROUNDOFF", "StepResult", "controller_step"]
@@ -265,6 +265,7 @@ def simulate(
     controller: Controller | None = None,
     progress: Callable[[int, int], None] | None = None,
     backend: str | None = None,
+    phase1: str = "auto",
 ) -> History:
     """Simulate the controller of Section 5 under the load history.
 
@@ -275,6 +276,7 @@ def simulate(
         controller: Settings; default :class:`Controller`.
         progress: Called as ``progress(k, steps)`` after each step.
         backend: Kernel backend ``"auto"``, ``"numba"`` or ``"numpy"`` (``None``: ``POWERGRASP_BACKEND``).
+        phase1: Phase 1 of the start and of re-plans (see :func:`powergrasp.optimize.feasible_start`).
 
     Raises:
         InfeasibleError: The load at t = 0 cannot be resisted.
@@ -305,7 +307,7 @@ def simulate(
         """(y, None) if strictly feasible y exists for w, else (None, reason)."""
         if equilibrium_residual(cost, w) > 1e-9:
             return None, f"the load {np.round(w, 6).tolist()} has a part no contact force can resist"
-        fast = barrier_start(cost, w)
+        fast = barrier_start(cost, w) if use_barrier(cost, phase1) else None
         if fast is not None:
             return fast.y, None
         res = max_min_margin(cost, w)
@@ -326,7 +328,8 @@ def simulate(
         y, why = phase1(wc0)
         if y is None:
             raise InfeasibleError(why + " at t = 0", file=src, field="load")
-        log.add("start", t0, f"y0 = phase-1 point (smallest margin within a factor {1 + PHASE1_KAPPA:g} of its largest)")
+        log.add("start", t0, f"y0 = phase-1 point (smallest margin within a factor {1 + PHASE1_KAPPA:g} of its largest)"
+                if use_barrier(cost, phase1) else "y0 = phase-1 point (largest smallest margin)")
     else:
         y = np.asarray(ctrl.y0, dtype=float).ravel()
         if y.shape != (h,):

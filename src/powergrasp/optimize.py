@@ -8,11 +8,13 @@ lets V grow. It stops when the relative gradient ``||dV/dy|| * F / V`` falls bel
 longer resolve the decrease the step predicts (``-alpha g.d <= 1e-12 V``: converged to
 round-off, said so in the message), and says honestly which happened.
 
-Phase 1 (:func:`feasible_start`) is a log-barrier method on (y, s) that maximises the
-smallest normalised margin s (kernel ``phase1`` of :mod:`powergrasp.backend`); it stops
-once s > 0 and its duality bound shows ``s >= s_max / (1 + PHASE1_KAPPA)``. When it
-cannot show s > 0, the second-order-cone program of :func:`~powergrasp.conic.max_min_margin`
-(Clarabel) decides, and names the constraints that cannot be met together.
+Phase 1 (:func:`feasible_start`) is, with the numba backend, a log-barrier method on (y, s)
+that maximises the smallest normalised margin s (kernel ``phase1`` of :mod:`powergrasp.backend`);
+it stops once s > 0 and its duality bound shows ``s >= s_max / (1 + PHASE1_KAPPA)``. When it
+cannot show s > 0 (and always with the numpy backend, where Clarabel is faster than the
+barrier's numpy kernel), the second-order-cone program of
+:func:`~powergrasp.conic.max_min_margin` (Clarabel) decides, and names the constraints that
+cannot be met together.
 """
 
 from __future__ import annotations
@@ -66,6 +68,8 @@ class ForceSolution:
         start: Starting y (h,).
         start_margin: Smallest normalised margin of the start (``-max sigma_ij / f_max,i``).
         events: Notable events of the run (rejected steps, fallbacks).
+        phase1: How the start was found: ``"barrier"``, ``"clarabel"`` (the SOCP, when the
+            barrier could not show a margin > 0, or when asked for), ``""`` (y0 given).
     """
 
     feasible: bool
@@ -84,6 +88,7 @@ class ForceSolution:
     start: np.ndarray | None = None
     start_margin: float = float("nan")
     events: tuple[str, ...] = ()
+    phase1: str = ""
 
     @property
     def min_margin(self) -> float:
@@ -147,11 +152,18 @@ def barrier_start(cost: ForceCost, w) -> ConicResult | None:
                        np.zeros((cost.n, 3)), (), s_upper=float(s + bound), method="barrier")
 
 
+def use_barrier(cost: ForceCost, phase1: str = "auto") -> bool:
+    """Whether phase 1 tries the barrier kernel first: ``"barrier"`` yes, ``"clarabel"`` no, ``"auto"``
+    with the numba backend only (in pure numpy the barrier's ~10 Newton steps take longer than Clarabel)."""
+    return phase1 == "barrier" or (phase1 == "auto" and cost.backend == "numba")
+
+
 def feasible_start(cost: ForceCost, w, *, phase1: str = "auto") -> tuple[np.ndarray, ConicResult]:
     """A strictly feasible y for load w (phase 1), or :class:`InfeasibleError` naming the conflicting constraints.
 
-    ``phase1``: ``"auto"`` (barrier, then Clarabel if the barrier cannot show s > 0), ``"barrier"``
-    (same) or ``"clarabel"`` (the SOCP only: the largest smallest margin itself).
+    ``phase1``: ``"barrier"`` (the barrier kernel, then Clarabel if the barrier cannot show s > 0),
+    ``"clarabel"`` (the SOCP only: the largest smallest margin itself) or ``"auto"`` (barrier with
+    the numba backend, Clarabel with the numpy backend: see :func:`use_barrier`).
     """
     grasp = cost.grasp
     res_eq = equilibrium_residual(cost, w)
@@ -164,7 +176,7 @@ def feasible_start(cost: ForceCost, w, *, phase1: str = "auto") -> tuple[np.ndar
         )
     if phase1 not in ("auto", "barrier", "clarabel"):
         raise InputError(f"unknown phase 1 {phase1!r}", field="phase1", hint="auto, barrier or clarabel")
-    if phase1 != "clarabel":
+    if use_barrier(cost, phase1):
         res = barrier_start(cost, w)
         if res is not None:
             return res.y, res
@@ -292,7 +304,8 @@ def optimize(
         max_iter: Iteration limit.
         Z: Positive definite metric of the gradient method (h, h); identity when ``None``.
         backend: Kernel backend ``"auto"``, ``"numba"`` or ``"numpy"`` (``None``: ``POWERGRASP_BACKEND``).
-        phase1: ``"auto"`` (barrier phase 1, Clarabel when it cannot show a margin > 0) or ``"clarabel"``.
+        phase1: ``"barrier"`` (barrier phase 1; Clarabel when it cannot show a margin > 0), ``"clarabel"``
+            (the SOCP alone) or ``"auto"`` (barrier with the numba backend, Clarabel with numpy).
 
     Raises:
         InfeasibleError: No strictly feasible y exists for this load.
@@ -302,7 +315,9 @@ def optimize(
     if y0 is None:
         start, res = feasible_start(cost, w, phase1=phase1)
         start_margin = res.s
+        how = res.method
     else:
+        how = ""
         start = _check_y0(cost, y0, w)
         P0, pn0 = cost.load_terms(w)
         sig0 = kern.state(start, P0, pn0, cost.K)[1]
@@ -332,6 +347,7 @@ def optimize(
         start=np.asarray(start, dtype=float),
         start_margin=float(start_margin),
         events=tuple(events),
+        phase1=how,
     )
 
 
