@@ -188,3 +188,11 @@ def test_analyze_cli_imports_neither_numba_nor_the_kernels():
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT / "src"), str(ROOT / "cli")]))
     r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr[-2000:]
+
+
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+def test_bad_y0_reported_on_both_backends(fig6, backend):
+    for y0, text in (([np.nan, 0, 0, 0], "finite"), ([0.0, 0, 0, 0], "not strictly feasible"), ([1.0, 2.0], "h = 4")):
+        with pytest.raises(InputError) as e:
+            optimize(fig6, y0=y0, backend=backend)
+        assert text in str(e.value)

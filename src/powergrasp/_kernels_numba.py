@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["pack", "particular", "derivatives", "value", "state", "min_eig", "minimize", "controller_step", "phase1",
+__all__ = ["pack", "particular", "derivatives", "value", "state", "min_margin", "min_eig", "minimize", "controller_step", "phase1",
            "BACKEND"]
 
 BACKEND = "numba"
@@ -222,12 +222,42 @@ def _jacobi_min_eig(H):
 
 @njit(cache=True)
 def _solve(H, g):
-    """(-H^-1 g, ok) by LU with partial pivoting (LAPACK gesv, as numpy.linalg.solve)."""
-    try:
-        d = -np.linalg.solve(H, g)
-        return d, True
-    except Exception:
-        return np.zeros_like(g), False
+    """(-H^-1 g, ok) by LU with partial pivoting (the algorithm of LAPACK gesv, which numpy.linalg.solve
+    calls; written out: no LAPACK call overhead for small h). ok False when a pivot is exactly zero."""
+    m = H.shape[0]
+    A = H.copy()
+    b = -g
+    for k in range(m):
+        piv = k
+        big = abs(A[k, k])
+        for i in range(k + 1, m):
+            if abs(A[i, k]) > big:
+                big = abs(A[i, k])
+                piv = i
+        if big == 0.0 or not np.isfinite(big):
+            return np.zeros(m), False
+        if piv != k:
+            for l in range(m):
+                tmp = A[k, l]
+                A[k, l] = A[piv, l]
+                A[piv, l] = tmp
+            tmp = b[k]
+            b[k] = b[piv]
+            b[piv] = tmp
+        inv = 1.0 / A[k, k]
+        for i in range(k + 1, m):
+            f = A[i, k] * inv
+            if f != 0.0:
+                for l in range(k + 1, m):
+                    A[i, l] -= f * A[k, l]
+                b[i] -= f * b[k]
+    x = np.empty(m)
+    for i in range(m - 1, -1, -1):
+        acc = b[i]
+        for l in range(i + 1, m):
+            acc -= A[i, l] * x[l]
+        x[i] = acc / A[i, i]
+    return x, True
 
 
 @njit(cache=True)
@@ -565,6 +595,22 @@ def value(y, P0, pn0, K):
 
 def state(y, P0, pn0, K):
     return _state(y, P0, pn0, *K[:5])
+
+
+@njit(cache=True)
+def _min_margin(sig, Fs):
+    m = np.inf
+    for i in range(sig.shape[0]):
+        for j in range(3):
+            v = -sig[i, j] / Fs[i]
+            if v != v:  # nan (y not finite): as numpy.min
+                return np.nan
+            m = min(m, v)
+    return m
+
+
+def min_margin(sig, Fs):
+    return float(_min_margin(sig, Fs))
 
 
 def min_eig(H):

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["pack", "particular", "derivatives", "value", "values", "state", "min_eig", "minimize", "controller_step",
+__all__ = ["pack", "particular", "derivatives", "value", "values", "state", "min_margin", "min_eig", "minimize", "controller_step",
            "phase1", "BACKEND"]
 
 BACKEND = "numpy"
@@ -119,6 +119,11 @@ def state(y, P0, pn0, K):
     n = K[0].shape[0]
     P = P0 + (K[7] @ y).reshape(n, 3)
     return P, np.ascontiguousarray(sig.T)
+
+
+def min_margin(sig, Fs):
+    """Smallest normalised margin ``min_ij -sigma_ij / F_i`` (inf for n = 0; nan propagates as not > 0)."""
+    return float(np.min(-sig / Fs[:, None])) if sig.size else float("inf")
 
 
 def min_eig(H):

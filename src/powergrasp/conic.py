@@ -56,18 +56,26 @@ class ConicResult:
 
 
 def equilibrium_residual(cost: ForceCost, w) -> float:
-    """Relative residual ``||G (-G_K^R w) + w|| / ||w||`` (0 when w is in R(G), i.e. resistible in principle)."""
+    """Relative residual ``||G (-G_K^R w) + w|| / ||w||`` (0 when w is in R(G), i.e. resistible in principle).
+
+    Moments are divided by the grasp's length scale (unit-free); the 6 x 6 map
+    ``w -> S (w - G G_K^R w)`` and S are computed once per cost.
+    """
     w = np.asarray(w, dtype=float)
-    nw = float(np.linalg.norm(w))
+    cache = cost.__dict__.get("_eq_cache")
+    if cache is None:
+        P = cost.grasp.points
+        L = float(np.sqrt(np.mean(np.sum((P - P.mean(0)) ** 2, axis=1)))) if len(P) else 0.0
+        sc = np.r_[np.ones(3), np.full(3, 1.0 / (L or 1.0))]
+        R = sc[:, None] * (np.eye(6) - cost.analysis.G @ cost.G_KR)
+        cache = cost.__dict__["_eq_cache"] = (R, sc)
+    R, sc = cache
+    sw = sc * w
+    nw = float(np.sqrt(sw @ sw))
     if nw == 0:
         return 0.0
-    G = cost.analysis.G
-    # compare in a unit-free way: moments divided by a length scale
-    P = cost.grasp.points
-    L = float(np.sqrt(np.mean(np.sum((P - P.mean(0)) ** 2, axis=1)))) or 1.0
-    r = G @ cost.particular(w).ravel() + w
-    sc = np.r_[np.ones(3), np.full(3, 1.0 / L)]
-    return float(np.linalg.norm(r * sc) / max(np.linalg.norm(w * sc), 1e-300))
+    r = R @ w
+    return float(np.sqrt(r @ r)) / max(nw, 1e-300)
 
 
 def _matrix(cost: ForceCost, L: np.ndarray, S: np.ndarray, s_bounds):

@@ -145,9 +145,9 @@ def barrier_start(cost: ForceCost, w) -> ConicResult | None:
     if status != 0:
         return None
     sig = cost.kernels.state(y, P0, pn0, cost.K)[1]
-    if not np.all(sig < 0):
+    margin = cost.kernels.min_margin(sig, cost.force_scale)  # >= s (s is a lower bound of the margins)
+    if not margin > 0:
         return None
-    margin = float(np.min(-sig / cost.force_scale[:, None])) if cost.n else float("inf")  # >= s (s is a slack bound)
     return ConicResult(True, f"barrier phase 1: {steps} Newton steps, s_max <= {s + bound:.4g}", margin, y,
                        np.zeros((cost.n, 3)), (), s_upper=float(s + bound), method="barrier")
 
@@ -199,15 +199,18 @@ def feasible_start(cost: ForceCost, w, *, phase1: str = "auto") -> tuple[np.ndar
     return y, res
 
 
-def _check_y0(cost: ForceCost, y0, w) -> np.ndarray:
+def _check_y0(cost: ForceCost, y0, w) -> tuple[np.ndarray, float]:
+    """(y0, its smallest normalised margin) if y0 is strictly feasible, else InputError naming the violations."""
     y0 = np.ascontiguousarray(y0, dtype=float).ravel()
     if y0.shape != (cost.h,):
         raise InputError(f"must have h = {cost.h} components, got {y0.size}", field="y0")
-    if np.isfinite(cost.value(y0, w)):  # finite V: y0 is finite and strictly feasible
-        return y0
+    P0, pn0 = cost.load_terms(w)
+    sig = cost.kernels.state(y0, P0, pn0, cost.K)[1]
+    margin = cost.kernels.min_margin(sig, cost.force_scale)
+    if margin > 0:  # every sigma < 0 (and no nan)
+        return y0, margin
     if not np.all(np.isfinite(y0)):
         raise InputError("must be finite", field="y0")
-    sig = cost.sigma(y0, w)
     bad = np.argwhere(sig >= 0)
     names = ", ".join(
         f"{cost.grasp.contact_names[i]}.{CONSTRAINTS[j]} (sigma = {sig[i, j]:.4g})" for i, j in bad[:8]
@@ -318,10 +321,7 @@ def optimize(
         how = res.method
     else:
         how = ""
-        start = _check_y0(cost, y0, w)
-        P0, pn0 = cost.load_terms(w)
-        sig0 = kern.state(start, P0, pn0, cost.K)[1]
-        start_margin = float(np.min(-sig0 / cost.force_scale[:, None])) if cost.n else float("inf")
+        start, start_margin = _check_y0(cost, y0, w)
     y, V, g, H, it, conv, msg, events = minimize(cost, w, start, method=method, Z=Z, tol=tol, max_iter=max_iter)
     if not cost.analysis.E_agrees:
         events = events + (
