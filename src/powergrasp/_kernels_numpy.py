@@ -19,6 +19,8 @@ Every kernel is vectorised over the contacts. Shapes: n contacts, h = dim y.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 __all__ = ["pack", "particular", "derivatives", "value", "values", "state", "min_margin", "min_eig", "minimize", "controller_step",
@@ -60,11 +62,21 @@ def _sig(y, P0, pn0, K):
 
 def value(y, P0, pn0, K):
     """V(y) [1/force^2]; inf unless every sigma < 0."""
-    _, _, _, sig = _sig(y, P0, pn0, K)
-    if sig.size and sig.max() >= 0:
+    E3, NE, fmax, fmin, a, wv, _, E = K[:8]
+    n = E3.shape[0]
+    P = P0 + (E @ y).reshape(n, 3)
+    r = np.sqrt(np.einsum("ni,ni->n", P, P))
+    pn = pn0 + NE @ y
+    sig = np.empty((3, n))
+    np.subtract(r, fmax, out=sig[0])
+    np.subtract(fmin, pn, out=sig[1])
+    np.multiply(a, r, out=sig[2])
+    sig[2] -= pn
+    if n and sig.max() >= 0:
         return float("inf")
     q = 1.0 / sig
-    return 0.5 * float((K[5][:, None] * (q * q)).sum())
+    q *= q
+    return 0.5 * float(wv @ q.sum(axis=1))
 
 
 def values(Y, P0, pn0, K) -> np.ndarray:
@@ -87,29 +99,43 @@ def values(Y, P0, pn0, K) -> np.ndarray:
 
 
 def derivatives(y, P0, pn0, K):
-    """``(V, grad (h,), hess (h, h))`` (eqs. 25-28); ``(inf, nan, nan)`` outside the strictly feasible set."""
+    """``(V, grad (h,), hess (h, h))`` (eqs. 25-28); ``(inf, nan, nan)`` outside the strictly feasible set.
+
+    With u_i = p_i/|p_i| and q_i = alpha_i u_i - n_i the gradient is ``sum_i E_i^T (k_r u_i - (c2 + c3) n_i)``
+    and the Hessian ``sum_i (k_r/r) E_i^T E_i + (d1 - k_r/r) gr gr^T + d2 NE NE^T + d3 s3 s3^T`` with the rows
+    ``gr = u^T E_i``, ``NE = n^T E_i``, ``s3 = q^T E_i`` (c = dV/dsigma, d = d2V/dsigma2, k_r = c1 + alpha c3),
+    stacked so that the three rank-one sums are one matrix product.
+    """
     E3, NE, fmax, fmin, a, wv, _, E, EtE, NENE = K
-    h = E3.shape[2]
-    P, r, pn, sig = _sig(y, P0, pn0, K)
-    if sig.size and sig.max() >= 0:
+    n, _, h = E3.shape
+    P = P0 + (E @ y).reshape(n, 3)
+    r = np.sqrt(np.einsum("ni,ni->n", P, P))
+    pn = pn0 + NE @ y
+    sig = np.empty((3, n))
+    np.subtract(r, fmax, out=sig[0])
+    np.subtract(fmin, pn, out=sig[1])
+    np.multiply(a, r, out=sig[2])
+    sig[2] -= pn
+    if n and sig.max() >= 0:
         return float("inf"), np.full(h, np.nan), np.full((h, h), np.nan)
     inv = 1.0 / sig
     q = inv * inv
     wq = wv[:, None] * q
     V = 0.5 * float(wq.sum())
-    c = -wq * inv  # dV/dsigma = -w / sigma^3
+    c = -wq * inv  # dV/dsigma = -w / sigma^3, (3, n)
     d = 3.0 * wq * q  # d2V/dsigma2 = 3 w / sigma^4
-    gr = np.matmul((P / r[:, None])[:, None, :], E3)[:, 0, :]  # d||p_i||/dy, (n, h)
+    gr = np.einsum("ni,nih->nh", P / r[:, None], E3)  # d||p_i||/dy, (n, h)
     kr = c[0] + a * c[2]  # coefficient of d||p_i||/dy in dV/dy
     grad = kr @ gr - (c[1] + c[2]) @ NE
     kor = kr / r
-    ad3 = a * d[2]
-    # sum_i k_i/r_i E_i^T E_i + (d2+d3)_i NE_i NE_i^T   (curvature of ||p_i|| and the linear parts)
-    H = (kor @ EtE + (d[1] + d[2]) @ NENE).reshape(h, h)
-    H += (gr.T * (d[0] - kor + a * ad3)) @ gr
-    X = (gr.T * ad3) @ NE
-    H -= X
-    H -= X.T
+    S = np.empty((3 * n, h))
+    S[:n] = gr
+    S[n:2 * n] = NE
+    np.multiply(a[:, None], gr, out=S[2 * n:])
+    S[2 * n:] -= NE
+    D = np.concatenate([d[0] - kor, d[1], d[2]])
+    H = (S.T * D) @ S
+    H += (kor @ EtE).reshape(h, h)
     return V, grad, H
 
 
@@ -230,7 +256,7 @@ def controller_step(y, P0, pn0, K, F, method, Z, step_scale, max_reductions, v_r
     """
     h = K[0].shape[2]
     V, g, H = derivatives(y, P0, pn0, K)
-    if not np.isfinite(V) or h == 0 or float(np.sqrt(g @ g)) * F <= 1e-12 * V:
+    if not math.isfinite(V) or h == 0 or math.sqrt(float(g @ g)) * F <= 1e-12 * V:
         return np.array(y, dtype=float), V, 0.0, 4, False
     fbk = False
     if method == 0:
@@ -243,19 +269,20 @@ def controller_step(y, P0, pn0, K, F, method, Z, step_scale, max_reductions, v_r
     step = step_scale * d
     frac = 1.0
     reason = 0
+    bound = V * (1.0 + v_roundoff)
     for _ in range(max_reductions + 1):
-        Vn = value(y + frac * step, P0, pn0, K)
-        if Vn <= V * (1.0 + v_roundoff):  # V does not grow (beyond the round-off of its evaluation)
+        Vn = value(y + frac * step if frac != 1.0 else y + step, P0, pn0, K)
+        if Vn <= bound:  # V does not grow (beyond the round-off of its evaluation)
             break
         if frac == 1.0 and abs(float(g @ step)) <= 1e-12 * V:
             frac, reason = 0.0, 1  # the predicted decrease is below what V resolves: at rest
             break
         if reason == 0:
-            reason = 2 if not np.isfinite(Vn) else 3
+            reason = 2 if not math.isfinite(Vn) else 3
         frac *= 0.5
     else:
         frac = 0.0
-    return y + frac * step, V, frac, reason, fbk
+    return (y + step if frac == 1.0 else y + frac * step), V, frac, reason, fbk
 
 
 # ------------------------------------------------------------------------------------------ phase 1 (log barrier)
