@@ -196,3 +196,17 @@ def test_bad_y0_reported_on_both_backends(fig6, backend):
         with pytest.raises(InputError) as e:
             optimize(fig6, y0=y0, backend=backend)
         assert text in str(e.value)
+
+
+def test_min_eig_kernels_agree_with_lapack():
+    from powergrasp import _kernels_numba as kn
+    from powergrasp import _kernels_numpy as kp
+
+    rng = np.random.default_rng(3)
+    for h in (1, 2, 5, 8, 9, 17, 40):
+        A = rng.normal(size=(h, h))
+        A = A @ A.T + 10.0 ** rng.uniform(-8, 0) * np.eye(h)
+        ref = np.linalg.eigvalsh(A)[0]
+        for k in (kn, kp):
+            assert abs(k.min_eig(A) - ref) <= 1e-13 * np.linalg.norm(A, 2)
+    assert kn.min_eig(np.zeros((0, 0))) == np.inf and np.isnan(kn.min_eig(np.full((3, 3), np.nan)))

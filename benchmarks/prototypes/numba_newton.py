@@ -1,11 +1,8 @@
-"""Prototype, NOT used by powergrasp: the Newton loop of ``optimize`` as one compiled (numba) kernel.
+"""Prototype (superseded: powergrasp now has these kernels, src/powergrasp/_kernels_numba.py, with a numpy
+fallback, src/powergrasp/_kernels_numpy.py): the Newton loop of ``optimize`` as one compiled (numba) kernel.
 
-Evidence for issue 6: the same iterates as ``powergrasp.optimize.optimize(..., y0=...)`` (same V, same
-line search, same stopping test; |dy| ~ 1e-15) with the Python/numpy per-call overhead removed. It shows
-how far the "100x faster than Nelder-Mead" target is reachable with a compiled kernel where numpy
-cannot reach it (small h: Nelder-Mead needs only 30-500 evaluations of V there).
-
-Needs numba, which is not a dependency of powergrasp (``pip install numba``). Run from the checkout:
+Kept as the evidence that led to them (issue 6): the same iterates as ``powergrasp.optimize.optimize(..., y0=...)``
+with the Python/numpy per-call overhead removed. Run from the checkout:
 ``PYTHONPATH=src python benchmarks/prototypes/numba_newton.py``. The first call compiles (~seconds).
 """
 import os, sys

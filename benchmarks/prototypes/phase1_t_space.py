@@ -1,5 +1,8 @@
 """Prototype, NOT used by powergrasp: phase 1 (max-min-margin SOCP) posed in the contact forces t.
 
+(powergrasp's phase 1 is now, with the numba backend, a log-barrier kernel; this sparse t-space SOCP would speed up
+the Clarabel path that remains the fallback and the numpy backend's phase 1 at large n.)
+
 Evidence for issue 6. ``powergrasp.conic.max_min_margin`` poses the SOCP in (y, s): every cone of contact i
 repeats the dense block E_i (7 dense rows of h per contact), so the KKT system Clarabel factorises is dense
 and the solve grows fast with n (tens of ms at n = 32). Here the unknowns are (t, s): each cone touches only

@@ -6,6 +6,9 @@ this module imports numba and loads (or, on the first run, compiles and caches o
 Every function has the signature and the meaning of its namesake in :mod:`powergrasp._kernels_numpy`
 (see there for the arguments); the numbers agree to round-off (the tests compare both backends).
 The loops run over contacts and over the entries of y; nothing allocates inside the per-contact loop.
+One difference of method: the Newton direction is solved by Cholesky here (H is positive definite on the
+strictly feasible set, V being convex; a failed Cholesky means a gradient step), by LU in numpy
+(``numpy.linalg.solve``, one call); both give the same direction to round-off whenever H is positive definite.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ __all__ = ["pack", "particular", "derivatives", "value", "state", "min_margin", 
 BACKEND = "numba"
 
 _ARMIJO = 1e-4
+_FM = {"reassoc", "contract"}  # lets LLVM vectorise the sums (round-off-level reordering); inf/nan semantics kept
 _V_ROUNDOFF = 4e-15  # relative round-off of an evaluation of V (about 18 ulp; powergrasp.control.V_ROUNDOFF)
 _BIG = 1e300
 
@@ -41,7 +45,7 @@ def particular(w, G3, normals):
     return P0, pn0
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def _add_ETME(H, Ei, M, B, h):
     """H[:h, :h] += E_i^T M E_i (upper triangle only), B (3, h) work space."""
     for k in range(3):
@@ -55,7 +59,7 @@ def _add_ETME(H, Ei, M, B, h):
             H[j, l] += e0 * B[0, l] + e1 * B[1, l] + e2 * B[2, l]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, want, g, H):
     """V at y; with ``want`` also fills g (h,) and H (h, h) (zeroed here). Returns inf when infeasible.
 
@@ -221,46 +225,6 @@ def _jacobi_min_eig(H):
 
 
 @njit(cache=True)
-def _solve(H, g):
-    """(-H^-1 g, ok) by LU with partial pivoting (the algorithm of LAPACK gesv, which numpy.linalg.solve
-    calls; written out: no LAPACK call overhead for small h). ok False when a pivot is exactly zero."""
-    m = H.shape[0]
-    A = H.copy()
-    b = -g
-    for k in range(m):
-        piv = k
-        big = abs(A[k, k])
-        for i in range(k + 1, m):
-            if abs(A[i, k]) > big:
-                big = abs(A[i, k])
-                piv = i
-        if big == 0.0 or not np.isfinite(big):
-            return np.zeros(m), False
-        if piv != k:
-            for l in range(m):
-                tmp = A[k, l]
-                A[k, l] = A[piv, l]
-                A[piv, l] = tmp
-            tmp = b[k]
-            b[k] = b[piv]
-            b[piv] = tmp
-        inv = 1.0 / A[k, k]
-        for i in range(k + 1, m):
-            f = A[i, k] * inv
-            if f != 0.0:
-                for l in range(k + 1, m):
-                    A[i, l] -= f * A[k, l]
-                b[i] -= f * b[k]
-    x = np.empty(m)
-    for i in range(m - 1, -1, -1):
-        acc = b[i]
-        for l in range(i + 1, m):
-            acc -= A[i, l] * x[l]
-        x[i] = acc / A[i, i]
-    return x, True
-
-
-@njit(cache=True)
 def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, F, tol, max_iter, method, Z, roundoff):
     """Damped Newton (method 0) or metric-gradient (method 1) minimisation of V from a strictly feasible y0.
 
@@ -297,7 +261,7 @@ def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, F, tol, max_iter, meth
             status = 1
             break
         if method == 0:
-            d, ok = _solve(H, g)
+            d, ok = _chol_solve(H, -g)
             if not ok or not np.dot(g, d) < 0.0:
                 sc = F * F / max(V, 1e-300)
                 for j in range(h):
@@ -372,7 +336,7 @@ def _controller_step(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, F, method, Z, st
         return y.copy(), V, 0.0, 4, False
     fbk = False
     if method == 0:
-        d, ok = _solve(H, g)
+        d, ok = _chol_solve(H, -g)
         if not ok or not np.dot(g, d) < 0.0:
             d = -(Z @ g)
             fbk = True
@@ -407,7 +371,7 @@ def _controller_step(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, F, method, Z, st
 
 
 # ------------------------------------------------------------------------------------------ phase 1 (log barrier)
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Nn, Fs, t, want, g, H):
     """f_t(x) = -t s + phi(x), phi the log barrier of the phase-1 cones; inf outside. Fills g, H when want.
 
@@ -484,7 +448,7 @@ def _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Nn, Fs, t, want, g, H):
     return f
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def _chol_solve(H, b):
     """(H^-1 b, ok) by Cholesky; ok False when H is not numerically positive definite."""
     m = H.shape[0]
@@ -614,12 +578,97 @@ def min_margin(sig, Fs):
 
 
 def min_eig(H):
-    if H.shape[0] <= 16:
-        return float(_jacobi_min_eig(np.ascontiguousarray(H, dtype=float)))
-    # larger: numpy's LAPACK (numba's eigvalsh, through scipy's LAPACK bindings, is ~100x slower at h = 90 here)
-    from ._kernels_numpy import min_eig as np_min_eig
+    H = np.ascontiguousarray(H, dtype=float)
+    if H.shape[0] <= 8:
+        return float(_jacobi_min_eig(H))
+    return float(_tridiag_min_eig(H))
 
-    return np_min_eig(H)
+
+@njit(cache=True, fastmath=_FM)
+def _tridiag_min_eig(H):
+    """Smallest eigenvalue of the symmetric part of H: Householder tridiagonalisation, then Sturm-count
+    bisection to full precision (accurate to ~eps ||H||, like LAPACK; numpy's eigvalsh calls LAPACK
+    through a multithreaded BLAS whose time swings by 10x on a shared machine)."""
+    m = H.shape[0]
+    A = np.empty((m, m))
+    for j in range(m):
+        for l in range(m):
+            if not np.isfinite(H[j, l]):
+                return np.nan
+            A[j, l] = 0.5 * (H[j, l] + H[l, j])
+    v = np.empty(m)
+    pv = np.empty(m)
+    for k in range(m - 2):
+        nx = 0.0
+        for i in range(k + 1, m):
+            nx += A[i, k] * A[i, k]
+        nx = np.sqrt(nx)
+        if nx == 0.0:
+            continue
+        alpha = -nx if A[k + 1, k] >= 0.0 else nx
+        for i in range(k + 1, m):
+            v[i] = A[i, k]
+        v[k + 1] -= alpha
+        nv = 0.0
+        for i in range(k + 1, m):
+            nv += v[i] * v[i]
+        if nv == 0.0:
+            continue
+        nv = np.sqrt(nv)
+        for i in range(k + 1, m):
+            v[i] /= nv
+        kk = 0.0
+        for i in range(k + 1, m):
+            acc = 0.0
+            for l in range(k + 1, m):
+                acc += A[i, l] * v[l]
+            pv[i] = acc
+            kk += v[i] * acc
+        for i in range(k + 1, m):
+            pv[i] -= kk * v[i]  # q = p - (v.p) v
+        for i in range(k + 1, m):
+            for l in range(k + 1, m):
+                A[i, l] -= 2.0 * (v[i] * pv[l] + pv[i] * v[l])
+        A[k + 1, k] = alpha
+        A[k, k + 1] = alpha
+        for i in range(k + 2, m):
+            A[i, k] = 0.0
+            A[k, i] = 0.0
+    d = np.empty(m)
+    e2 = np.zeros(m)
+    lo = np.inf
+    hi = -np.inf
+    for i in range(m):
+        d[i] = A[i, i]
+        r = 0.0
+        if i > 0:
+            r += abs(A[i, i - 1])
+            e2[i] = A[i, i - 1] * A[i, i - 1]
+        if i < m - 1:
+            r += abs(A[i + 1, i])
+        lo = min(lo, d[i] - r)
+        hi = max(hi, d[i] + r)
+    tiny = 1e-300
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if mid <= lo or mid >= hi or hi - lo <= 2.2e-16 * max(abs(lo), abs(hi)):
+            break
+        # Sturm count: negative pivots of T - mid I
+        cnt = 0
+        qq = d[0] - mid
+        if qq < 0.0:
+            cnt += 1
+        for i in range(1, m):
+            if qq == 0.0:
+                qq = tiny
+            qq = d[i] - mid - e2[i] / qq
+            if qq < 0.0:
+                cnt += 1
+        if cnt >= 1:
+            hi = mid
+        else:
+            lo = mid
+    return 0.5 * (lo + hi)
 
 
 def minimize(y0, P0, pn0, K, F, tol, max_iter, method, Z, roundoff):
