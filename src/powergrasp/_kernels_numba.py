@@ -16,8 +16,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["pack", "particular", "derivatives", "value", "state", "min_margin", "min_eig", "minimize", "controller_step", "phase1",
-           "BACKEND"]
+__all__ = ["pack", "particular", "derivatives", "value", "state", "min_margin", "min_eig", "minimize", "solve_from", "controller_step",
+           "phase1", "BACKEND"]
 
 BACKEND = "numba"
 
@@ -673,6 +673,26 @@ def _tridiag_min_eig(H):
 
 def minimize(y0, P0, pn0, K, F, tol, max_iter, method, Z, roundoff):
     return _minimize(y0, P0, pn0, *K, F, tol, max_iter, method, Z, roundoff)
+
+
+@njit(cache=True)
+def _solve_from(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, Fs, F, tol, max_iter, method, Z, roundoff):
+    P, sig = _state(y0, P0, pn0, E3, NE, fmax, fmin, a)
+    m0 = _min_margin(sig, Fs)
+    h = E3.shape[2]
+    if not m0 > 0.0:
+        e = np.empty((0, h))
+        return (m0, e, np.empty(0), np.zeros(0, dtype=np.bool_), 5, 0, np.empty(h), np.empty((h, h)), 0.0,
+                P, sig, np.nan)
+    Y, Vs, fb, status, it, g, H, slope = _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, F, tol, max_iter,
+                                                   method, Z, roundoff)
+    Pf, sigf = _state(Y[Y.shape[0] - 1], P0, pn0, E3, NE, fmax, fmin, a)
+    me = _jacobi_min_eig(H) if h <= 8 else _tridiag_min_eig(H)
+    return m0, Y, Vs, fb, status, it, g, H, slope, Pf, sigf, me
+
+
+def solve_from(y0, P0, pn0, K, Fs, F, tol, max_iter, method, Z, roundoff):
+    return _solve_from(y0, P0, pn0, *K, Fs, F, tol, max_iter, method, Z, roundoff)
 
 
 def controller_step(y, P0, pn0, K, F, method, Z, step_scale, max_reductions, v_roundoff):

@@ -23,7 +23,8 @@ import math
 
 import numpy as np
 
-__all__ = ["pack", "particular", "derivatives", "value", "values", "state", "min_margin", "min_eig", "minimize", "controller_step",
+__all__ = ["pack", "particular", "derivatives", "value", "values", "state", "min_margin", "min_eig", "minimize", "solve_from",
+           "controller_step",
            "phase1", "BACKEND"]
 
 BACKEND = "numpy"
@@ -241,6 +242,25 @@ def minimize(y0, P0, pn0, K, F, tol, max_iter, method, Z, roundoff):
         Y.append(y.copy())
         Vs.append(V)
     return np.array(Y), np.array(Vs), np.array(fb, dtype=bool), status, it, g, H, slope
+
+
+def solve_from(y0, P0, pn0, K, Fs, F, tol, max_iter, method, Z, roundoff):
+    """Check y0, minimise from it and evaluate the result, in one call.
+
+    Returns ``(m0, Y, Vs, hess_fallback, status, k, g, H, slope, P, sigma, min_eig)``: m0 the smallest
+    normalised margin of y0 (when not > 0, status 5 and nothing was minimised: P, sigma are those of y0),
+    then :func:`minimize`'s outputs, the contact forces P (n, 3) and sigma (n, 3) at the last iterate and
+    the smallest eigenvalue of its Hessian.
+    """
+    P, sig = state(y0, P0, pn0, K)
+    m0 = min_margin(sig, Fs)
+    h = K[0].shape[2]
+    if not m0 > 0:
+        return (m0, np.empty((0, h)), np.empty(0), np.zeros(0, bool), 5, 0, np.empty(h), np.empty((h, h)), 0.0,
+                P, sig, float("nan"))
+    Y, Vs, fb, status, it, g, H, slope = minimize(y0, P0, pn0, K, F, tol, max_iter, method, Z, roundoff)
+    Pf, sigf = state(Y[-1], P0, pn0, K)
+    return m0, Y, Vs, fb, status, it, g, H, slope, Pf, sigf, min_eig(H)
 
 
 def controller_step(y, P0, pn0, K, F, method, Z, step_scale, max_reductions, v_roundoff):

@@ -260,10 +260,15 @@ def minimize(cost: ForceCost, w, y0, *, method="newton", Z=None, tol=1e-8, max_i
     if callback is not None:
         for k in range(len(Vs)):
             callback(Y[k].copy(), float(Vs[k]))
+    return _report(cost, Y, Vs, fb, status, it, g, H, slope, tol, max_iter)
+
+
+def _report(cost, Y, Vs, fb, status, it, g, H, slope, tol, max_iter):
+    """minimize()'s return tuple from the kernel's outputs: the honest message of how the run ended."""
     y, V = Y[-1].copy(), float(Vs[-1])
     events = tuple(f"iteration {k}: Hessian not positive definite, gradient step instead"
                    for k in np.flatnonzero(fb)) if fb.any() else ()
-    if h == 0:
+    if cost.h == 0:
         return y, V, g, H, 0, True, "h = 0: no internal force to optimise", ()
     r = float(np.sqrt(g @ g)) * cost.F / V
     if status == 0:
@@ -314,22 +319,31 @@ def optimize(
         InfeasibleError: No strictly feasible y exists for this load.
     """
     cost, w = _resolve(grasp, analysis, load, weights, backend)
-    kern = cost.kernels
+    if method not in ("newton", "gradient"):
+        raise InputError(f"unknown method {method!r}", field="method", hint="newton or gradient")
     if y0 is None:
         start, res = feasible_start(cost, w, phase1=phase1)
-        start_margin = res.s
         how = res.method
     else:
         how = ""
-        start, start_margin = _check_y0(cost, y0, w)
-    y, V, g, H, it, conv, msg, events = minimize(cost, w, start, method=method, Z=Z, tol=tol, max_iter=max_iter)
+        start = np.ascontiguousarray(y0, dtype=float).ravel()
+        if start.shape != (cost.h,):
+            raise InputError(f"must have h = {cost.h} components, got {start.size}", field="y0")
+    P0, pn0 = cost.load_terms(w)
+    Zm = _eye(cost.h) if Z is None else np.ascontiguousarray(Z, dtype=float)
+    # one kernel call: check the start, minimise, evaluate forces, margins and the smallest Hessian eigenvalue
+    start_margin, Y, Vs, fb, status, it, g, H, slope, forces, margins, min_eig = cost.kernels.solve_from(
+        start, P0, pn0, cost.K, cost.force_scale, cost.F, float(tol), int(max_iter), 0 if method == "newton" else 1,
+        Zm, ROUNDOFF)
+    if status == 5:
+        _check_y0(cost, start, w)  # raises, naming the violated constraints
+        raise InputError("the start is not strictly feasible", field="y0")  # pragma: no cover (nan margins)
+    y, V, g, H, it, conv, msg, events = _report(cost, Y, Vs, fb, status, it, g, H, slope, tol, max_iter)
     if not cost.analysis.E_agrees:
         events = events + (
             f"warning: the analysis' two constructions of E disagree (h = {cost.h}, "
             f"E_check has {cost.analysis.E_check.shape[1]} columns); the optimum is over R(E)",
         )
-    P0, pn0 = cost.load_terms(w)
-    forces, margins = kern.state(y, P0, pn0, cost.K)
     return ForceSolution(
         feasible=True,
         converged=bool(conv),
@@ -340,7 +354,7 @@ def optimize(
         forces=forces,
         torques=grasp.D.T @ forces.ravel(),
         margins=margins,
-        min_hess_eig=kern.min_eig(H),
+        min_hess_eig=float(min_eig),
         message=msg,
         load=w,
         method=method,
