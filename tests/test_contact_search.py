@@ -97,6 +97,17 @@ def test_configuration_from_a_yaml_file(cli, tmp_path):
     assert doc["configuration"] == {"a1_joint": 0.05, "b1_joint": 0.05}
 
 
+def test_long_configuration_string_is_not_taken_for_a_file(cli, tmp_path):
+    # a joint=value list longer than a file name may be (255 bytes) used to crash with "File name too long"
+    conf = ",".join(["a1_joint=0.0500000000000000000"] * 12 + ["b1_joint=0.05"])
+    assert len(conf) > 300
+    out = tmp_path / "c.yaml"
+    r = cli("contacts", DATA / "pushers.urdf", "--object", "box", "--size", "1.9 0.5 0.1", "--pose", "0 0 0",
+            "--configuration", conf, "--tol", "1e-6", "-o", out)
+    assert r.code == 0, r.err
+    assert yaml.safe_load(out.read_text())["configuration"] == {"a1_joint": 0.05, "b1_joint": 0.05}
+
+
 def test_snap_on_a_mesh_link(tmp_path):
     import trimesh
 

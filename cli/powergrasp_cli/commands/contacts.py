@@ -38,7 +38,11 @@ def _configuration(text: str | None) -> dict[str, float]:
     if not text:
         return {}
     p = Path(text)
-    if p.is_file():
+    try:
+        is_file = p.is_file()
+    except OSError:  # e.g. a long joint=value list is "File name too long" as a path
+        is_file = False
+    if is_file:
         import yaml
 
         try:
