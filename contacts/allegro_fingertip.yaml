@@ -40,3 +40,20 @@ contacts:
     point: [0.10077062, -0.00883996483, -0.0145815607]
     normal: [-0.144265488, 3.17157493e-09, 0.989539018]
     # gap to the object -5.16e-10
+# --- settings appended by examples/allegro_grasps.py (identical in allegro_power.yaml and
+# allegro_fingertip.yaml, so the two grasps are comparable) ---
+# mu 0.8: rubber-padded links; f_min 0.2 N (keep every contact loaded); f_max 10 N (a moderate force
+# for the Allegro's links). K uniform: a scalar K changes nothing (it scales K D and K G^T alike).
+defaults: {mu: 0.8, f_min: 0.2, f_max: 10.0, stiffness: 1.0}
+load:            # the cylinder's weight: 0.3 kg x 9.81 m/s^2 = 2.943 N along -y of the hand
+  force: [0, -2.943, 0]   # (palm vertical, index finger up: a bottle held upright)
+history:         # `powergrasp simulate`: 50 % more weight at t = 0.5 s (it is being filled), then shaken
+  - {kind: step, time: 0.5, force: [0, -1.472, 0]}
+  - {kind: sine, start: 1.0, end: 2.0, period: 0.5, force: [0, 0, 1.5]}   # 1.5 N up and down at 2 Hz
+controller:
+  method: newton
+  zeta: 20         # [1/s]
+  dt: 0.01
+  duration: 2.0
+  y0: auto
+  compensation: servo

@@ -1,74 +1,107 @@
-# Written by: powergrasp contacts allegro_right_hand --object cylinder --size '0.04 0.2' --pose '0.0511 0 -0.015 -1.57079633 0 0' --tol 1e-05
-# Object: cylinder {'radius': 0.04, 'length': 0.2}, pose [0.0511, 0.0, -0.015, -1.57079633, 0.0, 0.0]. Normals point into the object.
+# Written by: powergrasp contacts allegro_right_hand --object cylinder --size '0.04 0.2' --pose '0.0511 0 -0.005 -1.57079633 0 0' --tol 1e-05
+# Object: cylinder {'radius': 0.04, 'length': 0.2}, pose [0.0511, 0.0, -0.005, -1.57079633, 0.0, 0.0]. Normals point into the object.
 configuration:
-  joint_1.0: 1.06345423
-  joint_2.0: 0.872174146
-  joint_3.0: 0.577309851
-  joint_5.0: 1.16101782
-  joint_6.0: 0.760980002
-  joint_7.0: 0.652494381
-  joint_9.0: 1.06345423
-  joint_10.0: 0.872174146
-  joint_11.0: 0.577309851
-object: {origin: [0.0511, 0, -0.015]}
+  joint_1.0: 0.761211611
+  joint_2.0: 1.14652515
+  joint_3.0: 0.253087424
+  joint_5.0: 0.871662387
+  joint_6.0: 1.05795442
+  joint_7.0: 0.368800894
+  joint_9.0: 0.761211611
+  joint_10.0: 1.14652515
+  joint_11.0: 0.253087424
+  joint_12.0: 1.39
+  joint_13.0: 0.9
+  joint_14.0: 0.664406041
+  joint_15.0: 0.449735253
+object: {origin: [0.0511, 0, -0.005]}
 contacts:
   - name: palm_link
     link: palm_link
     frame: world
-    point: [0.0111, -1.80690532e-12, -0.0150015452]
-    normal: [0.999999999, 1.23812931e-13, 3.86299328e-05]
+    point: [0.0111000338, -1.8616688e-12, -0.00505198214]
+    normal: [0.999999156, 4.16520323e-12, 0.00129955344]
     # gap to the object 0
   - name: link_1.0
     link: link_1.0
     frame: world
-    point: [0.0317231576, 0.0591867025, 0.0199933989]
-    normal: [0.484421061, -2.80393661e-09, -0.874834976]
+    point: [0.022193172, 0.0594189076, 0.0226476995]
+    normal: [0.722670699, -2.21534344e-09, -0.691192492]
     # gap to the object 0
   - name: link_2.0
     link: link_2.0
     frame: world
-    point: [0.0653043036, 0.0593966466, 0.0223930173]
-    normal: [-0.35510759, -2.99621224e-09, -0.934825438]
+    point: [0.0642777118, 0.0603042557, 0.0327670213]
+    normal: [-0.329442795, -3.02618028e-09, -0.944175537]
     # gap to the object 0
-  - name: link_3.0_tip
-    link: link_3.0_tip
+  - name: link_3.0
+    link: link_3.0
     frame: world
-    point: [0.0877706763, 0.044139715, 0.000976905105]
-    normal: [-0.916766907, -1.28019086e-09, -0.399422631]
-    # gap to the object -9.16e-10
+    point: [0.073305083, 0.0599108609, 0.0282706218]
+    normal: [-0.555127074, -2.66589464e-09, -0.831765551]
+    # gap to the object 1e-06
   - name: link_5.0
     link: link_5.0
     frame: world
-    point: [0.0351042533, 1.22852343e-11, 0.0216624616]
-    normal: [0.399893667, -2.93767456e-09, -0.916561539]
-    # gap to the object 1.1e-06
+    point: [0.0253589512, 1.15340893e-11, 0.0256169627]
+    normal: [0.643526221, -2.45326332e-09, -0.765424068]
+    # gap to the object 0
   - name: link_6.0
     link: link_6.0
     frame: world
-    point: [0.0648600975, 1.39440594e-11, 0.0225587502]
-    normal: [-0.344002437, -3.009492e-09, -0.938968755]
+    point: [0.0651126342, 1.45576366e-11, 0.032465265]
+    normal: [-0.350315854, -3.00200126e-09, -0.936631626]
     # gap to the object 0
-  - name: link_7.0_tip
-    link: link_7.0_tip
+  - name: link_7.0
+    link: link_7.0
     frame: world
-    point: [0.0886602261, -1.32268872e-11, -0.00124393172]
-    normal: [-0.939005653, -1.10224055e-09, -0.343901707]
-    # gap to the object -4.49e-10
+    point: [0.0776990399, 1.04512132e-11, 0.0248745892]
+    normal: [-0.664975997, -2.39377872e-09, -0.746864729]
+    # gap to the object 0
   - name: link_9.0
     link: link_9.0
     frame: world
-    point: [0.0317231576, -0.0591867025, 0.0199933993]
-    normal: [0.48442106, -2.80393661e-09, -0.874834977]
+    point: [0.022193172, -0.0594189077, 0.0226476999]
+    normal: [0.722670699, -2.21534344e-09, -0.691192492]
     # gap to the object 0
   - name: link_10.0
     link: link_10.0
     frame: world
-    point: [0.0653043036, -0.0593966466, 0.0223930177]
-    normal: [-0.35510759, -2.99621224e-09, -0.934825438]
+    point: [0.0642777118, -0.0603042557, 0.0327670217]
+    normal: [-0.329442795, -3.02618028e-09, -0.944175537]
     # gap to the object 0
-  - name: link_11.0_tip
-    link: link_11.0_tip
+  - name: link_11.0
+    link: link_11.0
     frame: world
-    point: [0.0877706764, -0.0441397151, 0.000976905205]
-    normal: [-0.916766909, -1.28019084e-09, -0.399422627]
-    # gap to the object -1.03e-09
+    point: [0.073305083, -0.0599108609, 0.0282706222]
+    normal: [-0.555127075, -2.66589464e-09, -0.83176555]
+    # gap to the object 0
+  - name: link_14.0
+    link: link_14.0
+    frame: world
+    point: [0.0683340201, 0.0128521127, -0.0410969328]
+    normal: [-0.430850502, 2.89236009e-09, 0.902423318]
+    # gap to the object 0
+  - name: link_15.0
+    link: link_15.0
+    frame: world
+    point: [0.0805042408, 0.00522317184, -0.0321180867]
+    normal: [-0.735106019, 2.17290683e-09, 0.677952167]
+    # gap to the object 0
+# --- settings appended by examples/allegro_grasps.py (identical in allegro_power.yaml and
+# allegro_fingertip.yaml, so the two grasps are comparable) ---
+# mu 0.8: rubber-padded links; f_min 0.2 N (keep every contact loaded); f_max 10 N (a moderate force
+# for the Allegro's links). K uniform: a scalar K changes nothing (it scales K D and K G^T alike).
+defaults: {mu: 0.8, f_min: 0.2, f_max: 10.0, stiffness: 1.0}
+load:            # the cylinder's weight: 0.3 kg x 9.81 m/s^2 = 2.943 N along -y of the hand
+  force: [0, -2.943, 0]   # (palm vertical, index finger up: a bottle held upright)
+history:         # `powergrasp simulate`: 50 % more weight at t = 0.5 s (it is being filled), then shaken
+  - {kind: step, time: 0.5, force: [0, -1.472, 0]}
+  - {kind: sine, start: 1.0, end: 2.0, period: 0.5, force: [0, 0, 1.5]}   # 1.5 N up and down at 2 Hz
+controller:
+  method: newton
+  zeta: 20         # [1/s]
+  dt: 0.01
+  duration: 2.0
+  y0: auto
+  compensation: servo

@@ -47,17 +47,34 @@ def test_contacts_lie_on_cylinder_and_links(name):
     assert nearest[1] > -1e-6
 
 
-def test_power_grasp_uses_palm_and_all_phalanges():
-    lg = load_grasp("allegro_right_hand", ROOT / "contacts" / "allegro_power.yaml")
-    links = set(lg.grasp.links)
-    assert lg.grasp.n >= 8
+def test_power_grasp_uses_palm_all_phalanges_and_the_opposing_thumb():
+    path = ROOT / "contacts" / "allegro_power.yaml"
+    lg = load_grasp("allegro_right_hand", path)
+    g = lg.grasp
+    links = set(g.links)
+    assert g.n >= 8
     assert "palm_link" in links
     for f in (0, 1, 2):
         assert {f"link_{4 * f + 1}.0", f"link_{4 * f + 2}.0"} <= links  # proximal, middle
-        assert f"link_{4 * f + 3}.0_tip" in links  # distal phalanx (its tip, fixed to link_{4f+3}.0)
-    a = analyze(lg.grasp)
-    assert (a.rank_G, a.g, a.h) == (6, 24, 12)
-    assert a.E_agrees
+        assert links & {f"link_{4 * f + 3}.0", f"link_{4 * f + 3}.0_tip"}  # distal phalanx (or its tip)
+    thumb = [i for i, lk in enumerate(g.links) if lk in ("link_13.0", "link_14.0", "link_15.0", "link_15.0_tip")]
+    assert len(thumb) >= 2
+    # the thumb opposes: the contacts surround the cylinder (no free arc of 180 deg or more, so the normal
+    # forces alone can squeeze it), and the thumb pushes from below (+z) while the fingers push down (-z)
+    c = cylinder_of(path).pose[:3, 3]
+    phi = np.sort(np.degrees(np.arctan2(g.points[:, 2] - c[2], g.points[:, 0] - c[0])) % 360)
+    assert np.diff(np.r_[phi, phi[0] + 360]).max() < 150
+    assert all(g.normals[i, 2] > 0.5 for i in thumb)
+    fingers = [i for i, lk in enumerate(g.links) if lk.startswith("link_") and int(lk.split("_")[1].split(".")[0]) < 12]
+    assert all(g.normals[i, 2] < -0.5 for i in fingers)
+    a = analyze(g)
+    # every touching finger and the thumb: all 16 joints act; 3n - 6 internal forces, fewer of them controllable
+    assert (a.rank_G, a.g, a.h) == (6, 3 * g.n - 6, 16)
+    assert a.h < a.g and a.E_agrees
+    U = a.uncontrollable
+    assert U.shape == (3 * g.n, a.g - a.h)
+    np.testing.assert_allclose(U.T @ U, np.eye(a.g - a.h), atol=1e-10)
+    assert np.abs(a.G @ U).max() < 1e-10 and np.abs(a.E.T @ U).max() < 1e-10  # internal, not controllable
 
 
 def test_fingertip_grasp_controls_every_internal_force():
@@ -65,6 +82,20 @@ def test_fingertip_grasp_controls_every_internal_force():
     assert lg.grasp.n == 4 and all(l.endswith("_tip") for l in lg.grasp.links)
     a = analyze(lg.grasp)
     assert (a.rank_G, a.g, a.h) == (6, 6, 6)
+    assert a.uncontrollable.shape == (12, 0)
+
+
+def test_both_grasps_hold_the_same_cylinder_with_the_same_settings():
+    docs = {k: yaml.safe_load((ROOT / "contacts" / f"allegro_{k}.yaml").read_text()) for k in ("power", "fingertip")}
+    for key in ("defaults", "load", "history", "controller"):
+        assert docs["power"][key] == docs["fingertip"][key], key
+    assert docs["power"]["load"]["force"] == pytest.approx([0, -0.3 * 9.81, 0], abs=1e-9)  # 0.3 kg along -y (hand frame)
+    assert set(docs["power"]["load"]) == {"force"}  # at the moment origin, the cylinder's centre
+    sizes = {k: cylinder_of(ROOT / "contacts" / f"allegro_{k}.yaml").size for k in docs}
+    assert sizes["power"] == sizes["fingertip"] == (0.04, 0.2)
+    for k, d in docs.items():  # the load acts at the cylinder's axis
+        c = cylinder_of(ROOT / "contacts" / f"allegro_{k}.yaml").pose[:3, 3]
+        np.testing.assert_allclose(d["object"]["origin"], c, atol=1e-12)
 
 
 def test_contacts_command_reproduces_the_power_grasp(cli, tmp_path):

@@ -23,7 +23,7 @@ def allegro_urdf() -> Path | None:
     return p if p.is_file() else None
 
 
-ALLEGRO_CONTACTS = ROOT / "contacts" / "allegro_view_test.yaml"
+ALLEGRO_CONTACTS = ROOT / "contacts" / "allegro_power.yaml"  # the bundled power grasp (12 contacts, thumb, load)
 
 
 def standin_solution(analysis, y=None):
