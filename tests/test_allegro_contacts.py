@@ -119,3 +119,31 @@ def test_contacts_command_reproduces_the_power_grasp(cli, tmp_path):
     assert r.code == 2 and "-o" in r.err and "--force" in r.err
     assert out.read_text() == before
     assert cli(*args, "--force").code == 0
+
+
+@pytest.mark.parametrize("name", ["allegro_power", "allegro_fingertip"])
+def test_fingers_thumb_and_palm_do_not_overlap(name):
+    """Realistic posture: the collision shapes of different fingers, the thumb and the palm keep apart."""
+    import itertools
+
+    import coal
+
+    from powergrasp.contact_search import _transform
+    from powergrasp.geometry import coal_geometry
+
+    lg = load_grasp("allegro_right_hand", ROOT / "contacts" / f"{name}.yaml")
+    shapes, _ = link_shapes(lg.hand.urdf)
+    groups = {f: [f"link_{4 * f + k}.0" for k in (1, 2, 3)] + [f"link_{4 * f + 3}.0_tip"] for f in range(3)}
+    groups["thumb"] = ["link_14.0", "link_15.0", "link_15.0_tip"]
+    groups["palm"] = ["palm_link"]  # (link_0.0, link_4.0, link_8.0, link_12.0, link_13.0 sit in the palm by design)
+
+    def placed(s):
+        R, p = lg.hand.link_placement(lg.q, s.link)
+        O = s.geometry.origin
+        return coal_geometry(s), _transform(R @ O[:3, :3], R @ O[:3, 3] + p)
+
+    for (ga, la), (gb, lb) in itertools.combinations(groups.items(), 2):
+        for a in [s for s in shapes if s.link in la]:
+            for b in [s for s in shapes if s.link in lb]:
+                d = coal.distance(*placed(a), *placed(b), coal.DistanceRequest(), coal.DistanceResult())
+                assert d > 0, (a.link, b.link, d)
