@@ -116,7 +116,7 @@ def test_contacts_command_reproduces_the_power_grasp(cli, tmp_path):
     # never overwrite without --force
     before = out.read_text()
     r = cli(*args)
-    assert r.code == 2 and "-o" in r.err and "--force" in r.err
+    assert r.code == 2 and "-o" in r.err and "--overwrite" in r.err
     assert out.read_text() == before
     assert cli(*args, "--force").code == 0
 

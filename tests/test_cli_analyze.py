@@ -66,3 +66,14 @@ def test_tables_fig6():
 def test_bad_tol(tol):
     p = run_cli("analyze", *FIG6, "--tol", tol, check=2)
     assert "--tol" in p.stderr
+
+
+def test_swapped_arguments_are_explained():
+    p = run_cli("analyze", FIG1[1], FIG1[0], check=2)
+    assert "HAND CONTACTS" in p.stderr and "XML" in p.stderr
+
+
+@pytest.mark.parametrize("cmd", [["view", "--html"], ["simulate", "--csv"]])
+def test_output_that_is_a_folder_is_refused(cmd, tmp_path):
+    p = run_cli(cmd[0], *FIG1, cmd[1], tmp_path, check=2)
+    assert "is a folder" in p.stderr and cmd[1] in p.stderr

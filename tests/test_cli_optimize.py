@@ -89,7 +89,7 @@ def test_simulate_json_csv_plot(capsys, tmp_path):
     assert png_f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # never overwrite without --overwrite
     code, _, err = run(capsys, "simulate", FIG6[0], sim, "--csv", str(csv_f))
-    assert code == 2 and "refusing to overwrite" in err
+    assert code == 2 and "not overwritten" in err and "--overwrite" in err
 
 
 def test_simulate_two_starts_and_delay(capsys):

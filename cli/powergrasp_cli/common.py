@@ -9,9 +9,12 @@ import sys
 import numpy as np
 from rich.console import Console
 
+from pathlib import Path
+
+from powergrasp.errors import InputError
 from powergrasp.loading import LoadedGrasp, load_grasp
 
-__all__ = ["out", "err", "load", "print_json", "jsonable", "fmt_vec"]
+__all__ = ["out", "err", "load", "print_json", "jsonable", "fmt_vec", "check_output"]
 
 # Tables keep a readable width when piped (rich falls back to 80 columns without a terminal).
 out = Console(highlight=False, soft_wrap=False, width=None if sys.stdout.isatty() else 120)
@@ -56,3 +59,17 @@ def fmt_vec(v, digits: int = 4) -> str:
     big = max((abs(x) for x in v), default=0.0)
     zero = max(1e-12, 1e-6 * big)
     return "(" + ", ".join(f"{x:.{digits}g}" if abs(x) > zero else "0" for x in v) + ")"
+
+def check_output(path: str | None, option: str, overwrite: bool, suffix: str | None = None) -> None:
+    """Refuse an output path that would lose a user's file or cannot be written (exit 2)."""
+    if path is None:
+        return
+    p = Path(path)
+    if p.is_dir():
+        raise InputError("is a folder; give a file name", file=path, field=option)
+    if p.exists() and not overwrite:
+        raise InputError("file exists; not overwritten", file=path, field=option, hint="pass --overwrite to replace it")
+    if not p.resolve().parent.is_dir():
+        raise InputError("folder does not exist", file=path, field=option)
+    if suffix is not None and p.suffix.lower() != suffix:
+        raise InputError(f"must be a {suffix} file", file=path, field=option)

@@ -241,7 +241,7 @@ def analyze(grasp: Grasp, tol: float = DEFAULT_TOL) -> Analysis:
     """
     if not (0 < tol < 1):
         raise ValueError(f"tol must lie in (0, 1), got {tol}")
-    n, m = grasp.n, grasp.m
+    n = grasp.n
     K, D = grasp.K, grasp.D
     G = grasp.G
     decisions: dict = {}

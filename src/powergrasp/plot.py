@@ -11,7 +11,6 @@ each link's visual geometry) when the hand's visuals are given.
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np

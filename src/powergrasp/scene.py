@@ -36,10 +36,9 @@ Scenes far from unit size are shown magnified or reduced by a power of ten
 
 from __future__ import annotations
 
-import base64
 import math
 import uuid as _uuid
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np

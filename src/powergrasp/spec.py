@@ -227,6 +227,12 @@ def read_spec(path: str | Path) -> GraspSpec:
 def parse_spec(text: str, source: str = "<contacts>") -> GraspSpec:
     """Parse and validate the YAML text of a contacts file."""
     rd = _Reader(source)
+    if text.lstrip().startswith("<"):
+        raise InputError(
+            "looks like XML (a URDF?), not a contacts YAML file",
+            file=source,
+            hint="the arguments are HAND CONTACTS, in this order",
+        )
     try:
         doc = yaml.safe_load(text)
     except yaml.YAMLError as exc:

@@ -13,7 +13,7 @@ from powergrasp.contact_search import OBJECT_SIZES, Primitive, contacts_document
 from powergrasp.errors import InputError
 from powergrasp.loading import load_hand, missing_meshes
 
-from ..common import err
+from ..common import check_output, err
 
 
 def register(app: typer.Typer) -> None:
@@ -83,7 +83,7 @@ def contacts_cmd(
     links: str = typer.Option(None, "--links", help="Only these links (comma-separated)."),
     root: str = typer.Option(None, "--root", help="Write 'root: LINK' (hand on an arm)."),
     output: str = typer.Option(..., "-o", "--output", help="Contacts YAML file to write."),
-    force: bool = typer.Option(False, "--force", help="Overwrite the output file if it exists."),
+    overwrite: bool = typer.Option(False, "--overwrite", "--force", help="Overwrite the output file if it exists."),
 ) -> None:
     """Find the links touching an object primitive and write a contacts file (points, inward normals, links)."""
     if obj not in OBJECT_SIZES:
@@ -95,9 +95,8 @@ def contacts_cmd(
     ps = _numbers(pose, "--pose", (3, 6))
     if not (np.isfinite(tol) and tol >= 0):
         raise InputError(f"must be >= 0, got {tol:g}", field="--tol")
+    check_output(output, "-o", overwrite)
     out_path = Path(output)
-    if out_path.exists() and not force:
-        raise InputError("exists; refusing to overwrite it (pass --force)", file=output, field="-o")
     conf = _configuration(configuration)
     h = load_hand(hand)
     for w in missing_meshes(h):
@@ -126,10 +125,10 @@ def contacts_cmd(
     )
     text = contacts_document(found, prim, conf, root=root, header=header)
     try:
-        with open(out_path, "w" if force else "x", encoding="utf-8") as fh:
+        with open(out_path, "w" if overwrite else "x", encoding="utf-8") as fh:
             fh.write(text)
     except FileExistsError:
-        raise InputError("exists; refusing to overwrite it (pass --force)", file=output, field="-o") from None
+        raise InputError("file exists; not overwritten", file=output, field="-o", hint="pass --overwrite to replace it") from None
     except OSError as exc:
         raise InputError(f"cannot write: {exc.strerror}", file=output, field="-o") from None
     err.print(f"{len(found)} contacts written to {output}: " + ", ".join(c.link for c in found))

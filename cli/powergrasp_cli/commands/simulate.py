@@ -18,7 +18,7 @@ from powergrasp.errors import InfeasibleError, InputError
 from powergrasp.optimize import optimize
 from powergrasp.scenario import COMPENSATIONS, METHODS, scenario_from_spec
 
-from ..common import err, fmt_vec, load, out, print_json
+from ..common import check_output, err, fmt_vec, load, out, print_json
 from ._args import parse_vector, parse_weights
 
 
@@ -45,15 +45,8 @@ def simulate_cmd(
     weights: str = typer.Option(None, "--weights", help="Weights of max_force,min_normal,friction."),
 ) -> None:
     """Simulate the grasp-force controller (quasi-static, discrete time) under the file's load history."""
-    for name, path in (("--csv", csv_file), ("--plot", plot_file)):
-        if path is not None:
-            p = Path(path)
-            if p.exists() and not overwrite:
-                raise InputError("file exists; refusing to overwrite it", file=path, field=name, hint="pass --overwrite")
-            if p.parent and not p.parent.exists():
-                raise InputError("folder does not exist", file=path, field=name)
-    if plot_file is not None and not plot_file.lower().endswith(".png"):
-        raise InputError("must be a .png file", file=plot_file, field="--plot")
+    check_output(csv_file, "--csv", overwrite)
+    check_output(plot_file, "--plot", overwrite, suffix=".png")
     loaded = load(hand, contacts)
     grasp = loaded.grasp
     a = analyze(grasp)

@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 import typer
 
 from powergrasp.errors import InputError
 
-from ..common import load, out
+from ..common import check_output, load, out
 
 
 def register(app: typer.Typer) -> None:
@@ -24,16 +23,6 @@ def _parse_dir(text: str) -> tuple[float, float, float]:
     if len(v) != 3 or not any(v):
         raise InputError(f"must be three numbers 'x,y,z', not all zero, got {text!r}", field="--view-dir")
     return v
-
-
-def _check_out(path: str | None, option: str, overwrite: bool) -> None:
-    if path is None:
-        return
-    p = Path(path)
-    if p.exists() and not overwrite:
-        raise InputError("file exists; not overwritten", file=path, field=option, hint="pass --overwrite to replace it")
-    if not p.parent.exists():
-        raise InputError("folder does not exist", file=path, field=option)
 
 
 def view_cmd(
@@ -65,8 +54,8 @@ def view_cmd(
     if max_faces < 12:
         raise InputError(f"must be at least 12, got {max_faces}", field="--max-faces")
     vdir = _parse_dir(view_dir)
-    _check_out(html, "--html", overwrite)
-    _check_out(png, "--png", overwrite)
+    check_output(html, "--html", overwrite)
+    check_output(png, "--png", overwrite)
 
     loaded = load(hand, contacts, mesh_warnings=False)  # the scene names each missing mesh itself
     analysis = analyze(loaded.grasp)
