@@ -14,7 +14,7 @@ configuration:
   joint_13.0: 0.8
   joint_15.0: 0.9
   joint_14.0: 0.441502209
-object: {origin: [0.095, 0, 0.025]}
+object: {origin: [0.095, 0, 0.025], shape: cylinder, size: [0.04, 0.2], pose: [0.095, 0, 0.025, -1.57079633, 0, 0]}
 contacts:
   - name: link_3.0_tip
     link: link_3.0_tip

@@ -14,7 +14,7 @@ configuration:
   joint_13.0: 0.9
   joint_14.0: 0.664406041
   joint_15.0: 0.449735253
-object: {origin: [0.0511, 0, -0.005]}
+object: {origin: [0.0511, 0, -0.005], shape: cylinder, size: [0.04, 0.2], pose: [0.0511, 0, -0.005, -1.57079633, 0, 0]}
 contacts:
   - name: palm_link
     link: palm_link

@@ -2,7 +2,7 @@
 # Each finger touches the object with its first link (c1, c3) and its last link (c2, c4). K = I.
 configuration: {joint1: 0.0, joint2: 0.0, joint3: 0.0, joint4: 0.0, joint5: 0.0, joint6: 0.0}
 actuated: [joint1, joint2, joint3, joint4, joint5, joint6]
-object: {origin: [0, 0, 0]}
+object: {origin: [0, 0, 0], shape: box, size: [2, 4, 1.2], pose: [1, 1.5, 1, 0, 0, 0]}   # the box between the fingers (drawing only)
 defaults: {mu: 0.7, f_min: 0.1, f_max: 10.0, stiffness: 1.0}
 contacts:
   - {name: c1, link: f1_proximal, frame: world, point: [0, 0, 1], normal: [1, 0, 0]}

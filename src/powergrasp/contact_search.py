@@ -20,12 +20,10 @@ import numpy as np
 from .errors import InputError
 from .geometry import LinkShape, closest_on_shape, coal_geometry, link_shapes
 from .hand import Hand
+from .spec import OBJECT_SIZES
 from .urdf_xml import UrdfGeometry, origin_matrix
 
-__all__ = ["Primitive", "FoundContact", "find_contacts", "contacts_document", "pose_matrix", "OBJECT_SIZES"]
-
-OBJECT_SIZES = {"cylinder": ("radius", "length"), "sphere": ("radius",), "box": ("x", "y", "z")}
-"""The ``size`` components of each primitive."""
+__all__ = ["Primitive", "FoundContact", "find_contacts", "contacts_document", "pose_matrix", "pose_vector", "OBJECT_SIZES"]
 
 
 def pose_matrix(values) -> np.ndarray:
@@ -36,6 +34,20 @@ def pose_matrix(values) -> np.ndarray:
     if len(v) != 6:
         raise ValueError("a pose has 3 (x y z) or 6 (x y z roll pitch yaw) numbers")
     return origin_matrix(v[:3], v[3:])
+
+
+def pose_vector(T) -> np.ndarray:
+    """``[x, y, z, roll, pitch, yaw]`` of a 4x4 pose (inverse of :func:`pose_matrix`; pitch in [-pi/2, pi/2])."""
+    T = np.asarray(T, dtype=float)
+    R = T[:3, :3]
+    pitch = float(np.arctan2(-R[2, 0], np.hypot(R[0, 0], R[1, 0])))
+    if np.hypot(R[0, 0], R[1, 0]) > 1e-9:
+        roll = float(np.arctan2(R[2, 1], R[2, 2]))
+        yaw = float(np.arctan2(R[1, 0], R[0, 0]))
+    else:  # gimbal lock: pitch = +-pi/2, only roll -+ yaw is defined; take yaw = 0
+        roll = float(np.arctan2(-R[1, 2], R[1, 1]))
+        yaw = 0.0
+    return np.array([*T[:3, 3], roll, pitch, yaw])
 
 
 @dataclass(frozen=True)
@@ -146,7 +158,11 @@ def find_contacts(
 def contacts_document(
     found: list[FoundContact], obj: Primitive, configuration: dict, *, root: str | None = None, header: str = ""
 ) -> str:
-    """The text of a contacts YAML file for the found contacts (world frame, origin at the object's centre)."""
+    """The text of a contacts YAML file for the found contacts (world frame, origin at the object's centre).
+
+    The ``object:`` line also records the primitive (``shape``, ``size``,
+    ``pose`` as x y z roll pitch yaw) so that ``powergrasp view`` draws it.
+    """
 
     def vec(v):
         return "[" + ", ".join(f"{float(x):.9g}" if abs(float(x)) > 1e-15 else "0" for x in v) + "]"
@@ -158,7 +174,9 @@ def contacts_document(
             lines.append(f"  {k}: {float(v):.9g}")
     if root:
         lines.append(f"root: {root}")
-    lines.append(f"object: {{origin: {vec(obj.center)}}}")
+    lines.append(
+        f"object: {{origin: {vec(obj.center)}, shape: {obj.kind}, size: {vec(obj.size)}, pose: {vec(pose_vector(obj.pose))}}}"
+    )
     lines.append("contacts:")
     count: dict[str, int] = {}
     for c in found:

@@ -70,6 +70,9 @@ def _legend_html(legend: dict) -> str:
             f"<div><span class=sw style='background:{e(m['color'])}'></span> uncontrollable mode {e(m['mode'])}: "
             f"{e(', '.join(m['contacts']))}</div>"
         )
+    ob = legend.get("object")
+    if ob:
+        parts.append(f"<div><span class=sw style='background:{e(ob['color'])}'></span> object: {e(ob['text'])}</div>")
     ts = legend.get("timeseries")
     if ts:
         parts.append(_timeseries_svg(ts))

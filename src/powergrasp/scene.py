@@ -16,6 +16,9 @@ What is drawn (world frame of the URDF, lengths in the model's units):
 
 * the hand's visual geometry at the grasp's configuration (link placements
   from Pinocchio's frames);
+* the grasped object, when the contacts file describes it (``object: {shape,
+  size, pose}``): translucent, sand-coloured, drawn before the glyphs so the
+  force arrows inside it stay visible;
 * each contact point c_i (white sphere) and its normal n_i (blue arrow, into
   the object);
 * its friction cone: apex at c_i, axis n_i, half-angle atan(mu_i),
@@ -45,7 +48,7 @@ import numpy as np
 
 from .visual import DEFAULT_MAX_FACES, HandVisuals, load_visuals
 
-__all__ = ["Scene", "SceneOptions", "build_scene", "slip_margin", "margin_color", "MODE_COLORS"]
+__all__ = ["Scene", "SceneOptions", "build_scene", "slip_margin", "margin_color", "object_corners", "MODE_COLORS", "OBJECT_COLOR"]
 
 ROOT = "/meshcat/powergrasp"
 
@@ -60,6 +63,10 @@ CONE_COLOR = 0x3FA9F5
 POINT_COLOR = 0xFFFFFF
 LOAD_COLOR = 0x555555
 SLIP_COLOR = (0.85, 0.0, 0.85)
+OBJECT_COLOR = 0xD2B48C
+"""The grasped object: a light sand colour, neutral against the hand's greys and the glyphs' colours."""
+OBJECT_OPACITY = 0.4
+OBJECT_EDGE_COLOR = 0x6B5A3E
 
 
 @dataclass(frozen=True)
@@ -81,6 +88,8 @@ class SceneOptions:
             is subsampled evenly, keeping its last sample).
         view_dir: Direction from the scene's centre to the initial camera
             position (world axes).
+        object: Draw the grasped object when the contacts file describes
+            its shape (``object: {shape, size, pose}``).
     """
 
     force_scale: float | None = None
@@ -91,6 +100,7 @@ class SceneOptions:
     animation_seconds: float | None = None
     max_frames: int = 300
     view_dir: tuple = (1.0, -0.7, 0.8)
+    object: bool = True
 
 
 @dataclass
@@ -260,6 +270,7 @@ class _Builder:
 
     def __init__(self):
         self.commands: list[dict] = []
+        self.glyphs_transparent = False  # True once a translucent object is drawn: glyphs join three.js' transparent pass
 
     def material(self, color: int, opacity: float = 1.0, **extra) -> dict:
         m = {
@@ -267,7 +278,7 @@ class _Builder:
             "type": "MeshPhongMaterial",
             "color": int(color),
             "side": 2,
-            "transparent": bool(opacity < 1),
+            "transparent": bool(opacity < 1 or self.glyphs_transparent),
             "opacity": float(opacity),
             "flatShading": True,
             "shininess": 20,
@@ -275,7 +286,7 @@ class _Builder:
         m.update(extra)
         return m
 
-    def mesh_object(self, path: str, geometry: dict, material: dict, matrix=None, name: str = "") -> None:
+    def mesh_object(self, path: str, geometry: dict, material: dict, matrix=None, name: str = "", render_order=None) -> None:
         obj = {
             "metadata": {"version": 4.5, "type": "Object"},
             "geometries": [geometry],
@@ -289,6 +300,8 @@ class _Builder:
                 "matrix": _colmajor(np.eye(4) if matrix is None else matrix),
             },
         }
+        if render_order is not None:
+            obj["object"]["renderOrder"] = int(render_order)
         self.commands.append({"type": "set_object", "path": path, "object": obj})
 
     def set_object(self, path: str, obj: dict) -> None:
@@ -430,6 +443,85 @@ def _shape_corners(s, T_link: np.ndarray, visuals: HandVisuals) -> np.ndarray:
     return C @ M[:3, :3].T + M[:3, 3]
 
 
+def object_corners(obj) -> np.ndarray:
+    """The 8 world corners of the bounding box of an :class:`~powergrasp.spec.ObjectSpec` (for the extent)."""
+    if obj.shape == "box":
+        hi = np.asarray(obj.size, dtype=float) / 2
+    elif obj.shape == "cylinder":
+        hi = np.array([obj.size[0], obj.size[0], obj.size[1] / 2])
+    else:
+        hi = np.full(3, float(obj.size[0]))
+    C = np.array([[x, y, z] for x in (-hi[0], hi[0]) for y in (-hi[1], hi[1]) for z in (-hi[2], hi[2])])
+    M = obj.matrix
+    return C @ M[:3, :3].T + M[:3, 3]
+
+
+def object_description(obj) -> str:
+    """``cylinder radius 0.04, length 0.2 (along its z), centre (..), rpy (..)``: the object in words."""
+    if obj.shape == "cylinder":
+        dims = f"radius {obj.size[0]:.4g}, length {obj.size[1]:.4g} (along its z axis)"
+    elif obj.shape == "sphere":
+        dims = f"radius {obj.size[0]:.4g}"
+    else:
+        dims = "size " + " x ".join(f"{x:.4g}" for x in obj.size)
+    rpy = "" if not any(obj.pose[3:]) else ", rpy (" + ", ".join(f"{x:.4g}" for x in obj.pose[3:]) + ") rad"
+    return f"{obj.shape} {dims}, centre ({', '.join(f'{x:.4g}' for x in obj.pose[:3])}){rpy}"
+
+
+def object_edges(obj, segments: int = 48) -> np.ndarray:
+    """Outline of the object in its own frame, as line segments (k, 2, 3): box edges; cylinder rims and four
+    generatrices; sphere equator and two meridians."""
+    th = np.linspace(0.0, 2 * np.pi, segments + 1)
+    ring = np.column_stack([np.cos(th), np.sin(th), np.zeros_like(th)])
+
+    def polyline(P):
+        return np.stack([P[:-1], P[1:]], axis=1)
+
+    if obj.shape == "box":
+        h = np.asarray(obj.size, dtype=float) / 2
+        C = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float) * h
+        return np.array([[C[a], C[c]] for a in range(8) for c in range(a + 1, 8) if bin(a ^ c).count("1") == 1])
+    if obj.shape == "cylinder":
+        r, half = obj.size[0], obj.size[1] / 2
+        segs = [polyline(r * ring + [0, 0, z]) for z in (-half, half)]
+        segs.append(np.array([[[r * np.cos(a), r * np.sin(a), -half], [r * np.cos(a), r * np.sin(a), half]]
+                              for a in np.arange(4) * np.pi / 2]))
+        return np.concatenate(segs)
+    r = obj.size[0]
+    circles = [ring, ring[:, [0, 2, 1]], ring[:, [2, 0, 1]]]
+    return np.concatenate([polyline(r * c) for c in circles])
+
+
+def _add_object(b: _Builder, obj) -> None:
+    """The grasped object at ``ROOT/object``: node transform = its pose, geometry centred in its own frame,
+    a translucent surface (``ROOT/object/<object>``) and its outline (``ROOT/object/edges``)."""
+    inner = np.eye(4)
+    if obj.shape == "box":
+        g = _box(obj.size)
+    elif obj.shape == "cylinder":
+        g = _cylinder(obj.size[0], obj.size[0], obj.size[1], 48)
+        inner = _Y_TO_Z  # three.js cylinders lie along y; the object's axis is its z
+    else:
+        g = _sphere(obj.size[0], 32)
+    mat = b.material(OBJECT_COLOR, OBJECT_OPACITY, depthWrite=False, flatShading=False)
+    # renderOrder -1: first of three.js' transparent pass, so the glyphs (made transparent too, opacity 1) are drawn
+    # over it and the force arrows inside the object are not dimmed by it.
+    b.mesh_object(f"{ROOT}/object", g, mat, inner, name=f"object:{obj.shape}", render_order=-1)
+    E = object_edges(obj).reshape(-1, 3)
+    geo = {"uuid": _uid(), "type": "BufferGeometry", "data": {"attributes": {"position": _pack(E.astype(np.float32).T)}}}
+    lmat = {"uuid": _uid(), "type": "LineBasicMaterial", "color": OBJECT_EDGE_COLOR, "transparent": True, "opacity": 1.0,
+            "depthWrite": False}
+    b.set_object(f"{ROOT}/object/edges", {
+        "metadata": {"version": 4.5, "type": "Object"},
+        "geometries": [geo],
+        "materials": [lmat],
+        "object": {"uuid": _uid(), "type": "LineSegments", "name": "object:edges", "geometry": geo["uuid"],
+                   "material": lmat["uuid"], "matrix": _colmajor(np.eye(4)), "renderOrder": -1},
+    })
+    b.transform(f"{ROOT}/object", obj.matrix)
+    b.glyphs_transparent = True
+
+
 # ----------------------------------------------------------------------------- arrows
 
 
@@ -523,6 +615,9 @@ def build_scene(
             hand_obj, hand_stats = _hand_object(vis2, placements)
             for s in shapes:
                 pts.append(_shape_corners(s, placements[s.link], vis2))
+    obj = getattr(getattr(loaded, "spec", None), "object", None) if options.object else None
+    if obj is not None:
+        pts.append(object_corners(obj))
     P = np.vstack(pts) if pts else np.zeros((1, 3))
     lo, hi = P.min(axis=0), P.max(axis=0)
     center = (lo + hi) / 2
@@ -540,6 +635,8 @@ def build_scene(
     b.prop("/Cameras/default/rotated/<object>", "position", [float(eye[0]), float(eye[2]), float(-eye[1])])
     if hand_obj is not None:
         b.set_object(ROOT + "/hand", hand_obj)
+    if obj is not None:
+        _add_object(b, obj)
 
     # --- contacts, normals, cones
     L = size
@@ -569,6 +666,7 @@ def build_scene(
         "color_scale": None,
         "modes": [],
         "scales": [],
+        "object": None,
     }
     notes = legend["notes"]
     notes.append("Lengths in the model's units (the URDF's), forces in the contacts file's units.")
@@ -577,6 +675,13 @@ def build_scene(
         f"(half-angle atan(mu)), drawn {cone_h:.3g} long."
     )
     legend["scales"].append(f"friction cones drawn {cone_h:.3g} long (length units)")
+    if obj is not None:
+        legend["object"] = {"shape": obj.shape, "size": list(obj.size), "pose": list(obj.pose), "color": "#%06x" % OBJECT_COLOR,
+                            "text": object_description(obj)}
+        notes.append(
+            f"Translucent sand-coloured shape: the grasped object as the contacts file's object: describes it, "
+            f"{object_description(obj)} (drawing only: the analysis uses the contacts, not this shape)."
+        )
     if k != 1:
         notes.append(f"Shown magnified x{k:g} (display only).")
         legend["scales"].append(f"display magnified x{k:g}")
@@ -691,6 +796,7 @@ def build_scene(
         "cone_height": cone_h,
         "force_scale": fscale,
         "animation": None,
+        "object": None if obj is None else obj.shape,
         **hand_stats,
     }
 

@@ -6,7 +6,8 @@ Schema (see README for the full description)::
     actuated: [joint, ...]                 # columns of D, in this order
     root: link                             # the hand's root link (joints above it fixed)
     transmission: [[...], ...]             # joints x actuators (or {matrix, joints, actuators})
-    object: {origin: [x, y, z]}            # reference point of moments
+    object: {origin: [x, y, z],            # reference point of moments
+             shape: cylinder|sphere|box, size: [...], pose: [x, y, z, roll, pitch, yaw]}  # optional, for drawing
     defaults: {mu, f_min, f_max, stiffness}
     contacts:
       - {name, link, point, normal, frame: link|world, mu, f_min, f_max, stiffness, snap}
@@ -30,7 +31,7 @@ import yaml
 
 from .errors import InputError
 
-__all__ = ["ContactSpec", "GraspSpec", "TransmissionSpec", "read_spec", "parse_spec", "DEFAULTS"]
+__all__ = ["ContactSpec", "GraspSpec", "ObjectSpec", "TransmissionSpec", "read_spec", "parse_spec", "DEFAULTS", "OBJECT_SIZES"]
 
 DEFAULTS = {"mu": 0.7, "f_min": 0.1, "f_max": 10.0, "stiffness": 1.0}
 """Defaults used when neither ``defaults:`` nor the contact give a value."""
@@ -39,7 +40,9 @@ TOP_KEYS = ("configuration", "actuated", "root", "transmission", "object", "defa
 CONTACT_KEYS = ("name", "link", "point", "normal", "frame", "mu", "f_min", "f_max", "stiffness", "snap")
 TRANSMISSION_KEYS = ("matrix", "joints", "actuators")
 DEFAULT_KEYS = ("mu", "f_min", "f_max", "stiffness")
-OBJECT_KEYS = ("origin",)
+OBJECT_KEYS = ("origin", "shape", "size", "pose")
+OBJECT_SIZES = {"cylinder": ("radius", "length"), "sphere": ("radius",), "box": ("x", "y", "z")}
+"""The ``object.size`` components of each shape (cylinder: axis = the object's z; box: full sizes)."""
 LOAD_KEYS = ("force", "at", "moment", "wrench")
 
 
@@ -77,6 +80,30 @@ class TransmissionSpec:
 
 
 @dataclass(frozen=True)
+class ObjectSpec:
+    """The grasped object's shape, as described in ``object:`` (for drawing; the analysis never uses it).
+
+    Attributes:
+        shape: ``cylinder``, ``sphere`` or ``box``.
+        size: See :data:`OBJECT_SIZES` [length]: cylinder (radius, length
+            along the object's z axis); sphere (radius,); box full (x, y, z).
+        pose: ``(x, y, z, roll, pitch, yaw)`` of the object's frame in the
+            world [length, rad], URDF rpy convention (R = Rz(yaw) Ry(pitch) Rx(roll)).
+    """
+
+    shape: str
+    size: tuple[float, ...]
+    pose: tuple[float, float, float, float, float, float]
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """4x4 placement of the object's frame in the world."""
+        from .urdf_xml import origin_matrix
+
+        return origin_matrix(self.pose[:3], self.pose[3:])
+
+
+@dataclass(frozen=True)
 class GraspSpec:
     """A validated contacts file. ``source`` is the file path (for messages)."""
 
@@ -89,6 +116,7 @@ class GraspSpec:
     warnings: tuple[str, ...] = ()
     root: str | None = None
     transmission: TransmissionSpec | None = None
+    object: ObjectSpec | None = None
     raw: Mapping[str, Any] = field(default_factory=dict, repr=False)
 
     def error(self, fieldname: str, message: str, hint: str | None = None) -> InputError:
@@ -208,6 +236,37 @@ class _Reader:
         S.setflags(write=False)
         return TransmissionSpec(S, joints, acts)
 
+    def object_shape(self, obj: dict, origin: np.ndarray) -> ObjectSpec | None:
+        """``object.shape/size/pose`` (all absent: ``None``); the pose defaults to ``object.origin``, world axes."""
+        if "shape" not in obj:
+            extra = [k for k in ("size", "pose") if k in obj]
+            if extra:
+                raise self.err("object.shape", f"missing: '{extra[0]}' describes a shape", "shape: " + " | ".join(OBJECT_SIZES))
+            return None
+        shape = obj["shape"]
+        if not isinstance(shape, str) or shape not in OBJECT_SIZES:
+            raise self.err("object.shape", f"must be one of {', '.join(OBJECT_SIZES)}, got {shape!r}", suggest(shape, OBJECT_SIZES))
+        parts = OBJECT_SIZES[shape]
+        need = f"a {shape} needs {len(parts)} number{'s' if len(parts) > 1 else ''} ({', '.join(parts)})"
+        if "size" not in obj:
+            raise self.err("object.size", f"missing: {need}")
+        size = obj["size"]
+        if isinstance(size, (int, float, str)) and not isinstance(size, bool) and len(parts) == 1:
+            size = [size]  # sphere: size: 0.04
+        if not isinstance(size, (list, tuple)) or len(size) != len(parts):
+            got = f"{len(size)}" if isinstance(size, (list, tuple)) else repr(size)
+            raise self.err("object.size", f"{need}, got {got}")
+        size = tuple(self.number(v, f"object.size[{i}]", positive=True) for i, v in enumerate(size))
+        if "pose" in obj:
+            pose = obj["pose"]
+            if not isinstance(pose, (list, tuple)) or len(pose) not in (3, 6):
+                got = f"{len(pose)}" if isinstance(pose, (list, tuple)) else repr(pose)
+                raise self.err("object.pose", f"needs 3 (x, y, z) or 6 (x, y, z, roll, pitch, yaw) numbers, got {got}")
+            pose = [self.number(v, f"object.pose[{i}]") for i, v in enumerate(pose)] + [0.0] * (6 - len(pose))
+        else:
+            pose = [float(x) for x in origin] + [0.0, 0.0, 0.0]
+        return ObjectSpec(shape, size, tuple(pose))
+
 
 def read_spec(path: str | Path) -> GraspSpec:
     """Read and validate a contacts YAML file."""
@@ -268,6 +327,7 @@ def parse_spec(text: str, source: str = "<contacts>") -> GraspSpec:
 
     obj = rd.mapping(doc.get("object"), "object", OBJECT_KEYS)
     origin = rd.vector(obj["origin"], "object.origin", 3) if "origin" in obj else np.zeros(3)
+    object_spec = rd.object_shape(obj, origin)
 
     dflt_raw = rd.mapping(doc.get("defaults"), "defaults", DEFAULT_KEYS)
     dflt = dict(DEFAULTS)
@@ -349,6 +409,7 @@ def parse_spec(text: str, source: str = "<contacts>") -> GraspSpec:
         raw=doc,
         root=root,
         transmission=transmission,
+        object=object_spec,
     )
 
 
