@@ -20,7 +20,7 @@ HANDS = {
 }
 KEYS = ["configuration", "actuated", "root", "transmission", "object", "origin", "defaults", "contacts", "load",
         "name", "link", "point", "normal", "frame", "mu", "f_min", "f_max", "stiffness", "snap", "wrench", "force",
-        "at", "moment", "matrix", "joints", "actuators", "palm", "joint1", "a1", "world"]
+        "at", "moment", "matrix", "joints", "actuators", "palm", "joint1", "a1", "world", "shape", "size", "pose", "box"]
 
 scalars = st.one_of(
     st.none(), st.booleans(), st.integers(-5, 5), st.floats(allow_nan=True, allow_infinity=True),

@@ -120,3 +120,31 @@ def test_error_check_catches_a_broken_page(tmp_path):
     page.write_text(static_html([b"\xc1\xc1\xc1", bad], {"title": "broken"}, {}), encoding="utf-8")
     status, _, _ = _open(page, tmp_path, "view-broken")
     assert status["errors"], status
+
+
+def test_fig6_object_is_drawn_and_leaves_the_forces_visible(tmp_path):
+    """fig6.yaml describes its box: the page renders it without errors, the box tints the picture (compared with
+    the same scene without it), and the force arrows inside it keep their colour (drawn after the translucent box)."""
+    lg = load_grasp(*FIG6)
+    a = analyze(lg.grasp)
+    sol = standin_solution(a)
+    imgs = {}
+    for name, show in (("with", True), ("without", False)):
+        sc = build_scene(lg, sol, None, a, options=SceneOptions(object=show))
+        page = tmp_path / f"fig6-object-{name}.html"
+        sc.save_html(page)
+        status, img, stderr = _open(page, tmp_path, f"view-fig6-object-{name}")
+        assert status["ready"] is True and status["errors"] == [], status
+        assert _console_errors(stderr) == []
+        imgs[name] = img
+    right = slice(int(0.42 * W), None)
+    diff = np.abs(imgs["with"][:, right] - imgs["without"][:, right]).sum(axis=2)
+    assert (diff > 30).mean() > 0.01, "the object changes (almost) nothing on screen"
+    # the force arrows' colour (the slip-margin colour of the legend) shows as much with the object as without
+    col = np.array([int(sc.legend["contacts"][0]["color"][k:k + 2], 16) for k in (1, 3, 5)], dtype=float)
+
+    def arrow_pixels(img):
+        return int((np.abs(img[:, right] - col).sum(axis=2) < 40).sum())
+
+    assert arrow_pixels(imgs["without"]) > 50
+    assert arrow_pixels(imgs["with"]) > 0.8 * arrow_pixels(imgs["without"])

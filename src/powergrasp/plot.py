@@ -5,8 +5,10 @@ The picture uses the same conventions and scales as :mod:`powergrasp.scene`:
 normals n_i in blue, friction cones as translucent wire cones of height
 ``cone_height``, forces p_i (applied by the hand to the object) as arrows of
 length ``|p_i| * force_scale`` coloured by the margin to slipping, the
-uncontrollable modes optionally, and the links as boxes (the bounding box of
-each link's visual geometry) when the hand's visuals are given.
+uncontrollable modes optionally, the links as boxes (the bounding box of
+each link's visual geometry) when the hand's visuals are given, and the
+grasped object (when the contacts file describes its shape) as a light
+translucent surface with its outline.
 """
 
 from __future__ import annotations
@@ -15,7 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .scene import MODE_COLORS, SceneOptions, _nice, margin_color, slip_margin
+from .scene import (
+    MODE_COLORS, OBJECT_COLOR, OBJECT_EDGE_COLOR, SceneOptions, _nice, margin_color, object_corners, object_description,
+    object_edges, slip_margin,
+)
 
 __all__ = ["plot_grasp"]
 
@@ -42,6 +47,38 @@ def _box_edges(lo, hi, T):
             if bin(a ^ b).count("1") == 1:
                 edges.append(W[[a, b]])
     return edges
+
+
+def _object_surfaces(obj, k: int = 32) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """World (X, Y, Z) grids of the object's surface, for ``plot_surface``."""
+    M = obj.matrix
+    u = np.linspace(0, 2 * np.pi, k + 1)
+    grids = []
+    if obj.shape == "cylinder":
+        r, h = obj.size[0], obj.size[1] / 2
+        U, Z = np.meshgrid(u, [-h, h])
+        grids.append((r * np.cos(U), r * np.sin(U), Z))
+        for z in (-h, h):  # caps
+            U, Rr = np.meshgrid(u, [0.0, r])
+            grids.append((Rr * np.cos(U), Rr * np.sin(U), np.full_like(U, z)))
+    elif obj.shape == "sphere":
+        r = obj.size[0]
+        U, V = np.meshgrid(u, np.linspace(0, np.pi, k // 2 + 1))
+        grids.append((r * np.cos(U) * np.sin(V), r * np.sin(U) * np.sin(V), r * np.cos(V)))
+    else:
+        h = np.asarray(obj.size, dtype=float) / 2
+        a, b = np.meshgrid([-1.0, 1.0], [-1.0, 1.0])
+        for ax in range(3):
+            for sgn in (-1.0, 1.0):
+                P = [None, None, None]
+                o1, o2 = [i for i in range(3) if i != ax]
+                P[ax], P[o1], P[o2] = np.full_like(a, sgn * h[ax]), a * h[o1], b * h[o2]
+                grids.append(tuple(P))
+    out = []
+    for X, Y, Z in grids:
+        W = np.stack([X, Y, Z], axis=-1) @ M[:3, :3].T + M[:3, 3]
+        out.append((W[..., 0], W[..., 1], W[..., 2]))
+    return out
 
 
 def plot_grasp(
@@ -96,7 +133,8 @@ def plot_grasp(
         for lk, T in pl.items():
             pts = np.vstack([_shape_corners(s, np.eye(4), vis) for s in vis.shapes if s.link == lk])
             boxes.append(_box_edges(pts.min(axis=0), pts.max(axis=0), T))
-    allpts = [P] + [np.vstack(b) for b in boxes]
+    obj = getattr(getattr(loaded, "spec", None), "object", None) if options.object else None
+    allpts = [P] + [np.vstack(b) for b in boxes] + ([object_corners(obj)] if obj is not None else [])
     Q = np.vstack(allpts)
     lo, hi = Q.min(axis=0), Q.max(axis=0)
     size = float(np.linalg.norm(hi - lo)) or 1.0
@@ -108,6 +146,13 @@ def plot_grasp(
     for edges in boxes:
         for e in edges:
             ax.plot(*e.T, color="0.55", lw=0.8)
+    if obj is not None:
+        face, edge = "#%06x" % OBJECT_COLOR, "#%06x" % OBJECT_EDGE_COLOR
+        for X, Y, Z in _object_surfaces(obj):
+            ax.plot_surface(X, Y, Z, color=face, alpha=0.18, linewidth=0, shade=False)
+        M = obj.matrix
+        for e in object_edges(obj):
+            ax.plot(*(e @ M[:3, :3].T + M[:3, 3]).T, color=edge, lw=0.9, alpha=0.9)
     for i in range(g.n):
         rim, spokes = _cone_lines(P[i], g.normals[i], float(g.mu[i]), cone_h)
         ax.plot(*rim.T, color="#3fa9f5", lw=0.7, alpha=0.8)
@@ -141,6 +186,8 @@ def plot_grasp(
         if U.shape[1]:
             title += f"\nuncontrollable modes u1..u{U.shape[1]} (dashed, sign arbitrary)"
     title += f"\ncones: height {cone_h:.3g}, half-angle atan(mu)"
+    if obj is not None:
+        title += f"\nobject (sand): {object_description(obj)}"
     ax.set_title(title, fontsize=8)
     c = (lo + hi) / 2
     r = max(float(np.max(hi - lo)) / 2, 1e-9) * 1.1
@@ -156,4 +203,5 @@ def plot_grasp(
     ax.set_zlabel("z")
     fig.tight_layout()
     fig.savefig(out, dpi=dpi)
-    return {"force_scale": fscale, "cone_height": float(cone_h), "size": size, "warnings": tuple(warnings)}
+    return {"force_scale": fscale, "cone_height": float(cone_h), "size": size, "warnings": tuple(warnings),
+            "object": None if obj is None else obj.shape}

@@ -39,6 +39,7 @@ def view_cmd(
     max_faces: int = typer.Option(4000, "--max-faces", help="Face budget per mesh; larger meshes are decimated."),
     view_dir: str = typer.Option("1,-0.7,0.8", "--view-dir", help="Initial camera direction from the scene centre, 'x,y,z'."),
     links: bool = typer.Option(True, "--links/--no-links", help="In the PNG, draw each link's bounding box."),
+    show_object: bool = typer.Option(True, "--object/--no-object", help="Draw the object when the contacts file describes its shape (object: shape, size, pose)."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace existing output files."),
 ) -> None:
     """Show a grasp: hand, contacts, normals, friction cones and (with --solve) the optimal forces."""
@@ -73,7 +74,8 @@ def view_cmd(
             raise InputError("needs powergrasp.control, missing from this installation", field="--simulate") from None
         history = run_simulation(loaded.grasp, analysis)
     opts = SceneOptions(
-        force_scale=force_scale, cone_height=cone_height, uncontrollable=uncontrollable, max_faces=max_faces, view_dir=vdir
+        force_scale=force_scale, cone_height=cone_height, uncontrollable=uncontrollable, max_faces=max_faces, view_dir=vdir,
+        object=show_object,
     )
     scene = None
     if html or serve:
