@@ -211,7 +211,7 @@ def _object_world(scene):
     return _M(node["matrix"]), mesh["object"]
 
 
-def test_scene_draws_the_fig6_box_in_place(tmp_path):
+def test_scene_draws_the_fig6_box_in_place():
     lg = load_grasp(*FIG6)
     sc = build_scene(lg)
     T, obj = _object_world(sc)
