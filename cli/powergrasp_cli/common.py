@@ -14,7 +14,9 @@ from pathlib import Path
 from powergrasp.errors import InputError
 from powergrasp.loading import LoadedGrasp, load_grasp
 
-__all__ = ["out", "err", "load", "print_json", "jsonable", "fmt_vec", "check_output"]
+__all__ = ["HAND_HELP", "out", "err", "load", "print_json", "jsonable", "fmt_vec", "check_output"]
+
+HAND_HELP = "URDF file of the hand, or an example-robot-data model name (see 'powergrasp models')."
 
 # Tables keep a readable width when piped (rich falls back to 80 columns without a terminal).
 out = Console(highlight=False, soft_wrap=False, width=None if sys.stdout.isatty() else 120)

@@ -9,7 +9,7 @@ from rich.table import Table
 from powergrasp.analysis import DEFAULT_TOL, Analysis, analyze
 from powergrasp.linalg import readable_basis
 
-from ..common import fmt_vec, load, out, print_json
+from ..common import HAND_HELP, fmt_vec, load, out, print_json
 
 
 def register(app: typer.Typer) -> None:
@@ -17,7 +17,7 @@ def register(app: typer.Typer) -> None:
 
 
 def analyze_cmd(
-    hand: str = typer.Argument(..., help="URDF file of the hand or an example-robot-data model name (see 'powergrasp models')."),
+    hand: str = typer.Argument(..., help=HAND_HELP),
     contacts: str = typer.Argument(..., help="Contacts YAML file."),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
     tol: float = typer.Option(DEFAULT_TOL, "--tol", help="Relative tolerance of the rank decisions (SVD)."),

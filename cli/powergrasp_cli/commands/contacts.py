@@ -13,7 +13,7 @@ from powergrasp.contact_search import OBJECT_SIZES, Primitive, contacts_document
 from powergrasp.errors import InputError
 from powergrasp.loading import load_hand, missing_meshes
 
-from ..common import check_output, err
+from ..common import HAND_HELP, check_output, err
 
 
 def register(app: typer.Typer) -> None:
@@ -74,7 +74,7 @@ def _configuration(text: str | None) -> dict[str, float]:
 
 
 def contacts_cmd(
-    hand: str = typer.Argument(..., help="URDF file of the hand or an example-robot-data model name."),
+    hand: str = typer.Argument(..., help=HAND_HELP),
     obj: str = typer.Option(..., "--object", help="Object primitive: cylinder, sphere or box."),
     size: str = typer.Option(..., "--size", help="cylinder: 'radius length' (axis = object z); sphere: 'radius'; box: 'x y z'. URDF length unit."),
     pose: str = typer.Option("0 0 0", "--pose", help="Object pose in the world: 'x y z' or 'x y z roll pitch yaw' (rad)."),

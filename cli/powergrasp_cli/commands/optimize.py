@@ -12,7 +12,7 @@ from powergrasp.cost import CONSTRAINTS
 from powergrasp.errors import InfeasibleError, InputError
 from powergrasp.optimize import ForceSolution, optimize, robustness
 
-from ..common import fmt_vec, load, out, print_json
+from ..common import HAND_HELP, fmt_vec, load, out, print_json
 from ._args import parse_vector, parse_weights
 
 
@@ -21,7 +21,7 @@ def register(app: typer.Typer) -> None:
 
 
 def optimize_cmd(
-    hand: str = typer.Argument(..., help="URDF file of the hand."),
+    hand: str = typer.Argument(..., help=HAND_HELP),
     contacts: str = typer.Argument(..., help="Contacts YAML file (its 'load' is the wrench to resist)."),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
     method: str = typer.Option("newton", "--method", help="newton (eq. 34) or gradient (eq. 31)."),

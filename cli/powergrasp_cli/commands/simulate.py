@@ -18,7 +18,7 @@ from powergrasp.errors import InfeasibleError, InputError
 from powergrasp.optimize import optimize
 from powergrasp.scenario import COMPENSATIONS, METHODS, scenario_from_spec
 
-from ..common import check_output, err, fmt_vec, load, out, print_json
+from ..common import HAND_HELP, check_output, err, fmt_vec, load, out, print_json
 from ._args import parse_vector, parse_weights
 
 
@@ -27,7 +27,7 @@ def register(app: typer.Typer) -> None:
 
 
 def simulate_cmd(
-    hand: str = typer.Argument(..., help="URDF file of the hand."),
+    hand: str = typer.Argument(..., help=HAND_HELP),
     contacts: str = typer.Argument(..., help="Contacts YAML file (load, history:, controller:)."),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
     csv_file: str = typer.Option(None, "--csv", help="Write the histories to this CSV file."),

@@ -8,7 +8,7 @@ import typer
 
 from powergrasp.errors import InputError
 
-from ..common import check_output, load, out
+from ..common import HAND_HELP, check_output, load, out
 
 
 def register(app: typer.Typer) -> None:
@@ -26,7 +26,7 @@ def _parse_dir(text: str) -> tuple[float, float, float]:
 
 
 def view_cmd(
-    hand: str = typer.Argument(..., help="URDF file of the hand."),
+    hand: str = typer.Argument(..., help=HAND_HELP),
     contacts: str = typer.Argument(..., help="Contacts YAML file."),
     html: str = typer.Option(None, "--html", help="Write one self-contained, offline HTML file (meshcat scene)."),
     png: str = typer.Option(None, "--png", help="Write a matplotlib 3-D picture (contacts, normals, cones, forces, link boxes)."),
