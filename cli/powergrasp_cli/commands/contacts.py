@@ -13,7 +13,7 @@ from powergrasp.contact_search import OBJECT_SIZES, Primitive, contacts_document
 from powergrasp.errors import InputError
 from powergrasp.loading import load_hand, missing_meshes
 
-from ..common import err
+from ..common import HAND_HELP, check_output, err
 
 
 def register(app: typer.Typer) -> None:
@@ -38,7 +38,11 @@ def _configuration(text: str | None) -> dict[str, float]:
     if not text:
         return {}
     p = Path(text)
-    if p.is_file():
+    try:
+        is_file = p.is_file()
+    except OSError:  # e.g. a long joint=value list is "File name too long" as a path
+        is_file = False
+    if is_file:
         import yaml
 
         try:
@@ -70,7 +74,7 @@ def _configuration(text: str | None) -> dict[str, float]:
 
 
 def contacts_cmd(
-    hand: str = typer.Argument(..., help="URDF file of the hand or an example-robot-data model name."),
+    hand: str = typer.Argument(..., help=HAND_HELP),
     obj: str = typer.Option(..., "--object", help="Object primitive: cylinder, sphere or box."),
     size: str = typer.Option(..., "--size", help="cylinder: 'radius length' (axis = object z); sphere: 'radius'; box: 'x y z'. URDF length unit."),
     pose: str = typer.Option("0 0 0", "--pose", help="Object pose in the world: 'x y z' or 'x y z roll pitch yaw' (rad)."),
@@ -79,7 +83,7 @@ def contacts_cmd(
     links: str = typer.Option(None, "--links", help="Only these links (comma-separated)."),
     root: str = typer.Option(None, "--root", help="Write 'root: LINK' (hand on an arm)."),
     output: str = typer.Option(..., "-o", "--output", help="Contacts YAML file to write."),
-    force: bool = typer.Option(False, "--force", help="Overwrite the output file if it exists."),
+    overwrite: bool = typer.Option(False, "--overwrite", "--force", help="Overwrite the output file if it exists."),
 ) -> None:
     """Find the links touching an object primitive and write a contacts file (points, inward normals, links)."""
     if obj not in OBJECT_SIZES:
@@ -91,9 +95,8 @@ def contacts_cmd(
     ps = _numbers(pose, "--pose", (3, 6))
     if not (np.isfinite(tol) and tol >= 0):
         raise InputError(f"must be >= 0, got {tol:g}", field="--tol")
+    check_output(output, "-o", overwrite)
     out_path = Path(output)
-    if out_path.exists() and not force:
-        raise InputError("exists; refusing to overwrite it (pass --force)", file=output, field="-o")
     conf = _configuration(configuration)
     h = load_hand(hand)
     for w in missing_meshes(h):
@@ -122,10 +125,10 @@ def contacts_cmd(
     )
     text = contacts_document(found, prim, conf, root=root, header=header)
     try:
-        with open(out_path, "w" if force else "x", encoding="utf-8") as fh:
+        with open(out_path, "w" if overwrite else "x", encoding="utf-8") as fh:
             fh.write(text)
     except FileExistsError:
-        raise InputError("exists; refusing to overwrite it (pass --force)", file=output, field="-o") from None
+        raise InputError("file exists; not overwritten", file=output, field="-o", hint="pass --overwrite to replace it") from None
     except OSError as exc:
         raise InputError(f"cannot write: {exc.strerror}", file=output, field="-o") from None
     err.print(f"{len(found)} contacts written to {output}: " + ", ".join(c.link for c in found))

@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 import typer
 
 from powergrasp.errors import InputError
 
-from ..common import load, out
+from ..common import HAND_HELP, check_output, load, out
 
 
 def register(app: typer.Typer) -> None:
@@ -26,18 +25,8 @@ def _parse_dir(text: str) -> tuple[float, float, float]:
     return v
 
 
-def _check_out(path: str | None, option: str, overwrite: bool) -> None:
-    if path is None:
-        return
-    p = Path(path)
-    if p.exists() and not overwrite:
-        raise InputError("file exists; not overwritten", file=path, field=option, hint="pass --overwrite to replace it")
-    if not p.parent.exists():
-        raise InputError("folder does not exist", file=path, field=option)
-
-
 def view_cmd(
-    hand: str = typer.Argument(..., help="URDF file of the hand."),
+    hand: str = typer.Argument(..., help=HAND_HELP),
     contacts: str = typer.Argument(..., help="Contacts YAML file."),
     html: str = typer.Option(None, "--html", help="Write one self-contained, offline HTML file (meshcat scene)."),
     png: str = typer.Option(None, "--png", help="Write a matplotlib 3-D picture (contacts, normals, cones, forces, link boxes)."),
@@ -50,6 +39,7 @@ def view_cmd(
     max_faces: int = typer.Option(4000, "--max-faces", help="Face budget per mesh; larger meshes are decimated."),
     view_dir: str = typer.Option("1,-0.7,0.8", "--view-dir", help="Initial camera direction from the scene centre, 'x,y,z'."),
     links: bool = typer.Option(True, "--links/--no-links", help="In the PNG, draw each link's bounding box."),
+    show_object: bool = typer.Option(True, "--object/--no-object", help="Draw the object when the contacts file describes its shape (object: shape, size, pose)."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace existing output files."),
 ) -> None:
     """Show a grasp: hand, contacts, normals, friction cones and (with --solve) the optimal forces."""
@@ -65,8 +55,8 @@ def view_cmd(
     if max_faces < 12:
         raise InputError(f"must be at least 12, got {max_faces}", field="--max-faces")
     vdir = _parse_dir(view_dir)
-    _check_out(html, "--html", overwrite)
-    _check_out(png, "--png", overwrite)
+    check_output(html, "--html", overwrite)
+    check_output(png, "--png", overwrite)
 
     loaded = load(hand, contacts, mesh_warnings=False)  # the scene names each missing mesh itself
     analysis = analyze(loaded.grasp)
@@ -84,7 +74,8 @@ def view_cmd(
             raise InputError("needs powergrasp.control, missing from this installation", field="--simulate") from None
         history = run_simulation(loaded.grasp, analysis)
     opts = SceneOptions(
-        force_scale=force_scale, cone_height=cone_height, uncontrollable=uncontrollable, max_faces=max_faces, view_dir=vdir
+        force_scale=force_scale, cone_height=cone_height, uncontrollable=uncontrollable, max_faces=max_faces, view_dir=vdir,
+        object=show_object,
     )
     scene = None
     if html or serve:
