@@ -138,6 +138,8 @@ def _source(grasp: Grasp):
 
 def barrier_start(cost: ForceCost, w) -> ConicResult | None:
     """Barrier phase 1 (kernel): a ConicResult with s > 0 and a strictly feasible y, or None when it cannot show one."""
+    if cost.n == 0:  # no constraint to keep away from: the SOCP path handles this degenerate case
+        return None
     P0, pn0 = cost.load_terms(w)
     y, s, status, steps, bound = cost.kernels.phase1(P0, pn0, cost.K, cost.force_scale, PHASE1_KAPPA,
                                                      _PHASE1["mu"], _PHASE1["lam_center"], _PHASE1["max_newton"],
