@@ -77,3 +77,22 @@ def test_swapped_arguments_are_explained():
 def test_output_that_is_a_folder_is_refused(cmd, tmp_path):
     p = run_cli(cmd[0], *FIG1, cmd[1], tmp_path, check=2)
     assert "is a folder" in p.stderr and cmd[1] in p.stderr
+
+
+def test_cli_defaults_to_numpy_kernels():
+    """One-shot commands use the numpy kernels (start-up dominates); POWERGRASP_BACKEND overrides."""
+    code = (
+        "import os, sys\n"
+        "from powergrasp_cli.main import main\n"
+        "try:\n"
+        "    main(['optimize', sys.argv[1], sys.argv[2], '--json'])\n"
+        "except SystemExit:\n"
+        "    pass\n"
+        "print('numba' in sys.modules, os.environ['POWERGRASP_BACKEND'], file=sys.stderr)\n"
+    )
+    env = dict(os.environ)
+    env.pop("POWERGRASP_BACKEND", None)
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "src"), str(ROOT / "cli")] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
+    p = subprocess.run([sys.executable, "-c", code, *map(str, FIG6)], capture_output=True, text=True, env=env)
+    assert p.stderr.strip().splitlines()[-1] == "False numpy", p.stderr
+    json.loads(p.stdout)

@@ -49,6 +49,10 @@ register(app)
 
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the console script."""
+    # A one-shot command is dominated by start-up: importing numba and loading (or, on the first run,
+    # compiling) its kernels costs more than the compiled kernels save, so the CLI uses the numpy kernels
+    # (same numbers) unless POWERGRASP_BACKEND says otherwise. The library's default stays `auto`.
+    os.environ.setdefault("POWERGRASP_BACKEND", "numpy")
     try:
         rv = app(args=argv, prog_name="powergrasp", standalone_mode=False)
     except PowerGraspError as exc:
