@@ -42,7 +42,7 @@ from .conic import equilibrium_residual, max_min_margin
 from .cost import CONSTRAINTS, ForceCost, cost_for
 from .errors import InfeasibleError, InputError
 from .grasp import Grasp
-from .optimize import PHASE1_KAPPA, barrier_start, describe_constraints, use_barrier
+from .optimize import PHASE1_KAPPA, _eye, barrier_start, describe_constraints, use_barrier
 from .scenario import Controller, LoadHistory
 
 __all__ = ["History", "simulate", "TorquePlant", "V_ROUNDOFF", "StepResult", "controller_step"]
@@ -92,16 +92,6 @@ def controller_step(cost: ForceCost, y, w, *, method: str = "newton", zeta: floa
         np.ascontiguousarray(y, dtype=float), P0, pn0, cost.K, cost.F, 0 if method == "newton" else 1, Zm,
         float(dt * zeta), int(max_reductions), V_ROUNDOFF)
     return StepResult(y_new, float(V), float(frac), _REASONS[reason], bool(fb))
-
-
-_EYES: dict = {}
-
-
-def _eye(h: int) -> np.ndarray:
-    e = _EYES.get(h)
-    if e is None:
-        e = _EYES[h] = np.eye(h)
-    return e
 
 
 @dataclass(frozen=True)
@@ -287,7 +277,7 @@ def simulate(
     ctrl = controller or Controller()
     hist = history or LoadHistory.constant(grasp.load)
     cost = cost_for(grasp, analysis, ctrl.weights, backend)
-    h, n, m = cost.h, grasp.n, grasp.m
+    h, n = cost.h, grasp.n
     Z = np.ascontiguousarray(ctrl.metric(h), dtype=float)
     if Z.shape != (h, h):
         raise InputError(f"must be (h, h) = ({h}, {h}), got {Z.shape}", field="controller.Z")

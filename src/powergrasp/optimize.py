@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .analysis import Analysis, analyze
+from .analysis import Analysis
 from .conic import ConicResult, equilibrium_residual, max_load_multiple, max_min_margin
 from .cost import CONSTRAINTS, ForceCost, Weights, cost_for
 from .errors import InfeasibleError, InputError
@@ -228,6 +228,7 @@ _EYES: dict = {}
 
 
 def _eye(h: int) -> np.ndarray:
+    """A cached h x h identity (the default metric Z; never written to)."""
     e = _EYES.get(h)
     if e is None:
         e = _EYES[h] = np.eye(h)
