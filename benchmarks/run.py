@@ -39,12 +39,9 @@ from powergrasp.analysis import analyze  # noqa: E402
 from powergrasp.backend import numba_available  # noqa: E402
 from powergrasp.control import controller_step  # noqa: E402
 from powergrasp.cost import ForceCost, cost_for  # noqa: E402
-from powergrasp.hand import Hand  # noqa: E402
 from powergrasp.loading import build_grasp, load_grasp  # noqa: E402
 from powergrasp.optimize import optimize  # noqa: E402
-from powergrasp.spec import parse_spec, read_spec  # noqa: E402
 
-from allegro import allegro_spec_text, allegro_urdf  # noqa: E402
 from conic import CvxpyMinV, Problem, clarabel_max_margin, clarabel_min_V  # noqa: E402
 from synthetic import synthetic_grasp  # noqa: E402
 from timing import machine_info, median_time  # noqa: E402
@@ -274,26 +271,18 @@ def bench_analysis(opts) -> list[Row]:
     t_full = median_time(lambda: analyze(build_grasp(hand6, spec6).grasp), opts.repeats)
     lab = f"fig. 6 (n={fig6.grasp.n}, m={fig6.grasp.m}, h={a6.h})"
     rows.append(Row(lab, "analysis: D, K + analyze", t_full, note=f"analyze() alone {fmt_t(t_an)}"))
-    # Allegro power grasp: the hands helper's contacts file when present, else benchmarks/allegro.py.
-    urdf = allegro_urdf()
-    hand = Hand.from_urdf(urdf)
-    yaml_path = ROOT / "contacts" / "allegro_power.yaml"
-    if yaml_path.is_file():
-        spec, src = read_spec(yaml_path), "contacts/allegro_power.yaml"
-    else:
-        spec, src = parse_spec(allegro_spec_text(hand), "benchmarks/allegro.py"), "benchmarks/allegro.py"
-    ga = build_grasp(hand, spec).grasp
+    # The bundled Allegro power grasp (12 contacts, the cylinder's weight): analysis here, optimum rows later.
+    allegro = load_grasp("allegro_right_hand", ROOT / "contacts" / "allegro_power.yaml")
+    hand, spec, ga = allegro.hand, allegro.spec, allegro.grasp
     aa = analyze(ga)
     t_an = median_time(lambda: analyze(ga), opts.repeats)
     t_full = median_time(lambda: analyze(build_grasp(hand, spec).grasp), opts.repeats)
     rows.append(
         Row(f"Allegro power (n={ga.n}, m={ga.m}, h={aa.h})", "analysis: D, K + analyze", t_full,
-            targets=[("≤ 5 ms", t_full <= 5e-3)], note=f"analyze() alone {fmt_t(t_an)}; g={aa.g}; grasp from {src}")
+            targets=[("≤ 5 ms", t_full <= 5e-3)],
+            note=f"analyze() alone {fmt_t(t_an)}; g={aa.g}; contacts/allegro_power.yaml")
     )
-    # The optimum needs a load: use the benchmark's own Allegro power grasp (a bar's weight, feasible).
-    spec_b = parse_spec(allegro_spec_text(hand), "benchmarks/allegro.py")
-    g_b = build_grasp(hand, spec_b).grasp
-    return rows, fig6, g_b
+    return rows, fig6, ga
 
 
 def _env() -> dict:
@@ -435,13 +424,13 @@ def main(argv=None) -> int:
         backends = [b.strip() for b in args.backends.split(",")]
     info["backends"] = ", ".join(backends) + ("" if numba_available() else " (numba not importable)")
     rows: list[Row] = []
-    arows, fig6, allegro_bar = bench_analysis(opts)
+    arows, fig6, allegro = bench_analysis(opts)
     rows += arows
     a6 = analyze(fig6.grasp)
     rows += bench_optimum("fig. 6", fig6.grasp, a6, opts, backends, cold_target=2e-3, step_target=True)
     for be in backends:
         rows += bench_simulate("fig. 6", fig6.grasp, a6, opts, be)
-    rows += bench_optimum("Allegro bar", allegro_bar, analyze(allegro_bar), opts, backends)
+    rows += bench_optimum("Allegro power", allegro, analyze(allegro), opts, backends)
     for kind in ("full", "defective"):
         for n in sizes:
             sg = synthetic_grasp(n, kind)

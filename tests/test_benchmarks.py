@@ -1,4 +1,4 @@
-"""The benchmark's own pieces: synthetic grasps, the Allegro stand-in, the competing formulations.
+"""The benchmark's own pieces: synthetic grasps, the competing formulations.
 
 The benchmark compares powergrasp with other solvers of "the same problem";
 these tests check that the problems really are the same (equal optima) and
@@ -19,7 +19,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from powergrasp.analysis import analyze  # noqa: E402
 from powergrasp.cost import ForceCost  # noqa: E402
-from powergrasp.loading import build_grasp, load_grasp  # noqa: E402
+from powergrasp.loading import load_grasp  # noqa: E402
 from powergrasp.optimize import optimize  # noqa: E402
 
 from conic import CvxpyMinV, Problem, clarabel_max_margin, clarabel_min_V  # noqa: E402
@@ -120,22 +120,3 @@ def test_newton_step_decreases_V(fig6):
     assert cost.value(y1, w2) - V_opt < 1e-3 * (cost.value(y_star, w2) - V_opt)  # Newton: near-quadratic
 
 
-def test_allegro_power_grasp():
-    from allegro import allegro_spec_text, allegro_urdf, AXIS_POINT
-    from powergrasp.hand import Hand
-    from powergrasp.spec import parse_spec
-
-    hand = Hand.from_urdf(allegro_urdf())
-    lg = build_grasp(hand, parse_spec(allegro_spec_text(hand), "allegro"))
-    g = lg.grasp
-    assert lg.warnings == ()
-    assert g.n == 12 and g.m == 16
-    a = analyze(g)
-    assert 0 < a.h < a.g  # a power grasp: some internal forces are not controllable
-    assert not np.any(g.D[:3])  # the palm contact moves with no joint
-    # normals point from each contact to the bar's axis (along y)
-    d = AXIS_POINT - g.points
-    d[:, 1] = 0
-    np.testing.assert_allclose(g.normals, d / np.linalg.norm(d, axis=1)[:, None], atol=1e-8)
-    _, s, _ = clarabel_max_margin(Problem.from_analysis(a), g.load)
-    assert s > 0  # the bar's weight is resistible
