@@ -43,6 +43,17 @@ def _grasps(fig1, fig6):
         except InfeasibleError:
             continue
         out.append((f"random{len(out)}", g))
+    # larger grasps (h >= 16): the numba kernels assemble the Hessians with one BLAS product there
+    while len(out) < 9:
+        n = 9 if len(out) == 7 else 12
+        g = random_grasp(rng, n=n, m=3 * n)
+        if analyze(g).h < 16:
+            continue
+        try:
+            feasible_start(cost_for(g, backend="numpy"), np.asarray(g.load))
+        except InfeasibleError:
+            continue
+        out.append((f"large{len(out)}", g))
     return out
 
 

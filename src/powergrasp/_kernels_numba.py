@@ -25,6 +25,7 @@ _ARMIJO = 1e-4
 _FM = {"reassoc", "contract"}  # lets LLVM vectorise the sums (round-off-level reordering); inf/nan semantics kept
 _V_ROUNDOFF = 4e-15  # relative round-off of an evaluation of V (about 18 ulp; powergrasp.control.V_ROUNDOFF)
 _BIG = 1e300
+_GEMM_MIN_H = 16  # from this h on, sum_i E_i^T M_i E_i is one BLAS product E^T [M_i E_i] (faster than the loops)
 
 
 @njit(cache=True)
@@ -43,6 +44,25 @@ def particular(w, G3, normals):
             acc_n += P0[i, k] * normals[i, k]
         pn0[i] = acc_n
     return P0, pn0
+
+
+@njit(cache=True, fastmath=_FM)
+def _ME(Ei, M, B, h):
+    """B (3, h) = M E_i."""
+    for k in range(3):
+        for j in range(h):
+            B[k, j] = M[k, 0] * Ei[0, j] + M[k, 1] * Ei[1, j] + M[k, 2] * Ei[2, j]
+
+
+@njit(cache=True)
+def _add_gemm(H, E3, Ball, h):
+    """H[:h, :h] += E^T Ball (upper triangle), E = E3 as (3n, h), Ball = the stacked M_i E_i: one BLAS product."""
+    n = E3.shape[0]
+    E2 = E3.reshape(3 * n, h)
+    R = np.dot(E2.T, Ball)
+    for j in range(h):
+        for l in range(j, h):
+            H[j, l] += R[j, l]
 
 
 @njit(cache=True, fastmath=_FM)
@@ -80,6 +100,8 @@ def _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, want, g, H):
     q = np.empty(3)
     M = np.empty((3, 3))
     B = np.empty((3, h))
+    gemm = want and h >= _GEMM_MIN_H
+    Ball = np.empty((3 * n if gemm else 0, h))
     for i in range(n):
         for k in range(3):
             acc = P0[i, k]
@@ -127,7 +149,12 @@ def _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, want, g, H):
         Ei = E3[i]
         for j in range(h):
             g[j] += Ei[0, j] * gv[0] + Ei[1, j] * gv[1] + Ei[2, j] * gv[2]
-        _add_ETME(H, Ei, M, B, h)
+        if gemm:
+            _ME(Ei, M, Ball[3 * i : 3 * i + 3], h)
+        else:
+            _add_ETME(H, Ei, M, B, h)
+    if gemm:
+        _add_gemm(H, E3, Ball, h)
     if want:
         for j in range(h):
             for l in range(j):
@@ -394,6 +421,8 @@ def _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Nn, Fs, t, want, g, H):
     mv = np.empty(3)
     M = np.empty((3, 3))
     B = np.empty((3, h))
+    gemm = want and h >= _GEMM_MIN_H
+    Ball = np.empty((3 * n if gemm else 0, h))
     for i in range(n):
         for k in range(3):
             acc = P0[i, k]
@@ -440,7 +469,12 @@ def _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Nn, Fs, t, want, g, H):
             H[j, h] += Ei[0, j] * mv[0] + Ei[1, j] * mv[1] + Ei[2, j] * mv[2]
         g[h] += -k1 * r_h - k3 * c_h + il * Fi
         H[h, h] += k1b * r_h * r_h - k1 * Fi * Fi + k3b * c_h * c_h + (il2 - k3) * Fi * Fi
-        _add_ETME(H, Ei, M, B, h)
+        if gemm:
+            _ME(Ei, M, Ball[3 * i : 3 * i + 3], h)
+        else:
+            _add_ETME(H, Ei, M, B, h)
+    if gemm:
+        _add_gemm(H, E3, Ball, h)
     if want:
         for j in range(h + 1):
             for l in range(j):
