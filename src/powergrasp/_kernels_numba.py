@@ -46,6 +46,21 @@ def particular(w, G3, normals):
     return P0, pn0
 
 
+@njit(cache=True)
+def _contact(i, y, P0, pn0, E3, NE, p):
+    """p (3,) = p_i = P0_i + E_i y (the contact force at y); returns p_i . n_i = pn0_i + NE_i y."""
+    h = E3.shape[2]
+    for k in range(3):
+        acc = P0[i, k]
+        for j in range(h):
+            acc += E3[i, k, j] * y[j]
+        p[k] = acc
+    pn = pn0[i]
+    for j in range(h):
+        pn += NE[i, j] * y[j]
+    return pn
+
+
 @njit(cache=True, fastmath=_FM)
 def _ME(Ei, M, B, h):
     """B (3, h) = M E_i."""
@@ -103,15 +118,8 @@ def _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, want, g, H):
     gemm = want and h >= _GEMM_MIN_H
     Ball = np.empty((3 * n if gemm else 0, h))
     for i in range(n):
-        for k in range(3):
-            acc = P0[i, k]
-            for j in range(h):
-                acc += E3[i, k, j] * y[j]
-            p[k] = acc
+        pn = _contact(i, y, P0, pn0, E3, NE, p)
         r = np.sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2])
-        pn = pn0[i]
-        for j in range(h):
-            pn += NE[i, j] * y[j]
         s1 = r - fmax[i]
         s2 = fmin[i] - pn
         s3 = a[i] * r - pn
@@ -190,15 +198,8 @@ def _state(y, P0, pn0, E3, NE, fmax, fmin, a):
     P = np.empty((n, 3))
     sig = np.empty((n, 3))
     for i in range(n):
-        for k in range(3):
-            acc = P0[i, k]
-            for j in range(h):
-                acc += E3[i, k, j] * y[j]
-            P[i, k] = acc
+        pn = _contact(i, y, P0, pn0, E3, NE, P[i])
         r = np.sqrt(P[i, 0] * P[i, 0] + P[i, 1] * P[i, 1] + P[i, 2] * P[i, 2])
-        pn = pn0[i]
-        for j in range(h):
-            pn += NE[i, j] * y[j]
         sig[i, 0] = r - fmax[i]
         sig[i, 1] = fmin[i] - pn
         sig[i, 2] = a[i] * r - pn
@@ -424,15 +425,8 @@ def _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Nn, Fs, t, want, g, H):
     gemm = want and h >= _GEMM_MIN_H
     Ball = np.empty((3 * n if gemm else 0, h))
     for i in range(n):
-        for k in range(3):
-            acc = P0[i, k]
-            for j in range(h):
-                acc += E3[i, k, j] * x[j]
-            p[k] = acc
+        pn = _contact(i, x, P0, pn0, E3, NE, p)
         pp = p[0] * p[0] + p[1] * p[1] + p[2] * p[2]
-        pn = pn0[i]
-        for j in range(h):
-            pn += NE[i, j] * x[j]
         Fi = Fs[i]
         ai = a[i]
         a2 = ai * ai
