@@ -53,17 +53,9 @@ def particular(w, G3, normals):
 
 
 def _sig(y, P0, pn0, K):
-    E3, NE, fmax, fmin, a, wv, _, E = K[:8]
-    n = E3.shape[0]
-    P = P0 + (E @ y).reshape(n, 3)
-    r = np.sqrt((P * P).sum(axis=1))
-    pn = pn0 + NE @ y
-    return P, r, pn, np.vstack([r - fmax, fmin - pn, a * r - pn])  # (3, n)
-
-
-def value(y, P0, pn0, K):
-    """V(y) [1/force^2]; inf unless every sigma < 0."""
-    E3, NE, fmax, fmin, a, wv, _, E = K[:8]
+    """``(P, r, pn, sigma)`` at y: contact forces (n, 3), their norms and normal parts (n,), sigma (3, n)."""
+    E3, NE, fmax, fmin, a = K[:5]
+    E = K[7]
     n = E3.shape[0]
     P = P0 + (E @ y).reshape(n, 3)
     r = np.sqrt(np.einsum("ni,ni->n", P, P))
@@ -73,7 +65,14 @@ def value(y, P0, pn0, K):
     np.subtract(fmin, pn, out=sig[1])
     np.multiply(a, r, out=sig[2])
     sig[2] -= pn
-    if n and sig.max() >= 0:
+    return P, r, pn, sig
+
+
+def value(y, P0, pn0, K):
+    """V(y) [1/force^2]; inf unless every sigma < 0."""
+    wv = K[5]
+    sig = _sig(y, P0, pn0, K)[3]
+    if sig.size and sig.max() >= 0:
         return float("inf")
     q = 1.0 / sig
     q *= q
@@ -109,14 +108,7 @@ def derivatives(y, P0, pn0, K):
     """
     E3, NE, fmax, fmin, a, wv, _, E, EtE, NENE = K
     n, _, h = E3.shape
-    P = P0 + (E @ y).reshape(n, 3)
-    r = np.sqrt(np.einsum("ni,ni->n", P, P))
-    pn = pn0 + NE @ y
-    sig = np.empty((3, n))
-    np.subtract(r, fmax, out=sig[0])
-    np.subtract(fmin, pn, out=sig[1])
-    np.multiply(a, r, out=sig[2])
-    sig[2] -= pn
+    P, r, pn, sig = _sig(y, P0, pn0, K)
     if n and sig.max() >= 0:
         return float("inf"), np.full(h, np.nan), np.full((h, h), np.nan)
     inv = 1.0 / sig
