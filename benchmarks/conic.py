@@ -122,29 +122,26 @@ def _constraint_blocks(pb: Problem, w, ncols: int, col_y: int, col_r):
     for i in range(n):
         Ni = pb.normals[i]
         NE = Ni @ E3[i]
-        # j = 1: (f_max - r, p) in SOC, p = t0 + E y ; slack z = b - A x
+        def soc(r0, b0):
+            """(b0 - r0 x, p) in SOC, p = t0 + E y; slack z = b - A x."""
+            blk = [r0]
+            for k in range(3):
+                rk = row()
+                rk[col_y : col_y + h] = -E3[i, k]
+                blk.append(rk)
+            rows.extend(blk)
+            bs.extend([b0, *t0[i]])
+            cones.append(clarabel.SecondOrderConeT(4))
+
+        # j = 1: (f_max - r, p) in SOC
         r0 = row()
         r0[col_r(i, 0)] = 1.0
-        blk = [r0]
-        for k in range(3):
-            rk = row()
-            rk[col_y : col_y + h] = -E3[i, k]
-            blk.append(rk)
-        rows += blk
-        bs += [pb.f_max[i], *t0[i]]
-        cones.append(clarabel.SecondOrderConeT(4))
+        soc(r0, pb.f_max[i])
         # j = 3: (c (n.p - r), p) in SOC
         r0 = row()
         r0[col_y : col_y + h] = -c[i] * NE
         r0[col_r(i, 2)] = c[i]
-        blk = [r0]
-        for k in range(3):
-            rk = row()
-            rk[col_y : col_y + h] = -E3[i, k]
-            blk.append(rk)
-        rows += blk
-        bs += [c[i] * (Ni @ t0[i]), *t0[i]]
-        cones.append(clarabel.SecondOrderConeT(4))
+        soc(r0, c[i] * (Ni @ t0[i]))
     # j = 2: n.p - f_min - r >= 0 (one nonnegative cone for all contacts)
     for i in range(n):
         Ni = pb.normals[i]

@@ -366,26 +366,26 @@ def simulate(
         y = st.y
         # time advances: new load
         wt, wc_new = w_true(t), w_ctrl(t)
+        why_stop = None
         if not np.isfinite(cost.value(y, wc_new)):
             y_new, why = phase1(wc_new)
             if y_new is None:
-                stopped = True
-                message = f"stopped at t = {t:.4g} s: {why}"
-                ev.append((k, 0, "stop", t, why + "; simulation stopped", False))
-                break
-            sig = cost.sigma(y, wc_new)
-            ev.append((k, 0, "replan", t,
-                       f"the new load makes y infeasible ({_violated(cost, sig)}): y re-planned by phase 1", False))
-            y = y_new
-        if measured:
-            # the true load must stay resistible, whatever the controller believes
-            if not np.isfinite(cost.value(y, wt)):
-                y_chk, why = phase1(wt)
-                if y_chk is None:
-                    stopped = True
-                    message = f"stopped at t = {t:.4g} s: {why}"
-                    ev.append((k, 0, "stop", t, why + "; simulation stopped", False))
-                    break
+                why_stop = why
+            else:
+                sig = cost.sigma(y, wc_new)
+                ev.append((k, 0, "replan", t,
+                           f"the new load makes y infeasible ({_violated(cost, sig)}): y re-planned by phase 1", False))
+                y = y_new
+        # with measured compensation the true load must stay resistible, whatever the controller believes
+        if why_stop is None and measured and not np.isfinite(cost.value(y, wt)):
+            y_chk, why = phase1(wt)
+            if y_chk is None:
+                why_stop = why
+        if why_stop is not None:
+            stopped = True
+            message = f"stopped at t = {t:.4g} s: {why_stop}"
+            ev.append((k, 0, "stop", t, why_stop + "; simulation stopped", False))
+            break
         store(k, t, y, wt, wc_new)
         k_last = k
         if progress is not None:
