@@ -16,7 +16,7 @@ FIG6 = (ROOT / "urdf" / "fig6_two_fingers.urdf", ROOT / "contacts" / "fig6.yaml"
 
 S3 = np.sqrt(3.0) / 2.0
 
-# The paper's printed data (NOTES.md), a = 1 m for fig. 1.
+# The paper's printed data (docs/paper-notes.md), a = 1 m for fig. 1.
 FIG1_POINTS = np.array([[0, 0, 2], [0, 2, 1], [0, 2, 3]], dtype=float)
 FIG1_NORMALS = np.array([[0, 1, 0], [0, -S3, 0.5], [0, -S3, -0.5]])
 FIG1_DT = np.array([0, -2, 0, 0, 0, 0, 0, 0, 0], dtype=float)
@@ -36,7 +36,7 @@ FIG1_LOAD = np.array([4, 0, 0, 0, 8, -4], dtype=float)
 
 FIG6_POINTS = np.array([[0, 0, 1], [2, 0, 1], [0, 3, 1], [2, 3, 1]], dtype=float)
 FIG6_NORMALS = np.array([[1, 0, 0], [-1, 0, 0], [1, 0, 0], [-1, 0, 0]], dtype=float)
-# Printed D (12 x 6), rows x, y, z of c1 .. c4 (NOTES.md).
+# Printed D (12 x 6), rows x, y, z of c1 .. c4 (docs/paper-notes.md).
 FIG6_D = np.array(
     [
         [0, 0, 0, 0, 0, 0], [-1, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, 0],

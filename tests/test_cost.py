@@ -13,7 +13,7 @@ from optimize_helpers import fig1, fig6, random_grasp  # noqa: F401  (fig1, fig6
 
 
 def _direct_V(grasp, E, GKR, y, w, wts=(1.0, 1.0, 1.0)):
-    """V written out contact by contact from NOTES.md's coefficient table (a loop, independent of ForceCost)."""
+    """V written out contact by contact from the coefficient table of docs/paper-notes.md (a loop, independent of ForceCost)."""
     t = -GKR @ w + E @ y
     V = 0.0
     for i in range(grasp.n):

@@ -44,7 +44,7 @@ def test_fig1_optimum(fig1):
     sol = optimize(fig1)
     _check_optimum(fig1, sol)
     assert sol.y.shape == (1,) and sol.torques.shape == (1,)
-    # the palm contacts need |tau| >= 11.6 Nm of squeeze for friction (NOTES.md), so the paper's -7.7371 is out
+    # the palm contacts need |tau| >= 11.6 Nm of squeeze for friction (docs/paper-notes.md), so the paper's -7.7371 is out
     assert abs(sol.torques[0]) > 11.6
 
 

@@ -35,7 +35,7 @@ def test_fig6_files_give_printed_D_entry_by_entry(fig6_loaded):
 
 def test_fig6_G_matches_printed_blocks(fig6_loaded):
     G = fig6_loaded.grasp.G
-    # Rows of the printed G^T that the OCR kept intact (NOTES.md: G = [I; S(c_i)]).
+    # Rows of the printed G^T that the OCR kept intact (docs/paper-notes.md: G = [I; S(c_i)]).
     GT = G.T
     np.testing.assert_allclose(GT[0], [1, 0, 0, 0, 1, 0])
     np.testing.assert_allclose(GT[1], [0, 1, 0, -1, 0, 0])

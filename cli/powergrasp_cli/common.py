@@ -1,37 +1,101 @@
-"""Helpers shared by the subcommands: loading with warnings, JSON output, consoles."""
+"""Helpers shared by the subcommands: loading with warnings, JSON output, consoles, output paths."""
 
 from __future__ import annotations
 
 import json
 import math
 import sys
+from collections.abc import Iterable
+from typing import Any
 
 import numpy as np
+from rich import table as _rich_table
 from rich.console import Console
+from rich.text import Text
 
-from pathlib import Path
-
-from powergrasp.errors import InputError
+from powergrasp.errors import escape
 from powergrasp.loading import LoadedGrasp, load_grasp
+from powergrasp.output import check_output, check_outputs
 
-__all__ = ["HAND_HELP", "out", "err", "load", "print_json", "jsonable", "fmt_vec", "check_output"]
+__all__ = ["HAND_HELP", "StdoutClosed", "Table", "out", "err", "styled", "load", "warn", "warn_all", "print_json",
+           "jsonable", "fmt_vec", "check_output", "check_outputs"]
 
 HAND_HELP = "URDF file of the hand, or an example-robot-data model name (see 'powergrasp models')."
 
+
+class StdoutClosed(Exception):
+    """The reader of stdout went away (``powergrasp models | head -1``): not an error, exit 0 without a message.
+
+    Deliberately not an OSError: typer turns a broken pipe (EPIPE) into exit 1 before
+    :func:`powergrasp_cli.main.main` could see it.
+    """
+
+
+def _plain(obj: Any) -> Any:
+    """A string as terminal-safe text: control characters escaped, never read as rich markup."""
+    return Text(escape(obj)) if isinstance(obj, str) else obj
+
+
+class _Console(Console):
+    """The one place where the CLI's text reaches the terminal.
+
+    Strings are printed with their control characters escaped and without rich markup, so a contact or
+    joint name (free text from the user's files) can neither forge lines, move the cursor nor break the
+    markup parser (``[/x]``). Styled text is built with :func:`styled`. A closed pipe is not an error
+    (rich's own handler exits with 1).
+    """
+
+    def print(self, *objects: Any, **kwargs: Any) -> None:  # noqa: D102
+        super().print(*(_plain(o) for o in objects), **kwargs)
+
+    def on_broken_pipe(self) -> None:
+        self.quiet = True
+        raise StdoutClosed
+
+
+class Table(_rich_table.Table):
+    """A rich table whose title and cells are terminal-safe text (see :class:`_Console`)."""
+
+    def __init__(self, *headers: Any, title: str | None = None, **kwargs: Any) -> None:
+        super().__init__(*headers, title=None if title is None else _plain(title), **kwargs)
+
+    def add_row(self, *renderables: Any, **kwargs: Any) -> None:  # noqa: D102
+        super().add_row(*(_plain(r) for r in renderables), **kwargs)
+
+
+def styled(*parts: str | tuple[str, str]) -> Text:
+    """Text from plain strings and ``(text, style)`` pairs, each escaped (``styled(("Note:", "bold"), " ", note)``)."""
+    text = Text()
+    for part in parts:
+        body, style = (part, "") if isinstance(part, str) else part
+        text.append(escape(body), style=style)
+    return text
+
+
 # Tables keep a readable width when piped (rich falls back to 80 columns without a terminal).
-out = Console(highlight=False, soft_wrap=False, width=None if sys.stdout.isatty() else 120)
-err = Console(stderr=True, highlight=False)
+out = _Console(highlight=False, markup=False, soft_wrap=False, width=None if sys.stdout.isatty() else 120)
+err = _Console(stderr=True, highlight=False, markup=False)
+
+
+def warn(message: object) -> None:
+    """One warning line on stderr, control characters escaped (a name cannot forge extra lines)."""
+    print(f"powergrasp: warning: {escape(message)}", file=sys.stderr)
+
+
+def warn_all(messages: Iterable[object]) -> None:
+    """:func:`warn` each message."""
+    for m in messages:
+        warn(m)
 
 
 def load(hand: str, contacts: str, mesh_warnings: bool = True) -> LoadedGrasp:
     """Load the grasp and print its warnings on stderr."""
     loaded = load_grasp(hand, contacts, mesh_warnings=mesh_warnings)
-    for w in loaded.warnings:
-        print(f"powergrasp: warning: {w}", file=sys.stderr)
+    warn_all(loaded.warnings)
     return loaded
 
 
-def jsonable(obj):
+def jsonable(obj: Any) -> Any:
     """Convert numpy types and non-finite floats (to null) for JSON."""
     if isinstance(obj, dict):
         return {str(k): jsonable(v) for k, v in obj.items()}
@@ -49,29 +113,19 @@ def jsonable(obj):
     return obj
 
 
-def print_json(obj) -> None:
+def print_json(obj: Any) -> None:
     """One JSON object on stdout."""
-    sys.stdout.write(json.dumps(jsonable(obj), indent=1))
-    sys.stdout.write("\n")
+    try:
+        sys.stdout.write(json.dumps(jsonable(obj), indent=1))
+        sys.stdout.write("\n")
+        sys.stdout.flush()
+    except BrokenPipeError:
+        raise StdoutClosed from None
 
 
-def fmt_vec(v, digits: int = 4) -> str:
+def fmt_vec(v: Any, digits: int = 4) -> str:
     """Compact vector text: ``(0, -0.866, 0.5)``; entries below 1e-6 of the largest (invisible at 4 digits) print as 0."""
     v = [float(x) for x in v]
     big = max((abs(x) for x in v), default=0.0)
     zero = max(1e-12, 1e-6 * big)
     return "(" + ", ".join(f"{x:.{digits}g}" if abs(x) > zero else "0" for x in v) + ")"
-
-def check_output(path: str | None, option: str, overwrite: bool, suffix: str | None = None) -> None:
-    """Refuse an output path that would lose a user's file or cannot be written (exit 2)."""
-    if path is None:
-        return
-    p = Path(path)
-    if p.is_dir():
-        raise InputError("is a folder; give a file name", file=path, field=option)
-    if p.exists() and not overwrite:
-        raise InputError("file exists; not overwritten", file=path, field=option, hint="pass --overwrite to replace it")
-    if not p.resolve().parent.is_dir():
-        raise InputError("folder does not exist", file=path, field=option)
-    if suffix is not None and p.suffix.lower() != suffix:
-        raise InputError(f"must be a {suffix} file", file=path, field=option)

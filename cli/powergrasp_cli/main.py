@@ -18,13 +18,14 @@ try:  # typer >= 0.22 vendors click
     from typer.exceptions import Exit as _Exit
     from typer.exceptions import TyperException as _UsageError
 except ImportError:  # older typer on top of click
-    import click
+    from click.exceptions import Abort as _Abort  # type: ignore[no-redef]
+    from click.exceptions import ClickException as _UsageError  # type: ignore[no-redef]
+    from click.exceptions import Exit as _Exit  # type: ignore[no-redef]
 
-    _Abort, _Exit, _UsageError = click.exceptions.Abort, click.exceptions.Exit, click.ClickException
-
-from powergrasp.errors import PowerGraspError
+from powergrasp.errors import PowerGraspError, escape
 
 from .commands import register
+from .common import StdoutClosed
 
 app = typer.Typer(
     name="powergrasp",
@@ -47,14 +48,38 @@ def _root() -> None:
 register(app)
 
 
+def _setup_backend() -> None:
+    """The CLI's kernel backend: POWERGRASP_BACKEND if set (validated up front), else numpy.
+
+    A one-shot command is dominated by start-up: importing numba and loading (or, on the first run,
+    compiling) its kernels costs more than the compiled kernels save, so the CLI uses the numpy kernels
+    (same numbers) unless POWERGRASP_BACKEND says otherwise; an empty value counts as unset. The
+    library's default stays ``auto``.
+    """
+    from powergrasp.backend import ENV, env_backend
+
+    if env_backend() is None:
+        os.environ[ENV] = "numpy"
+
+
+def _silence_stdout() -> None:
+    """After a closed pipe: send what is left of stdout to /dev/null, so the final flush cannot fail."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):  # no real stdout (captured in tests)
+        pass
+
+
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the console script."""
-    # A one-shot command is dominated by start-up: importing numba and loading (or, on the first run,
-    # compiling) its kernels costs more than the compiled kernels save, so the CLI uses the numpy kernels
-    # (same numbers) unless POWERGRASP_BACKEND says otherwise. The library's default stays `auto`.
-    os.environ.setdefault("POWERGRASP_BACKEND", "numpy")
+    args = list(sys.argv[1:] if argv is None else argv)
+    if not args:  # `powergrasp` alone: the help, exit 0
+        args = ["--help"]
     try:
-        rv = app(args=argv, prog_name="powergrasp", standalone_mode=False)
+        _setup_backend()
+        rv = app(args=args, prog_name="powergrasp", standalone_mode=False)
     except PowerGraspError as exc:
         print(f"powergrasp: error: {exc.one_line()}", file=sys.stderr)
         sys.exit(exc.exit_code)
@@ -64,24 +89,31 @@ def main(argv: list[str] | None = None) -> None:
         print("powergrasp: aborted", file=sys.stderr)
         sys.exit(1)
     except _UsageError as exc:
-        msg = " ".join(exc.format_message().split())
+        msg = escape(" ".join(exc.format_message().split())) or "invalid command line"
         print(f"powergrasp: error: {msg} (see 'powergrasp --help')", file=sys.stderr)
         sys.exit(getattr(exc, "exit_code", 2))
     except KeyboardInterrupt:
         print("powergrasp: interrupted", file=sys.stderr)
         sys.exit(130)
-    except BrokenPipeError:
+    except (StdoutClosed, BrokenPipeError):  # the reader of stdout went away (`| head`): not an error
+        _silence_stdout()
         sys.exit(0)
     except Exception as exc:  # a bug: one line, traceback only on request
         if os.environ.get("POWERGRASP_DEBUG"):
             traceback.print_exc()
-        msg = " ".join(str(exc).split())
+        msg = escape(" ".join(str(exc).split()))
         print(
             f"powergrasp: internal error (a bug, please report it): {type(exc).__name__}: {msg}"
             " (set POWERGRASP_DEBUG=1 for the traceback)",
             file=sys.stderr,
         )
         sys.exit(1)
+    if rv == 130:  # typer turns Ctrl-C in a command into a return value of 130, silently
+        print("powergrasp: interrupted", file=sys.stderr)
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        _silence_stdout()
     sys.exit(rv if isinstance(rv, int) else 0)
 
 

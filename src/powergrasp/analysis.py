@@ -24,10 +24,56 @@ import numpy as np
 from .grasp import Grasp, grasp_matrix
 from .linalg import RankDecision, readable_basis, normalize_columns, null_basis, range_basis, rank_split, subspace_sin
 
-__all__ = ["Analysis", "ContactShare", "analyze", "stiffness_right_inverse", "DEFAULT_TOL"]
+__all__ = [
+    "Analysis",
+    "ContactShare",
+    "Equilibrium",
+    "analyze",
+    "stiffness_right_inverse",
+    "DEFAULT_TOL",
+    "COORDINATE_PRECISION",
+]
 
 DEFAULT_TOL = 1e-9
 """Default relative tolerance of every rank decision."""
+
+COORDINATE_PRECISION = 2e-8
+"""Relative precision of a grasp's coordinates that the equilibrium test allows for.
+
+powergrasp writes coordinates with 9 significant digits (``powergrasp contacts``): each is within
+5e-9 of its own magnitude, and an equilibrium residual adds up a few such errors (the lever arms of
+the load and of two or more contacts). See :meth:`Analysis.equilibrium`.
+"""
+
+
+@dataclass(frozen=True)
+class Equilibrium:
+    """Whether some contact forces balance a load w (w in R(G)): :meth:`Analysis.equilibrium`.
+
+    Attributes:
+        residual: Relative residual ``||G t + w|| / ||w||`` of the particular solution
+            ``t = -G_K^R w``, moments about the contact centroid divided by the grasp's length scale
+            (unit-free, invariant under rigid motions); 0 for w = 0.
+        tolerance: Largest residual that counts as zero: the larger of the rank tolerance
+            (``analyze(tol=...)``, ``--tol`` of ``powergrasp analyze``) and
+            :data:`COORDINATE_PRECISION` times the coordinates' magnitude over the length scale.
+        rank_G: Rank of G.
+    """
+
+    residual: float
+    tolerance: float
+    rank_G: int
+
+    @property
+    def ok(self) -> bool:
+        """The load is in R(G) up to the tolerance (resistible in principle)."""
+        return self.residual <= self.tolerance
+
+    def describe(self) -> str:
+        """``relative equilibrium residual 3.1e-06 > tolerance 1.0e-08; rank G = 5`` (for messages)."""
+        rel = "<=" if self.ok else ">"
+        return (f"relative equilibrium residual {self.residual:.2e} {rel} tolerance {self.tolerance:.1e}; "
+                f"rank G = {self.rank_G}")
 
 
 @dataclass(frozen=True)
@@ -76,6 +122,8 @@ class Analysis:
     particular_forces: np.ndarray | None = None
     particular_torques: np.ndarray | None = None
     load_residual: float | None = None
+    equilibrium_tol: float = DEFAULT_TOL
+    _equilibrium_map: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     @property
     def n(self) -> int:
@@ -89,6 +137,17 @@ class Analysis:
     def wrench_null(self) -> np.ndarray:
         """Basis of N(G^T): wrench directions no contact force can produce or resist (6 x (6 - rank G))."""
         return self.decisions["wrench_null"]
+
+    def equilibrium(self, w) -> Equilibrium:
+        """Is the load w (6,) (force; moment about the grasp origin) in R(G)? The one test of every command.
+
+        The residual of ``G (-G_K^R w) + w`` is taken unit-free (about the contact centroid, moments
+        divided by the length scale) and compared with :attr:`equilibrium_tol` (see :class:`Equilibrium`).
+        """
+        R = self._equilibrium_map
+        if R is None:  # an Analysis built by hand
+            R = _equilibrium_map(self.grasp, self.G_KR)
+        return Equilibrium(_residual(R, w), self.equilibrium_tol, self.rank_G)
 
     def shares(self, basis: np.ndarray) -> list[ContactShare]:
         """Per-contact summary of a subspace of contact forces given by an orthonormal ``basis`` (3n x k)."""
@@ -150,6 +209,7 @@ class Analysis:
             out["particular_forces"] = mat(self.particular_forces)
             out["particular_torques"] = mat(self.particular_torques)
             out["load_residual"] = self.load_residual
+            out["equilibrium_tolerance"] = self.equilibrium_tol
         return out
 
 
@@ -172,13 +232,6 @@ def _unit_free_G(grasp: Grasp) -> tuple[np.ndarray, np.ndarray, float]:
     return Gc, c, L
 
 
-def _to_centroid(w: np.ndarray, origin: np.ndarray, c: np.ndarray, L: float) -> np.ndarray:
-    """Express a wrench about ``origin`` as the unit-free wrench about centroid ``c``."""
-    f, m = w[:3], w[3:]
-    mc = m - np.cross(c - origin, f)
-    return np.concatenate([f, mc / L])
-
-
 def stiffness_right_inverse(grasp: Grasp, tol: float = DEFAULT_TOL) -> np.ndarray:
     """``G_K^R = K G^T (G K G^T)^+`` (3n x 6), moments about ``grasp.origin``.
 
@@ -196,6 +249,39 @@ def stiffness_right_inverse(grasp: Grasp, tol: float = DEFAULT_TOL) -> np.ndarra
     T_inv[3:, :3] = -_skew_of(c - grasp.origin)
     T_inv[3:] /= L
     return K @ Gc.T @ inv @ T_inv
+
+
+def _equilibrium_map(grasp: Grasp, G_KR: np.ndarray) -> np.ndarray:
+    """(12, 6): rows 0-5 map w to the unit-free residual ``T (w - G G_K^R w)``, rows 6-11 to ``T w``.
+
+    ``T``: a wrench about the grasp origin -> the wrench about the contact centroid, moments divided by
+    the length scale (as in :func:`stiffness_right_inverse`).
+    """
+    _, c, L = _unit_free_G(grasp)
+    T = np.eye(6)
+    T[3:, :3] = -_skew_of(c - grasp.origin)
+    T[3:] /= L
+    return np.vstack([T @ (np.eye(6) - grasp.G @ G_KR), T])
+
+
+def _residual(R: np.ndarray, w) -> float:
+    """Relative residual of the load w from the map of :func:`_equilibrium_map` (0 for w = 0)."""
+    w = np.asarray(w, dtype=float).reshape(6)
+    nw = float(np.linalg.norm(R[6:] @ w))
+    return float(np.linalg.norm(R[:6] @ w)) / nw if nw > 0 else 0.0
+
+
+def equilibrium_tolerance(grasp: Grasp, tol: float = DEFAULT_TOL) -> float:
+    """Largest relative equilibrium residual counted as zero: ``max(tol, COORDINATE_PRECISION * max(1, C / L))``.
+
+    C: largest coordinate magnitude of the contact points and the origin; L: the grasp's length scale.
+    Rounding every coordinate to 9 significant digits moves the lever arms by up to about 5e-9 C.
+    """
+    if not grasp.n:
+        return float(tol)
+    _, _, L = _unit_free_G(grasp)
+    C = max(float(np.abs(grasp.points).max()), float(np.abs(grasp.origin).max()))
+    return float(max(tol, COORDINATE_PRECISION * max(1.0, C / L)))
 
 
 def _skew_of(v):
@@ -218,11 +304,11 @@ def contact_shares(grasp: Grasp, basis: np.ndarray) -> list[ContactShare]:
         W, s, _ = np.linalg.svd(Ui, full_matrices=False)
         wts = s**2 / energy
         keep = wts > 1e-9
-        dirs = []
+        dirs: list[tuple[float, float, float]] = []
         for col in W[:, keep].T:
             j = int(np.argmax(np.abs(col)))
             col = col if col[j] >= 0 else -col
-            dirs.append(tuple(float(x) for x in col))
+            dirs.append((float(col[0]), float(col[1]), float(col[2])))
         nfrac = float(np.sum((grasp.normals[i] @ Ui) ** 2) / energy)
         out.append(ContactShare(name, share, tuple(dirs), tuple(float(x) for x in wts[keep]), nfrac))
     return out
@@ -279,7 +365,8 @@ def analyze(grasp: Grasp, tol: float = DEFAULT_TOL) -> Analysis:
     B1 = B[:g]
     # B1 = rows of the orthonormal N(Qn) basis (A's columns have unit norm, so no rescaling): its singular
     # values are at most 1 and are compared with 1, so that B1 = 0 up to round-off gives h = 0.
-    E, dE = range_basis(A @ B1, tol, ref=1.0) if g and q else (np.zeros((3 * n, 0)), RankDecision(0, tol, np.zeros(0), float("inf")))
+    empty = (np.zeros((3 * n, 0)), RankDecision(0, tol, np.zeros(0), float("inf")))
+    E, dE = range_basis(A @ B1, tol, ref=1.0) if g and q else empty
     # A B1 has orthonormal A, so its singular values are those of B1 (unit-free once Qn was).
     decisions["E"] = dE
     h = E.shape[1]
@@ -292,7 +379,7 @@ def analyze(grasp: Grasp, tol: float = DEFAULT_TOL) -> Analysis:
     Mcheck = P_int @ normalize_columns(KD)[0]
     # Keep only the component inside N(G) (removes round-off leaking out of R(A)).
     Mcheck = A @ (A.T @ Mcheck) if g else Mcheck[:, :0]
-    E_check, dE2 = range_basis(Mcheck, tol, ref=1.0) if Mcheck.size else (np.zeros((3 * n, 0)), RankDecision(0, tol, np.zeros(0), float("inf")))
+    E_check, dE2 = range_basis(Mcheck, tol, ref=1.0) if Mcheck.size else empty
     decisions["E_check"] = dE2
     sin_angle = subspace_sin(E, E_check)
     agrees = E.shape[1] == E_check.shape[1] and sin_angle <= 1e-6
@@ -305,15 +392,15 @@ def analyze(grasp: Grasp, tol: float = DEFAULT_TOL) -> Analysis:
     else:
         unc = np.zeros((3 * n, 0))
 
-    t_hat = tau_hat = resid = None
+    t_hat = tau_hat = None
     if grasp.load is not None:
         w = np.asarray(grasp.load, dtype=float)
         t_hat = -G_KR @ w
         tau_hat = D.T @ t_hat
-        scale_w = max(np.linalg.norm(_to_centroid(w, grasp.origin, c, L)), 1e-300)
-        resid = float(np.linalg.norm(_to_centroid(G @ t_hat + w, grasp.origin, c, L)) / scale_w) if np.any(w) else 0.0
+    eq_map = _equilibrium_map(grasp, G_KR)
+    resid = None if grasp.load is None else _residual(eq_map, grasp.load)
 
-    for M in (A, Q, B, E, E_check, unc, G_KR):
+    for M in (A, Q, B, E, E_check, unc, G_KR, eq_map):
         M.setflags(write=False)
     return Analysis(
         grasp=grasp,
@@ -336,4 +423,6 @@ def analyze(grasp: Grasp, tol: float = DEFAULT_TOL) -> Analysis:
         particular_forces=t_hat,
         particular_torques=tau_hat,
         load_residual=resid,
+        equilibrium_tol=equilibrium_tolerance(grasp, tol),
+        _equilibrium_map=eq_map,
     )

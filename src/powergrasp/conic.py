@@ -16,13 +16,14 @@ two problems are SOCPs:
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
 
 from .cost import CONSTRAINTS, ForceCost
 
-__all__ = ["ConicResult", "max_min_margin", "max_load_multiple", "equilibrium_residual"]
+__all__ = ["ConicResult", "max_min_margin", "max_load_multiple"]
 
 
 @dataclass(frozen=True)
@@ -53,29 +54,6 @@ class ConicResult:
     active: tuple[tuple[int, str], ...]
     s_upper: float = float("nan")
     method: str = "clarabel"
-
-
-def equilibrium_residual(cost: ForceCost, w) -> float:
-    """Relative residual ``||G (-G_K^R w) + w|| / ||w||`` (0 when w is in R(G), i.e. resistible in principle).
-
-    Moments are divided by the grasp's length scale (unit-free); the 6 x 6 map
-    ``w -> S (w - G G_K^R w)`` and S are computed once per cost.
-    """
-    w = np.asarray(w, dtype=float)
-    cache = cost.__dict__.get("_eq_cache")
-    if cache is None:
-        P = cost.grasp.points
-        L = float(np.sqrt(np.mean(np.sum((P - P.mean(0)) ** 2, axis=1)))) if len(P) else 0.0
-        sc = np.r_[np.ones(3), np.full(3, 1.0 / (L or 1.0))]
-        R = sc[:, None] * (np.eye(6) - cost.analysis.G @ cost.G_KR)
-        cache = cost.__dict__["_eq_cache"] = (R, sc)
-    R, sc = cache
-    sw = sc * w
-    nw = float(np.sqrt(sw @ sw))
-    if nw == 0:
-        return 0.0
-    r = R @ w
-    return float(np.sqrt(r @ r)) / max(nw, 1e-300)
 
 
 def _matrix(cost: ForceCost, L: np.ndarray, S: np.ndarray, s_bounds):
@@ -109,19 +87,23 @@ def _matrix(cost: ForceCost, L: np.ndarray, S: np.ndarray, s_bounds):
     return sp.csc_matrix(np.vstack(rows)), cones
 
 
+_MATRICES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+"""Per cost (dropped with it): cache key -> (A, cones) of :func:`_solve` (they do not depend on the load)."""
+
+
 def _solve(cost: ForceCost, P0: np.ndarray, L: np.ndarray, S: np.ndarray, *, s_bounds=None,
            cache_key=None) -> ConicResult:
     """maximise s s.t. the cones of every contact with p = P0 + E y + s L and margins s*S (n, 3).
 
-    With ``cache_key`` the constraint matrix and cones (which do not depend on P0) are kept on the
-    cost object and only the right-hand side is rebuilt.
+    With ``cache_key`` the constraint matrix and cones (which do not depend on P0) are kept for the
+    cost (in :data:`_MATRICES`) and only the right-hand side is rebuilt.
     """
     import clarabel
     import scipy.sparse as sp
 
     n, h = cost.n, cost.h
     nv = h + 1
-    cache = cost.__dict__.setdefault("_conic_cache", {})
+    cache = _MATRICES.setdefault(cost, {})
     if cache_key is not None and cache_key in cache:
         A, cones = cache[cache_key]
     else:
@@ -187,7 +169,7 @@ def max_load_multiple(cost: ForceCost, direction, base=None) -> ConicResult:
         base: Load always present (6,), default zero.
 
     ``s`` is in units of ``direction``. The caller must check first that d is
-    resistible in principle (:func:`equilibrium_residual`).
+    resistible in principle (:meth:`powergrasp.analysis.Analysis.equilibrium`).
     """
     d = np.asarray(direction, dtype=float).reshape(6)
     base = np.zeros(6) if base is None else np.asarray(base, dtype=float).reshape(6)

@@ -17,13 +17,25 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, escape
 from .geometry import LinkShape, closest_on_shape, coal_geometry, link_shapes
 from .hand import Hand
 from .spec import OBJECT_SIZES
 from .urdf_xml import UrdfGeometry, origin_matrix
 
-__all__ = ["Primitive", "FoundContact", "find_contacts", "contacts_document", "pose_matrix", "pose_vector", "OBJECT_SIZES"]
+__all__ = [
+    "Primitive",
+    "FoundContact",
+    "find_contacts",
+    "contacts_document",
+    "pose_matrix",
+    "pose_vector",
+    "OBJECT_SIZES",
+    "NEAR_MISS_FACTOR",
+]
+
+NEAR_MISS_FACTOR = 10.0
+"""A link farther than the tolerance but within this many times it is reported as a near miss."""
 
 
 def pose_matrix(values) -> np.ndarray:
@@ -33,7 +45,7 @@ def pose_matrix(values) -> np.ndarray:
         v += [0.0, 0.0, 0.0]
     if len(v) != 6:
         raise ValueError("a pose has 3 (x y z) or 6 (x y z roll pitch yaw) numbers")
-    return origin_matrix(v[:3], v[3:])
+    return origin_matrix(tuple(v[:3]), tuple(v[3:]))
 
 
 def pose_vector(T) -> np.ndarray:
@@ -109,8 +121,15 @@ def _transform(R, t):
     return coal.Transform3s(np.asarray(R, dtype=float), np.asarray(t, dtype=float))
 
 
+def _round_up(d: float) -> float:
+    """The smallest number of 2 significant digits >= d > 0 (a tolerance to suggest)."""
+    step = 10.0 ** (np.floor(np.log10(d)) - 1)
+    v = float(np.ceil(d / step) * step)
+    return v if v >= d else v + step
+
+
 def find_contacts(
-    hand: Hand, q: np.ndarray, obj: Primitive, tol: float, links=None
+    hand: Hand, q: np.ndarray, obj: Primitive, tol: float, links=None, *, tol_name: str = "the tolerance"
 ) -> tuple[list[FoundContact], list[str], tuple[str, float] | None]:
     """Link shapes within ``tol`` of the object.
 
@@ -120,10 +139,13 @@ def find_contacts(
         obj: The object.
         tol: Largest gap counted as contact [length].
         links: Links to consider (default all).
+        tol_name: How the warnings name the tolerance (the CLI: ``--tol``).
 
     Returns:
         ``(contacts, warnings, nearest)`` where ``nearest`` is ``(link,
         distance)`` of the closest shape overall (to explain an empty result).
+        The warnings name every near miss: a link with no contact whose gap is within
+        :data:`NEAR_MISS_FACTOR` times the tolerance, with the tolerance that would include it.
     """
     import coal
 
@@ -136,6 +158,7 @@ def find_contacts(
     T_obj = _transform(obj.pose[:3, :3], obj.pose[:3, 3])
     req = coal.DistanceRequest()
     found, nearest = [], None
+    near: dict[str, float] = {}  # link -> smallest gap, for the links just outside tol
     for s in shapes:
         R, p = hand.link_placement(q, s.link)
         T = s.geometry.origin
@@ -145,6 +168,8 @@ def find_contacts(
         if nearest is None or d < nearest[1]:
             nearest = (s.link, d)
         if d > tol:
+            if d <= NEAR_MISS_FACTOR * tol:
+                near[s.link] = min(d, near.get(s.link, d))
             continue
         w_link = np.asarray(res.getNearestPoint1(), dtype=float)
         w_obj = np.asarray(res.getNearestPoint2(), dtype=float)
@@ -152,6 +177,11 @@ def find_contacts(
         found.append(FoundContact(s.link, pt, -n_out, d))
         if d < -tol:
             warnings.append(f"link {s.link} penetrates the object by {-d:.3g} (more than the tolerance {tol:g})")
+    touching = {c.link for c in found}
+    for link, d in sorted(near.items(), key=lambda kv: kv[1]):
+        if link not in touching:
+            warnings.append(escape(f"link {link} is {d:.3g} from the object, just outside {tol_name} {tol:g}: no "
+                                   f"contact (with {tol_name} {_round_up(d):.2g} it would be one)"))
     return found, warnings, nearest
 
 
@@ -171,9 +201,9 @@ def contacts_document(
     if configuration:
         lines.append("configuration:")
         for k, v in configuration.items():
-            lines.append(f"  {k}: {float(v):.9g}")
+            lines.append(f"  {_yaml_str(k)}: {float(v):.9g}")
     if root:
-        lines.append(f"root: {root}")
+        lines.append(f"root: {_yaml_str(root)}")
     lines.append(
         f"object: {{origin: {vec(obj.center)}, shape: {obj.kind}, size: {vec(obj.size)}, pose: {vec(pose_vector(obj.pose))}}}"
     )
@@ -195,6 +225,7 @@ def contacts_document(
 
 
 def _yaml_str(s: str) -> str:
-    import yaml
+    """A name as a one-line YAML scalar that the contacts reader reads back unchanged."""
+    from .yamlio import yaml_str
 
-    return yaml.safe_dump(s, default_style=None).strip().removesuffix("...").strip()
+    return yaml_str(str(s))

@@ -38,18 +38,14 @@ from typing import Callable
 import numpy as np
 
 from .analysis import Analysis, analyze
-from .conic import equilibrium_residual, max_min_margin
 from .cost import CONSTRAINTS, ForceCost, cost_for
 from .errors import InfeasibleError, InputError
 from .grasp import Grasp
-from .optimize import PHASE1_KAPPA, _eye, barrier_start, describe_constraints, use_barrier
+from .kernels import V_ROUNDOFF, Method, StepReason
+from .optimize import PHASE1_KAPPA, _eye, check_phase1, describe_constraints, feasible_start
 from .scenario import Controller, LoadHistory
 
 __all__ = ["History", "simulate", "TorquePlant", "V_ROUNDOFF", "StepResult", "controller_step"]
-
-V_ROUNDOFF = 4e-15
-"""Relative round-off allowed when checking that a step does not make V grow (about 18 ulp)."""
-
 
 @dataclass(frozen=True)
 class StepResult:
@@ -72,7 +68,9 @@ class StepResult:
     hess_fallback: bool
 
 
-_REASONS = ("", "rest", "the step would leave the feasible set", "V would grow", "not moved")
+_REASONS = {StepReason.ACCEPTED: "", StepReason.AT_REST: "rest",
+            StepReason.LEAVES_FEASIBLE: "the step would leave the feasible set", StepReason.V_GROWS: "V would grow",
+            StepReason.NOT_MOVED: "not moved"}
 
 
 def controller_step(cost: ForceCost, y, w, *, method: str = "newton", zeta: float = 1.0, dt: float = 1.0,
@@ -89,7 +87,8 @@ def controller_step(cost: ForceCost, y, w, *, method: str = "newton", zeta: floa
     h = cost.h
     Zm = _eye(h) if Z is None else np.ascontiguousarray(Z, dtype=float)
     y_new, V, frac, reason, fb = cost.kernels.controller_step(
-        np.ascontiguousarray(y, dtype=float), P0, pn0, cost.K, cost.F, 0 if method == "newton" else 1, Zm,
+        np.ascontiguousarray(y, dtype=float), P0, pn0, cost.K, cost.F,
+        Method.NEWTON if method == "newton" else Method.GRADIENT, Zm,
         float(dt * zeta), int(max_reductions), V_ROUNDOFF)
     return StepResult(y_new, float(V), float(frac), _REASONS[reason], bool(fb))
 
@@ -112,6 +111,8 @@ class History:
         measured_loads: Load seen by the controller, (T, 6).
         controller: The settings used.
         contact_names, joint_names: Labels.
+        phase1: Which phase 1 found the start: ``"barrier"`` or ``"clarabel"``; ``""`` when
+            ``controller.y0`` was given (see :func:`powergrasp.optimize.feasible_start`).
     """
 
     times: np.ndarray
@@ -128,6 +129,7 @@ class History:
     controller: Controller | None = None
     contact_names: tuple[str, ...] = ()
     joint_names: tuple[str, ...] = ()
+    phase1: str = ""
 
     @property
     def min_margin(self) -> np.ndarray:
@@ -149,6 +151,7 @@ class History:
                 c: {k: self.margins[:, i, j] for j, k in enumerate(CONSTRAINTS)} for i, c in enumerate(self.contact_names)
             },
             "events": list(self.events),
+            "phase1": self.phase1,
             "stopped": self.stopped,
             "message": self.message,
             "final": {
@@ -200,22 +203,6 @@ class TorquePlant:
         return Tt - R @ self.G_KR.T
 
 
-def _sigma_of_forces(cost: ForceCost, t: np.ndarray) -> np.ndarray:
-    """sigma (..., n, 3) of contact forces t (..., 3n)."""
-    P = t.reshape(t.shape[:-1] + (cost.n, 3))
-    r = np.sqrt(np.einsum("...ni,...ni->...n", P, P))
-    pn = np.einsum("...ni,ni->...n", P, cost.normals)
-    return np.stack([r - cost.f_max, cost.f_min - pn, cost.alpha * r - pn], axis=-1)
-
-
-def _value_of_sigma(cost: ForceCost, sig: np.ndarray) -> np.ndarray:
-    """V (...,) of sigma (..., n, 3); inf where some sigma >= 0."""
-    with np.errstate(divide="ignore"):
-        V = 0.5 * np.sum(cost._wcol.T / sig**2, axis=(-2, -1))
-    bad = (sig >= 0).reshape(sig.shape[:-2] + (-1,)).any(axis=-1)
-    return np.where(bad, np.inf, V)
-
-
 def _violated(cost: ForceCost, sig) -> str:
     bad = np.argwhere(sig >= 0)
     return describe_constraints(cost.grasp, [(int(i), CONSTRAINTS[int(j)]) for i, j in bad[:8]])
@@ -239,7 +226,7 @@ class _Log:
 
     def lines(self) -> tuple[str, ...]:
         out = []
-        for kind, t0, t1, k, text in self.items:
+        for _kind, t0, t1, k, text in self.items:
             if k == 1:
                 out.append(f"t = {t0:.4g} s: {text}")
             else:
@@ -272,6 +259,7 @@ def simulate(
         InfeasibleError: The load at t = 0 cannot be resisted.
         InputError: ``controller.y0`` has the wrong length or is not strictly feasible.
     """
+    check_phase1(phase1)
     if analysis is None:
         analysis = analyze(grasp)
     ctrl = controller or Controller()
@@ -293,33 +281,30 @@ def simulate(
     def w_ctrl(t):
         return hist.wrench(t - ctrl.delay) if measured else hist.wrench(t)
 
-    def phase1(w):
-        """(y, None) if strictly feasible y exists for w, else (None, reason)."""
-        if equilibrium_residual(cost, w) > 1e-9:
-            return None, f"the load {np.round(w, 6).tolist()} has a part no contact force can resist"
-        fast = barrier_start(cost, w) if use_barrier(cost, phase1) else None
-        if fast is not None:
-            return fast.y, None
-        res = max_min_margin(cost, w)
-        if res.ok and res.s > 1e-9 and np.all(cost.sigma(res.y, w) < 0):
-            return res.y, None
-        names = describe_constraints(grasp, res.active[:8]) or "(none identified)"
-        return None, (
-            f"the load {np.round(w, 6).tolist()} cannot be resisted: {names} cannot be met together "
-            f"(best smallest margin {res.s:.4g} x f_max)"
-        )
+    def replan(w) -> tuple[np.ndarray | None, str, InfeasibleError | None]:
+        """(y, phase 1 used, None) if a strictly feasible y exists for w, else (None, "", the error)."""
+        try:
+            y_new, res = feasible_start(cost, w, phase1=phase1)
+        except InfeasibleError as exc:
+            return None, "", exc
+        return y_new, res.method, None
 
     log = _Log(ctrl.dt)
     steps = ctrl.steps
     dt = ctrl.dt
     t0 = 0.0
     wc0 = w_ctrl(t0)
+    how = ""
     if ctrl.y0 is None:
-        y, why = phase1(wc0)
-        if y is None:
-            raise InfeasibleError(why + " at t = 0", file=src, field="load")
-        log.add("start", t0, f"y0 = phase-1 point (smallest margin within a factor {1 + PHASE1_KAPPA:g} of its largest)"
-                if use_barrier(cost, phase1) else "y0 = phase-1 point (largest smallest margin)")
+        y, how, exc = replan(wc0)
+        if exc is not None:
+            raise InfeasibleError(
+                exc.message + " at t = 0", file=exc.file or src, field=exc.field, hint=exc.hint, load=exc.load,
+                active=exc.active, best_margin=exc.best_margin, residual=exc.residual, tolerance=exc.tolerance,
+            ) from None
+        assert y is not None
+        log.add("start", t0, f"y0 = phase-1 point (barrier: smallest margin within a factor {1 + PHASE1_KAPPA:g} of "
+                "its largest)" if how == "barrier" else "y0 = phase-1 point (clarabel: largest smallest margin)")
     else:
         y = np.asarray(ctrl.y0, dtype=float).ravel()
         if y.shape != (h,):
@@ -368,19 +353,19 @@ def simulate(
         wt, wc_new = w_true(t), w_ctrl(t)
         why_stop = None
         if not np.isfinite(cost.value(y, wc_new)):
-            y_new, why = phase1(wc_new)
-            if y_new is None:
-                why_stop = why
+            y_new, used, exc = replan(wc_new)
+            if exc is not None:
+                why_stop = exc.message
             else:
                 sig = cost.sigma(y, wc_new)
-                ev.append((k, 0, "replan", t,
-                           f"the new load makes y infeasible ({_violated(cost, sig)}): y re-planned by phase 1", False))
+                ev.append((k, 0, "replan", t, f"the new load makes y infeasible ({_violated(cost, sig)}): "
+                           f"y re-planned by phase 1 ({used})", False))
                 y = y_new
         # with measured compensation the true load must stay resistible, whatever the controller believes
         if why_stop is None and measured and not np.isfinite(cost.value(y, wt)):
-            y_chk, why = phase1(wt)
-            if y_chk is None:
-                why_stop = why
+            exc = replan(wt)[2]
+            if exc is not None:
+                why_stop = exc.message
         if why_stop is not None:
             stopped = True
             message = f"stopped at t = {t:.4g} s: {why_stop}"
@@ -393,26 +378,27 @@ def simulate(
     K = k_last + 1
     # record the run at once: torques, actual contact forces, their margins and V
     taus = Ys[:K] @ DtE.T - mloads[:K] @ DtG.T
-    if measured:
+    if plant is not None:  # measured compensation
         tt = plant.forces_many(taus, loads[:K])
     else:
         tt = Ys[:K] @ cost.E.T - loads[:K] @ cost.G_KR.T
     forces = tt.reshape(K, n, 3)
-    margins = _sigma_of_forces(cost, tt)
-    Vs = _value_of_sigma(cost, margins)
-    bad = (margins >= 0).reshape(K, -1).any(axis=1)
-    for k in np.flatnonzero(bad != np.r_[False, bad[:-1]]):
-        if bad[k]:
-            ev.append((int(k), 1, "violate", times[k], f"the actual contact forces violate {_violated(cost, margins[k])}"
+    margins, Vs = cost.forces_state(forces)  # the kernels' sigma and V of the actual forces
+    bad: np.ndarray = np.asarray((margins >= 0).reshape(K, -1).any(axis=1))
+    for kb in np.flatnonzero(bad != np.r_[False, bad[:-1]]).tolist():
+        if bad[kb]:
+            ev.append((kb, 1, "violate", times[kb], f"the actual contact forces violate {_violated(cost, margins[kb])}"
                        + (" (the measured load is late)" if measured else ""), False))
         else:
-            ev.append((int(k), 1, "recover", times[k], "the actual contact forces are feasible again", False))
+            ev.append((kb, 1, "recover", times[kb], "the actual contact forces are feasible again", False))
     ev.sort(key=lambda e: (e[0], e[1]))  # stable: within a step, the order of the loop
     for _, _, kind, t_ev, text, merge in ev:
         log.add(kind, t_ev, text, merge=merge)
     if not message:
-        wm = float(-margins[:K].reshape(K, -1).max(axis=1).min())
-        message = f"ran {K - 1} steps to t = {times[K - 1]:.4g} s; smallest margin over the run {wm:.4g}"
+        per_step = -margins[:K].reshape(K, -1).max(axis=1)  # the smallest margin of each step (History.min_margin)
+        kw = int(np.argmin(per_step))
+        message = (f"ran {K - 1} steps to t = {times[K - 1]:.4g} s; smallest margin over the run "
+                   f"{per_step[kw]:.4g} (at t = {times[kw]:.4g} s)")
     return History(
         times=times[:K],
         loads=loads[:K],
@@ -428,4 +414,5 @@ def simulate(
         controller=ctrl,
         contact_names=grasp.contact_names,
         joint_names=grasp.joint_names,
+        phase1=how,
     )

@@ -2,7 +2,7 @@
 
 For each contact i the three constraints (6), (7), (8) are written
 ``sigma_ij = alpha_j ||p_i|| + gamma_j p_i^T n_i + delta_ij <= 0`` with
-(see ``NOTES.md``)
+(see ``docs/paper-notes.md``)
 
 ====  =====================  ==================  ======  ==========
 j     constraint             alpha               gamma   delta
@@ -18,10 +18,11 @@ and ``V(y) = sum_ij w_j / (2 sigma_ij(y)^2)`` on the open set where every
 force units (E is orthonormal).
 
 :class:`ForceCost` precomputes everything that depends only on the grasp
-(the blocks ``E_i`` of E, ``n_i^T E_i``, ``E_i^T E_i``), so one evaluation
-of V, its gradient and its Hessian is one call of a kernel: compiled (numba) or
-pure numpy, vectorised over the contacts (see :mod:`powergrasp.backend`; both give
-the same numbers to round-off). :func:`cost_for` returns the cost of a grasp from a
+(the blocks ``E_i`` of E, ``n_i^T E_i``: the kernels' :class:`~powergrasp.kernels.Packed` record),
+so one evaluation of sigma, V, its gradient and its Hessian is one call of a kernel: compiled (numba) or
+pure numpy, vectorised over the contacts (see :mod:`powergrasp.backend` and the contract
+:mod:`powergrasp.kernels`; both give the same numbers to round-off). sigma and V are computed by
+the kernels only. :func:`cost_for` returns the cost of a grasp from a
 small cache, so repeated calls on one grasp (a batch of loads, a controller) build it once.
 """
 
@@ -82,6 +83,8 @@ class ForceCost:
         E: Controllable internal forces, (3n, h).
         G_KR: Stiffness-weighted right inverse of G, (3n, 6).
         alpha: Friction coefficients ``1/sqrt(1+mu^2)``, (n,).
+        kernels: The backend's kernel module (:class:`powergrasp.kernels.Kernels`).
+        K: The per-grasp record the kernels read (:class:`powergrasp.kernels.Packed`).
     """
 
     def __init__(self, grasp: Grasp, analysis: Analysis | None = None, weights: Weights = Weights(),
@@ -101,15 +104,6 @@ class ForceCost:
         self.alpha = 1.0 / np.sqrt(1.0 + np.asarray(grasp.mu, dtype=float) ** 2)
         self.En = self.E.reshape(n, 3, h)  # E_i blocks
         self.NE = np.einsum("ni,nih->nh", self.normals, self.En)  # n_i^T E_i, (n, h)
-        self.EtE = np.einsum("nih,nik->nhk", self.En, self.En).reshape(n, h * h)  # E_i^T E_i
-        self.NENE = np.einsum("nh,nk->nhk", self.NE, self.NE).reshape(n, h * h)  # NE_i NE_i^T
-        # sigma = ca * ||p|| + cg * p.n + cd, rows = the three constraints (3, n)
-        self._ca = np.vstack([np.ones(n), np.zeros(n), self.alpha])
-        self._cg = np.vstack([np.zeros(n), -np.ones(n), -np.ones(n)])
-        self._cd = np.vstack([-self.f_max, self.f_min, np.zeros(n)])
-        wj = self.weights.as_array()
-        self._w1, self._w2, self._w3 = (float(x) for x in wj)
-        self._wcol = wj[:, None]
         # force scale used to normalise margins (unit-free comparisons)
         self.force_scale = np.where(self.f_max > 0, self.f_max, 1.0)
         self._w_key: bytes | None = None
@@ -117,15 +111,10 @@ class ForceCost:
         self._pn0 = np.zeros(n)
         self.backend = resolve_backend(backend)
         self.kernels = kernels(self.backend)
-        self.K = self.kernels.pack(self.En, self.NE, self.f_max, self.f_min, self.alpha, wj, self.normals)
+        self.K = self.kernels.pack(self.En, self.NE, self.f_max, self.f_min, self.alpha, self.weights.as_array(),
+                                   self.normals)
         self.G3 = np.ascontiguousarray(self.G_KR.reshape(n, 3, 6))
         self.F = float(self.force_scale.max()) if n else 1.0  # force scale of the unit-free tests
-
-    def with_backend(self, backend: str | None) -> "ForceCost":
-        """This cost with another kernel backend (self when it is already that backend)."""
-        if resolve_backend(backend) == self.backend:
-            return self
-        return ForceCost(self.grasp, self.analysis, self.weights, backend)
 
     # ----------------------------------------------------------------- load
     def particular(self, w) -> np.ndarray:
@@ -147,37 +136,36 @@ class ForceCost:
         y = np.asarray(y, dtype=float)
         return self.particular(w).ravel() + self.E @ y
 
-    def _parts(self, y, w):
-        P = self.particular(w) + (self.E @ y).reshape(self.n, 3)
-        r = np.sqrt(np.einsum("ni,ni->n", P, P))
-        pn = self._pn0 + self.NE @ y
-        return P, r, pn
+    def _point(self, y) -> np.ndarray:
+        """y as a contiguous float (h,) array (ValueError otherwise: the compiled kernels do not check shapes)."""
+        y = np.ascontiguousarray(y, dtype=float)
+        if y.shape != (self.h,):
+            raise ValueError(f"y must have h = {self.h} components, got shape {y.shape}")
+        return y
 
-    def _sig(self, r, pn):
-        s1 = r - self.f_max
-        s2 = self.f_min - pn
-        s3 = self.alpha * r - pn
-        return s1, s2, s3
+    def state(self, y, w) -> tuple[np.ndarray, np.ndarray]:
+        """``(P (n, 3), sigma (n, 3))``: the contact forces at y and their constraint values (kernel ``state``)."""
+        P0, pn0 = self.load_terms(w)
+        return self.kernels.state(self._point(y), P0, pn0, self.K)
 
     def sigma(self, y, w) -> np.ndarray:
         """Constraint values sigma_ij, shape (n, 3), columns :data:`CONSTRAINTS` [force]; feasible iff all < 0."""
-        _, r, pn = self._parts(y, w)
-        return np.stack(self._sig(r, pn), axis=1)
+        return self.state(y, w)[1]
+
+    def forces_state(self, forces) -> tuple[np.ndarray, np.ndarray]:
+        """``(sigma (k, n, 3), V (k,))`` of k sets of contact forces (k, n, 3) or (k, 3n), whatever produced them."""
+        P = np.asarray(forces, dtype=float).reshape(-1, self.n, 3)
+        return self.kernels.forces_state(P, self.K)
 
     def value(self, y, w) -> float:
         """V(y; w) [1/force^2]; ``+inf`` unless every sigma < 0."""
         P0, pn0 = self.load_terms(w)
-        return float(self.kernels.value(np.asarray(y, dtype=float), P0, pn0, self.K))
+        return float(self.kernels.value(self._point(y), P0, pn0, self.K))
 
     def values(self, Y, w) -> np.ndarray:
         """V at several points at once: ``Y`` of shape (k, h) -> (k,) (``inf`` where infeasible)."""
-        from ._kernels_numpy import pack, values
-
         P0, pn0 = self.load_terms(w)
-        if not hasattr(self, "_Knp"):
-            self._Knp = self.K if self.backend == "numpy" else pack(self.En, self.NE, self.f_max, self.f_min,
-                                                                    self.alpha, self.weights.as_array(), self.normals)
-        return values(np.asarray(Y, dtype=float), P0, pn0, self._Knp)
+        return self.kernels.values(np.ascontiguousarray(Y, dtype=float).reshape(-1, self.h), P0, pn0, self.K)
 
     def derivatives(self, y, w):
         """``(V, grad (h,), hess (h, h))`` at y (eqs. 25-28).
@@ -185,7 +173,7 @@ class ForceCost:
         Outside the strictly feasible set returns ``(inf, nan..., nan...)``.
         """
         P0, pn0 = self.load_terms(w)
-        V, g, H = self.kernels.derivatives(np.asarray(y, dtype=float), P0, pn0, self.K)
+        V, g, H = self.kernels.derivatives(self._point(y), P0, pn0, self.K)
         return float(V), g, H
 
     def gradient(self, y, w) -> np.ndarray:
@@ -194,12 +182,11 @@ class ForceCost:
 
     def dV_dw(self, y, w) -> np.ndarray:
         """dV/dw (6,): how V changes with the load at fixed y (paper, proof of the Claim)."""
-        y = np.asarray(y, dtype=float)
-        P, r, pn = self._parts(y, w)
-        s1, s2, s3 = self._sig(r, pn)
-        if max(s1.max(initial=-1.0), s2.max(initial=-1.0), s3.max(initial=-1.0)) >= 0:
+        P, sig = self.state(y, w)
+        if np.any(sig >= 0):
             return np.full(6, np.nan)
-        c1, c2, c3 = -self._w1 / s1**3, -self._w2 / s2**3, -self._w3 / s3**3
+        r = np.sqrt(np.einsum("ni,ni->n", P, P))
+        c1, c2, c3 = (-self.weights.as_array() / sig**3).T  # dV/dsigma
         U = P / r[:, None]
         # dp_i/dw = -G_KR_i (3 x 6)
         Gi = -self.G_KR.reshape(self.n, 3, 6)

@@ -10,6 +10,7 @@ URDF's unit.
 
 from __future__ import annotations
 
+from typing import Any
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -33,7 +34,7 @@ class LinkShape:
 
     link: str
     geometry: UrdfGeometry
-    mesh: object = field(default=None, repr=False)
+    mesh: Any = field(default=None, repr=False)  # trimesh.Trimesh (trimesh is imported on first use)
 
 
 def link_shapes(info: UrdfInfo, links=None) -> tuple[list[LinkShape], list[str]]:
@@ -48,7 +49,7 @@ def link_shapes(info: UrdfInfo, links=None) -> tuple[list[LinkShape], list[str]]
             if g.kind != "mesh":
                 out.append(LinkShape(lk, g))
                 continue
-            path = resolve_uri(g.filename, info.source)
+            path = resolve_uri(g.filename, info.source) if g.filename else None
             if path is None:
                 warnings.append(f"{info.source}: link {lk}: mesh {g.filename} not found; its surface is skipped")
                 continue
@@ -71,15 +72,15 @@ def _closest_local(shape: LinkShape, p: np.ndarray) -> tuple[np.ndarray, np.ndar
     eps = 1e-12
     if g.kind == "sphere":
         r = g.size[0]
-        nrm = np.linalg.norm(p)
+        nrm = float(np.linalg.norm(p))
         n = p / nrm if nrm > eps else np.array([0.0, 0.0, 1.0])
         return r * n, n, nrm - r
     if g.kind == "box":
         a = 0.5 * np.asarray(g.size, dtype=float)
         q = np.clip(p, -a, a)
         d = p - q
-        dist = np.linalg.norm(d)
-        if dist > eps * max(1.0, a.max()):
+        dist = float(np.linalg.norm(d))
+        if dist > eps * max(1.0, float(a.max())):
             return q, d / dist, dist
         gaps = a - np.abs(p)
         k = int(np.argmin(gaps))
@@ -155,11 +156,12 @@ def snap_point(shapes: list[LinkShape], link_pose, point) -> tuple[np.ndarray, n
     """
     if not shapes:
         raise ValueError("no shape")
-    best = None
+    best: tuple[np.ndarray, np.ndarray, float] | None = None
     for s in shapes:
         q, n, d = closest_on_shape(s, link_pose, point)
         if best is None or abs(d) < abs(best[2]):
             best = (q, n, d)
+    assert best is not None
     return best[0], best[1] / np.linalg.norm(best[1]), abs(best[2])
 
 

@@ -199,17 +199,17 @@ class Grasp:
 
     def permuted(self, order: Sequence[int]) -> "Grasp":
         """A copy with the contacts reordered (``order[k]`` = old index of new contact k)."""
-        order = np.asarray(order, dtype=int)
-        rows = (3 * order[:, None] + np.arange(3)).ravel()
+        idx = np.asarray(order, dtype=int)
+        rows = (3 * idx[:, None] + np.arange(3)).ravel()
         return replace(
             self,
-            points=_frozen(self.points[order]),
-            normals=_frozen(self.normals[order]),
+            points=_frozen(self.points[idx]),
+            normals=_frozen(self.normals[idx]),
             D=_frozen(self.D[rows]),
             K=_frozen(self.K[np.ix_(rows, rows)]),
-            mu=_frozen(self.mu[order]),
-            f_min=_frozen(self.f_min[order]),
-            f_max=_frozen(self.f_max[order]),
-            contact_names=tuple(self.contact_names[i] for i in order),
-            links=tuple(self.links[i] for i in order),
+            mu=_frozen(self.mu[idx]),
+            f_min=_frozen(self.f_min[idx]),
+            f_max=_frozen(self.f_max[idx]),
+            contact_names=tuple(self.contact_names[i] for i in idx),
+            links=tuple(self.links[i] for i in idx),
         )

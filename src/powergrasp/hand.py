@@ -5,19 +5,22 @@ This is the only module of the library that talks to Pinocchio for kinematics.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
+import re
+import sys
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Mapping, Sequence
+from typing import Iterator, Mapping, Sequence
 
 import numpy as np
 
-from .errors import InputError
-from .spec import suggest
+from .errors import InputError, excerpt, suggest
 from .urdf_xml import UrdfInfo, read_urdf_xml
 
-__all__ = ["Hand", "JointInfo"]
+__all__ = ["Hand", "JointInfo", "MIMIC_TOL", "one_line_cpp"]
 
 
 @dataclass(frozen=True)
@@ -42,13 +45,93 @@ class JointInfo:
 
 def _joint_kind(jmodel) -> str | None:
     short = jmodel.shortname()
-    if short.startswith("JointModelRUB"):
+    if jmodel.nv != 1:
+        return None
+    if short.startswith("JointModelR") and jmodel.nq == 2:  # RUBX.. and RevoluteUnboundedUnaligned (cos, sin)
         return "continuous"
+    if jmodel.nq != 1:
+        return None
     if short.startswith("JointModelR"):
         return "revolute"
     if short.startswith("JointModelP") and not short.startswith("JointModelPlanar"):
         return "prismatic"
     return None
+
+
+MIMIC_TOL = 1e-9
+"""Relative tolerance of the check that a follower's configuration matches its URDF ``<mimic>``:
+``|given - (multiplier * leader + offset)| <= MIMIC_TOL * max(1, |multiplier * leader + offset|)``."""
+
+_CPP_NOISE = re.compile(r"^(from file:|in function:|at line:?\s*\d+|message:\s*$)", re.IGNORECASE)
+_CONSOLE = re.compile(r"^(Error|Warning|Info|Debug):\s*(.*)$")
+
+
+def one_line_cpp(text: str, limit: int = 400) -> str:
+    """A C++ library's multi-line message (Pinocchio's ``From file: ... in function: ...``, urdfdom's
+    console lines ``Error: ... at line N in file``) as one readable line that keeps only the reasons."""
+    parts: list[str] = []
+    for raw in str(text).splitlines():
+        line = " ".join(raw.split())
+        if not line or _CPP_NOISE.match(line) or line.startswith("at line "):
+            continue
+        m = _CONSOLE.match(line)
+        if m:
+            line = m.group(2)
+        if line and line not in parts:
+            parts.append(line)
+    out = "; ".join(parts)
+    return out if len(out) <= limit else out[: limit - 3] + "..."
+
+
+@contextlib.contextmanager
+def _stderr_captured() -> Iterator[list[str]]:
+    """Capture what C++ code writes on file descriptor 2 (urdfdom logs its reasons there, not in the exception).
+
+    Yields a list that holds the captured text once the block is left. When descriptor 2 cannot be
+    duplicated, nothing is captured and the block runs as is.
+    """
+    out: list[str] = []
+    try:
+        sys.stderr.flush()
+    except (OSError, ValueError, AttributeError):
+        pass
+    try:
+        saved = os.dup(2)
+    except OSError:
+        yield out
+        return
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield out
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            out.append(tmp.read(65536).decode("utf-8", errors="replace"))
+
+
+def _build_model(info: UrdfInfo):
+    """Pinocchio's model of the checked URDF text, with urdfdom's reasons as one line when it refuses.
+
+    Returns ``(model, warnings)``: urdfdom's warnings (logged on stderr) become powergrasp warnings.
+    """
+    import pinocchio as pin
+
+    src = info.source
+    err: Exception | None = None
+    with _stderr_captured() as captured:
+        try:
+            model = pin.buildModelFromXML(info.text)
+        except Exception as exc:  # Pinocchio raises ValueError/RuntimeError on a bad URDF
+            err = exc
+    logged = captured[0] if captured else ""
+    if err is not None:
+        errors = [ln for ln in logged.splitlines() if ln.lstrip().startswith("Error:")]
+        reason = one_line_cpp("\n".join(errors)) if errors else one_line_cpp(str(err))
+        raise InputError(f"URDF does not parse: {reason or type(err).__name__}", file=src, field="urdf")
+    warns = [f"{src}: urdfdom: {one_line_cpp(ln)}" for ln in logged.splitlines() if ln.lstrip().startswith("Warning:")]
+    return model, warns
 
 
 class Hand:
@@ -59,7 +142,7 @@ class Hand:
         source: Where it came from (for messages).
     """
 
-    def __init__(self, model, source: str = "<model>", urdf: UrdfInfo | None = None):
+    def __init__(self, model, source: str = "<model>", urdf: UrdfInfo | None = None, warnings: Sequence[str] = ()):
         import pinocchio as pin
 
         self._pin = pin
@@ -91,33 +174,28 @@ class Hand:
             f.name for f in model.frames if f.type == pin.FrameType.BODY
         )
         self.urdf = urdf
-        # URDF <mimic> tags: follower joint -> (leader joint, multiplier, offset)
+        # URDF <mimic> tags, chains resolved: follower joint -> (leading joint, multiplier, offset), with
+        # position(follower) = multiplier * position(leader) + offset, the leader following nobody.
         self.mimic: dict[str, tuple[str, float, float]] = {}
+        self.mimic_path: dict[str, tuple[str, ...]] = {}
         if urdf is not None:
-            for uj in urdf.joints:
-                if uj.mimic and uj.name in self._joint_by_name and uj.mimic[0] in self._joint_by_name:
-                    self.mimic[uj.name] = uj.mimic
+            for mc in urdf.mimic:
+                if mc.follower in self._joint_by_name and mc.leader in self._joint_by_name:
+                    self.mimic[mc.follower] = (mc.leader, mc.multiplier, mc.offset)
+                    self.mimic_path[mc.follower] = mc.path
+        self.warnings: tuple[str, ...] = tuple(urdf.warnings if urdf is not None else ()) + tuple(warnings)
+        """Doubtful but usable content of the URDF (inverted limits, a <mimic> naming no joint, urdfdom's warnings)."""
 
     @classmethod
     def from_urdf(cls, path: str | os.PathLike, package_dirs: Sequence[str] = ()) -> "Hand":
-        """Build the kinematic model of a URDF file (meshes are not needed)."""
-        import pinocchio as pin
+        """Build the kinematic model of a URDF file (meshes are not needed).
 
-        p = Path(path)
-        src = str(path)
-        if not p.exists():
-            raise InputError("file not found", file=src)
-        if not p.is_file():
-            raise InputError("not a regular file", file=src)
-        info = read_urdf_xml(p)  # clear messages for XML errors; mimic tags and geometry
-        if not info.links:
-            raise InputError("URDF does not parse: no <link> element", file=src, field="urdf")
-        try:
-            model = pin.buildModelFromUrdf(str(p))
-        except Exception as exc:  # Pinocchio raises ValueError/RuntimeError on bad URDF
-            msg = " ".join(str(exc).split()) or type(exc).__name__
-            raise InputError(f"URDF does not parse: {msg}", file=src, field="urdf") from None
-        return cls(model, source=src, urdf=info)
+        The file is read and checked once (:func:`~powergrasp.urdf_xml.read_urdf_xml`) and Pinocchio
+        builds the model from that same text.
+        """
+        info = read_urdf_xml(path)  # the checked XML: clear messages, mimic chains, geometry
+        model, warnings = _build_model(info)
+        return cls(model, source=str(path), urdf=info, warnings=warnings)
 
     def joints_below(self, link: str) -> tuple[str, ...]:
         """Names of the 1-DOF joints below ``link`` (those that move it relative to ``link``), model order."""
@@ -153,14 +231,15 @@ class Hand:
             return self._joint_by_name[name]
         except KeyError:
             raise InputError(
-                f"unknown joint {name!r} in {Path(self.source).name}", field=field, hint=suggest(name, self.joint_names)
+                f"unknown joint {excerpt(name)} in {Path(self.source).name}", field=field,
+                hint=suggest(name, self.joint_names),
             ) from None
 
     def check_link(self, name: str, field: str = "link") -> None:
         """Raise :class:`InputError` with suggestions when ``name`` is not a link."""
         if name not in self.links:
             raise InputError(
-                f"unknown link {name!r} in {Path(self.source).name}", field=field, hint=suggest(name, self.links)
+                f"unknown link {excerpt(name)} in {Path(self.source).name}", field=field, hint=suggest(name, self.links),
             )
 
     def configuration(self, values: Mapping[str, float], source: str | None = None) -> tuple[np.ndarray, list[str]]:
@@ -177,17 +256,26 @@ class Hand:
         warnings = []
         where = f"{source}: " if source else ""
         values = dict(values)
-        for follower, (leader, mult, off) in self.mimic.items():  # URDF <mimic>: follow the leader
+        for follower, (leader, mult, off) in self.mimic.items():  # URDF <mimic>: follow the leading joint
             want = mult * float(values.get(leader, 0.0)) + off
             if follower not in values:
                 values[follower] = want
-            elif abs(values[follower] - want) > 1e-9 * max(1.0, abs(want)):
+                continue
+            given = float(values[follower])
+            tol = MIMIC_TOL * max(1.0, abs(want))
+            if not abs(given - want) <= tol:
+                path = self.mimic_path.get(follower, (follower, leader))
+                via = f" (through {' -> '.join(path)})" if len(path) > 2 else ""
                 warnings.append(
-                    f"{where}configuration.{follower}: {values[follower]:g} differs from its URDF <mimic> value"
-                    f" {mult:g} * {leader} + {off:g} = {want:g}"
+                    f"{where}configuration.{follower}: {given:.12g} differs from its URDF <mimic> value"
+                    f" {mult:.12g} * {leader} + {off:.12g} = {want:.12g}{via} by {given - want:.3g},"
+                    f" more than the tolerance {tol:.3g} ({MIMIC_TOL:g} x max(1, |value|)); the given value is used"
                 )
         for name, value in values.items():
-            j = self.joint(name, field=f"configuration.{name}")
+            try:
+                j = self.joint(name, field=f"configuration.{name}")
+            except InputError as exc:  # name where the joint name was written: a file or an option
+                raise InputError(exc.message, file=source, field=exc.field, hint=exc.hint) from None
             if j.kind == "continuous":
                 q[j.idx_q] = math.cos(value)
                 q[j.idx_q + 1] = math.sin(value)

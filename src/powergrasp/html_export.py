@@ -102,11 +102,15 @@ def _timeseries_svg(ts: dict) -> str:
         return pad + (Ht - 2 * pad) * (hi - v) / (hi - lo)
 
     lines = [
-        f"<line x1='{X(0):.1f}' x2='{X(ts['seconds']):.1f}' y1='{Y(0):.1f}' y2='{Y(0):.1f}' stroke='#d00' stroke-dasharray='3,2'/>"
+        f"<line x1='{X(0):.1f}' x2='{X(ts['seconds']):.1f}' y1='{Y(0):.1f}' y2='{Y(0):.1f}' stroke='#d00' "
+        "stroke-dasharray='3,2'/>"
     ]
     for s in ts["series"]:
         pts = " ".join(f"{X(t):.1f},{Y(v):.1f}" for t, v in zip(ts["times"], s["values"]))
-        lines.append(f"<polyline fill='none' stroke='{e(s['color'])}' stroke-width='1.5' points='{pts}'><title>{e(s['contact'])}</title></polyline>")
+        lines.append(
+            f"<polyline fill='none' stroke='{e(s['color'])}' stroke-width='1.5' points='{pts}'>"
+            f"<title>{e(s['contact'])}</title></polyline>"
+        )
     lines.append(f"<line id='pg-cursor' x1='{X(0):.1f}' x2='{X(0):.1f}' y1='0' y2='{Ht:.0f}' stroke='#000'/>")
     keys = " ".join(f"<span style='color:{e(s['color'])}'>&#9632; {e(s['contact'])}</span>" for s in ts["series"])
     return (

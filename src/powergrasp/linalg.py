@@ -112,7 +112,7 @@ def subspace_sin(U: np.ndarray, W: np.ndarray) -> float:
     if U.shape[1] == 0:
         return 0.0
     R = U - W @ (W.T @ U)
-    return float(min(1.0, np.linalg.norm(R, 2)))
+    return min(1.0, float(np.linalg.norm(R, 2)))
 
 
 def skew(v: np.ndarray) -> np.ndarray:

@@ -7,7 +7,9 @@ Besides points, normals, D and K this applies, in order:
   the configuration (a hand on an arm).
 * URDF ``<mimic>`` tags: a follower joint moves as ``multiplier * leader +
   offset``; its Jacobian column is folded into the leader's
-  (``D_leader += multiplier * D_follower``) and it is not a column of D.
+  (``D_leader += multiplier * D_follower``) and it is not a column of D. A
+  follower of a follower is resolved to the joint that leads the chain, with
+  the product of the multipliers (:class:`~powergrasp.urdf_xml.MimicChain`).
 * ``transmission:`` a (joints x actuators) matrix S: D becomes D S, the
   columns of D are the actuators, the torques are actuator efforts.
 * ``snap: true`` on a contact: its point moves onto the link's surface and
@@ -21,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, excerpt
 from .grasp import Grasp
 from .hand import Hand, JointInfo
 from .resources import resolve_uri
@@ -68,7 +70,7 @@ def _joint(hand: Hand, spec: GraspSpec, name: str, fieldname: str) -> JointInfo:
 def build_grasp(hand: Hand, spec: GraspSpec) -> LoadedGrasp:
     """Evaluate a contacts spec on a hand: world points and normals, D, K."""
     q, warnings = _configuration(hand, spec)
-    warnings = list(spec.warnings) + warnings
+    warnings = list(hand.warnings) + list(spec.warnings) + warnings
 
     # The hand proper: joints and links below `root`.
     if spec.root is not None:
@@ -93,11 +95,12 @@ def build_grasp(hand: Hand, spec: GraspSpec) -> LoadedGrasp:
     for i, name in enumerate(names):
         j = _joint(hand, spec, name, f"{src}[{i}]")
         if name not in below:
-            raise spec.error(f"{src}[{i}]", f"joint {name!r} is not below root {spec.root!r}: it is fixed")
-        if name in mimic:
             raise spec.error(
-                f"{src}[{i}]", f"joint {name!r} mimics {mimic[name][0]!r} (URDF <mimic>): list {mimic[name][0]!r} instead"
+                f"{src}[{i}]", f"joint {excerpt(name)} is not below root {excerpt(spec.root)}: it is fixed"
             )
+        if name in mimic:
+            lead = excerpt(mimic[name][0])
+            raise spec.error(f"{src}[{i}]", f"joint {excerpt(name)} mimics {lead} (URDF <mimic>): list {lead} instead")
         actuated.append(j)
 
     links = [c.link for c in spec.contacts]
@@ -110,7 +113,9 @@ def build_grasp(hand: Hand, spec: GraspSpec) -> LoadedGrasp:
         except InputError as exc:
             raise spec.error(f"contacts[{i}].link", exc.message, exc.hint) from None
         if c.link not in links_ok:
-            raise spec.error(f"contacts[{i}].link", f"link {c.link!r} is not part of the hand below root {spec.root!r}")
+            raise spec.error(
+                f"contacts[{i}].link", f"link {excerpt(c.link)} is not part of the hand below root {excerpt(spec.root)}"
+            )
         R, p = hand.link_placement(q, c.link)
         if c.frame == "link":
             points[i] = R @ np.asarray(c.point) + p
@@ -123,7 +128,7 @@ def build_grasp(hand: Hand, spec: GraspSpec) -> LoadedGrasp:
             warnings.extend(w)
     J = hand.point_jacobians(q, links, points)
 
-    # Joint columns, mimic followers folded into their leaders.
+    # Joint columns, mimic followers folded into their leaders (hand.mimic: chains resolved to the leading joint).
     D = J[:, [j.idx_v for j in actuated]].copy()
     col = {j.name: k for k, j in enumerate(actuated)}
     for follower, (leader, mult, _off) in mimic.items():
@@ -172,7 +177,7 @@ def _snap(hand: Hand, spec: GraspSpec, i: int, pose, point, cache):
         else:
             cache[link], warnings = link_shapes(hand.urdf, [link])
     if not cache[link]:
-        raise spec.error(f"contacts[{i}].snap", f"link {link!r} has no collision or visual geometry to snap to")
+        raise spec.error(f"contacts[{i}].snap", f"link {excerpt(link)} has no collision or visual geometry to snap to")
     pt, n, moved = snap_point(cache[link], pose, point)
     return pt, n, moved, warnings
 
@@ -188,7 +193,13 @@ def missing_meshes(hand: Hand) -> list[str]:
     """Warnings for mesh files the URDF names but that cannot be found (the analysis does not need them)."""
     if hand.urdf is None:
         return []
-    missing = sorted({g.filename for g in hand.urdf.geometries if g.kind == "mesh" and resolve_uri(g.filename, hand.source) is None})
+    missing = sorted(
+        {
+            g.filename
+            for g in hand.urdf.geometries
+            if g.kind == "mesh" and g.filename is not None and resolve_uri(g.filename, hand.source) is None
+        }
+    )
     if not missing:
         return []
     more = f" and {len(missing) - 1} more" if len(missing) > 1 else ""

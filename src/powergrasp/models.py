@@ -90,10 +90,20 @@ def describe_model(name: str, path: Path, package: str = "") -> ModelInfo:
 
 
 def _hand_roots(info: UrdfInfo, path: Path) -> list[tuple[str, int]]:
-    def movable_below(link):
-        return sum(1 for j in info.subtree_joints(link) if j.kind in _MOVABLE)
-
+    # Movable joints below each link in one pass, children before parents (the reader checked the tree).
     parent_of = {j.child: j.parent for j in info.joints}
+    below = {lk: 0 for lk in info.links}
+    for j in info.joints:
+        if j.kind in _MOVABLE:
+            below[j.parent] += 1
+    for lk in reversed(info.subtree_links(info.root)):  # depth-first preorder: every parent before its children
+        up = parent_of.get(lk)
+        if up is not None:
+            below[up] += below[lk]
+
+    def movable_below(link: str) -> int:
+        return below.get(link, 0)
+
     out = []
     for lk in info.links:
         if not _HAND_WORDS.search(lk):

@@ -24,10 +24,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from .analysis import Analysis
-from .conic import ConicResult, equilibrium_residual, max_load_multiple, max_min_margin
+from .conic import ConicResult, max_load_multiple, max_min_margin
 from .cost import CONSTRAINTS, ForceCost, Weights, cost_for
-from .errors import InfeasibleError, InputError
+from .errors import InfeasibleError, InputError, excerpt
 from .grasp import Grasp
+from .kernels import Method, Phase1Status, Status
 
 __all__ = [
     "ForceSolution",
@@ -37,11 +38,17 @@ __all__ = [
     "feasible_start",
     "robustness",
     "describe_constraints",
+    "use_barrier",
+    "PHASE1_KAPPA",
+    "STRICT_MARGIN",
+    "PHASE1_CHOICES",
 ]
 
 PHASE1_KAPPA = 0.25
 """Barrier phase 1 stops once its bound shows s >= s_max / (1 + PHASE1_KAPPA) (s_max: the largest smallest margin)."""
-_PHASE1 = dict(mu=64.0, lam_center=0.5, max_newton=200, s_floor=1e-9)
+STRICT_MARGIN = 1e-9
+"""A phase-1 point counts as strictly feasible when its smallest normalised margin exceeds this [x f_max]."""
+_PHASE1 = dict(mu=64.0, lam_center=0.5, max_newton=200, s_floor=STRICT_MARGIN)
 _DEFAULT_WEIGHTS = Weights()
 ROUNDOFF = 1e-12
 """A failed line search counts as converged when the predicted decrease ``-alpha g.d`` is <= ROUNDOFF * V."""
@@ -144,7 +151,7 @@ def barrier_start(cost: ForceCost, w) -> ConicResult | None:
     y, s, status, steps, bound = cost.kernels.phase1(P0, pn0, cost.K, cost.force_scale, PHASE1_KAPPA,
                                                      _PHASE1["mu"], _PHASE1["lam_center"], _PHASE1["max_newton"],
                                                      _PHASE1["s_floor"])
-    if status != 0:
+    if status != Phase1Status.FOUND:
         return None
     sig = cost.kernels.state(y, P0, pn0, cost.K)[1]
     margin = cost.kernels.min_margin(sig, cost.force_scale)  # >= s (s is a lower bound of the margins)
@@ -160,43 +167,71 @@ def use_barrier(cost: ForceCost, phase1: str = "auto") -> bool:
     return phase1 == "barrier" or (phase1 == "auto" and cost.backend == "numba")
 
 
+PHASE1_CHOICES = ("auto", "barrier", "clarabel")
+
+
+def check_phase1(phase1: str) -> None:
+    """InputError unless ``phase1`` is one of :data:`PHASE1_CHOICES`."""
+    if phase1 not in PHASE1_CHOICES:
+        raise InputError(f"unknown phase 1 {excerpt(phase1)}", field="phase1", hint=", ".join(PHASE1_CHOICES))
+
+
 def feasible_start(cost: ForceCost, w, *, phase1: str = "auto") -> tuple[np.ndarray, ConicResult]:
     """A strictly feasible y for load w (phase 1), or :class:`InfeasibleError` naming the conflicting constraints.
 
+    The one phase-1 policy of :func:`optimize` and of :func:`powergrasp.control.simulate` (start and
+    re-plans): the load must be in R(G) (:meth:`~powergrasp.analysis.Analysis.equilibrium`), then
     ``phase1``: ``"barrier"`` (the barrier kernel, then Clarabel if the barrier cannot show s > 0),
     ``"clarabel"`` (the SOCP only: the largest smallest margin itself) or ``"auto"`` (barrier with
-    the numba backend, Clarabel with the numpy backend: see :func:`use_barrier`).
+    the numba backend, Clarabel with the numpy backend: see :func:`use_barrier`). The start is strictly
+    feasible when its smallest normalised margin exceeds :data:`STRICT_MARGIN` and every sigma < 0.
+    The returned ConicResult's ``method`` says which phase 1 found it. A zero load (none given) is never
+    blamed: the error then names the contacts' constraints (field ``contacts``).
     """
     grasp = cost.grasp
-    res_eq = equilibrium_residual(cost, w)
-    if res_eq > 1e-9:
+    check_phase1(phase1)
+    w = np.asarray(w, dtype=float).reshape(6)
+    loaded = bool(np.any(w))
+    load_text = f"the load {np.round(w, 6).tolist()}"
+    eq = cost.analysis.equilibrium(w)
+    if not eq.ok:
         raise InfeasibleError(
-            f"the load {np.round(w, 6).tolist()} has a part no contact force can resist "
-            f"(relative equilibrium residual {res_eq:.2e}; rank G = {cost.analysis.rank_G})",
+            f"{load_text} has a part no contact force can resist ({eq.describe()})",
             file=_source(grasp),
             field="load",
+            hint="add contacts that resist it or change the load",
+            load=w,
+            residual=eq.residual,
+            tolerance=eq.tolerance,
         )
-    if phase1 not in ("auto", "barrier", "clarabel"):
-        raise InputError(f"unknown phase 1 {phase1!r}", field="phase1", hint="auto, barrier or clarabel")
     if use_barrier(cost, phase1):
         res = barrier_start(cost, w)
         if res is not None:
             return res.y, res
     res = max_min_margin(cost, w)
+    field = "load" if loaded else "contacts"
     if not res.ok:
         raise InfeasibleError(
-            f"the feasibility problem could not be solved ({res.status})", file=_source(grasp), field="load"
+            f"the feasibility problem could not be solved ({res.status})"
+            + (f" for {load_text}" if loaded else ""),
+            file=_source(grasp), field=field, load=w if loaded else None,
         )
     y = res.y
-    strict = res.s > 1e-9 and np.all(cost.sigma(y, w) < 0)
+    strict = res.s > STRICT_MARGIN and np.all(cost.sigma(y, w) < 0)
     if not strict:
-        names = describe_constraints(grasp, res.active[:8]) or "(none identified)"
+        active = tuple(f"{grasp.contact_names[i]}.{c}" for i, c in res.active)
+        names = ", ".join(active[:8]) or "(none identified)"
+        what = f"{load_text} cannot be resisted" if loaded else "no strictly feasible grasp forces"
         raise InfeasibleError(
-            f"no strictly feasible grasp forces: the constraints {names} cannot be met together "
-            f"(best smallest margin {res.s:.4g} x f_max; it must be > 0)",
+            f"{what}: the constraints {names} of the contacts cannot be met together "
+            f"(best smallest margin {res.s:.4g} x f_max; it must be > {STRICT_MARGIN:g})",
             file=_source(grasp),
-            field="load",
-            hint="raise f_max or mu, lower f_min, or reduce the load",
+            field=field,
+            hint="raise f_max or mu, lower f_min, or reduce the load" if loaded
+            else "raise f_max or mu, or lower f_min, of these contacts",
+            load=w if loaded else None,
+            active=active,
+            best_margin=float(res.s),
         )
     return y, res
 
@@ -236,9 +271,12 @@ def _eye(h: int) -> np.ndarray:
 
 
 _STATUS = {
-    2: "NOT converged: line search failed at relative gradient {r:.2e}",
-    4: "NOT converged: no descent direction (Hessian singular?)",
+    Status.LINE_SEARCH_FAILED: "NOT converged: line search failed at relative gradient {r:.2e}",
+    Status.NO_DESCENT: "NOT converged: no descent direction (Hessian singular?)",
 }
+
+
+_METHODS = {"newton": Method.NEWTON, "gradient": Method.GRADIENT}
 
 
 def minimize(cost: ForceCost, w, y0, *, method="newton", Z=None, tol=1e-8, max_iter=200, callback=None):
@@ -257,8 +295,8 @@ def minimize(cost: ForceCost, w, y0, *, method="newton", Z=None, tol=1e-8, max_i
     Zm = _eye(h) if Z is None else np.ascontiguousarray(Z, dtype=float)
     P0, pn0 = cost.load_terms(w)
     Y, Vs, fb, status, it, g, H, slope = cost.kernels.minimize(
-        y0, P0, pn0, cost.K, cost.F, float(tol), int(max_iter), 0 if method == "newton" else 1, Zm, ROUNDOFF)
-    if status == 5:
+        y0, P0, pn0, cost.K, cost.F, float(tol), int(max_iter), _METHODS[method], Zm, ROUNDOFF)
+    if status == Status.NOT_FEASIBLE:
         raise InputError("the start is not strictly feasible", field="y0")
     if callback is not None:
         for k in range(len(Vs)):
@@ -274,11 +312,11 @@ def _report(cost, Y, Vs, fb, status, it, g, H, slope, tol, max_iter):
     if cost.h == 0:
         return y, V, g, H, 0, True, "h = 0: no internal force to optimise", ()
     r = float(np.sqrt(g @ g)) * cost.F / V
-    if status == 0:
+    if status == Status.CONVERGED:
         msg, conv = f"converged: relative gradient {r:.2e} <= {tol:g}", True
-    elif status == 1:
+    elif status == Status.MAX_ITER:
         msg, conv = f"NOT converged: {max_iter} iterations, relative gradient {r:.2e} > {tol:g}", False
-    elif status == 3:
+    elif status == Status.ROUNDOFF:
         msg, conv = (f"converged to round-off: relative gradient {r:.2e} > {tol:g}, but the step fails the line "
                      f"search while the decrease it predicts ({-slope / V:.1e} V) is below what V resolves "
                      f"(<= {ROUNDOFF:g} V)"), True
@@ -336,9 +374,9 @@ def optimize(
     Zm = _eye(cost.h) if Z is None else np.ascontiguousarray(Z, dtype=float)
     # one kernel call: check the start, minimise, evaluate forces, margins and the smallest Hessian eigenvalue
     start_margin, Y, Vs, fb, status, it, g, H, slope, forces, margins, min_eig = cost.kernels.solve_from(
-        start, P0, pn0, cost.K, cost.force_scale, cost.F, float(tol), int(max_iter), 0 if method == "newton" else 1,
+        start, P0, pn0, cost.K, cost.force_scale, cost.F, float(tol), int(max_iter), _METHODS[method],
         Zm, ROUNDOFF)
-    if status == 5:
+    if status == Status.NOT_FEASIBLE:
         _check_y0(cost, start, w)  # raises, naming the violated constraints
         raise InputError("the start is not strictly feasible", field="y0")  # pragma: no cover (nan margins)
     y, V, g, H, it, conv, msg, events = _report(cost, Y, Vs, fb, status, it, g, H, slope, tol, max_iter)
@@ -375,10 +413,13 @@ def robustness(grasp: Grasp, direction, analysis: Analysis | None = None, *, bas
     b = np.zeros(6) if base is None else np.asarray(base, dtype=float).reshape(6)
     if not np.any(d):
         raise InputError("the load direction is zero", field="--max-load")
-    if equilibrium_residual(cost, d) > 1e-9:
-        return Robustness(d, b, 0.0, (), "the direction has a part no contact force can resist (not in R(G))")
-    if np.any(b) and equilibrium_residual(cost, b) > 1e-9:
-        return Robustness(d, b, float("nan"), (), "the base load itself cannot be resisted (not in R(G))")
+    eq_d, eq_b = cost.analysis.equilibrium(d), cost.analysis.equilibrium(b)
+    if not eq_d.ok:
+        return Robustness(d, b, 0.0, (), f"the direction has a part no contact force can resist (not in R(G): "
+                          f"{eq_d.describe()})")
+    if not eq_b.ok:
+        return Robustness(d, b, float("nan"), (), f"the base load itself cannot be resisted (not in R(G): "
+                          f"{eq_b.describe()})")
     res = max_load_multiple(cost, d, b)
     if not res.ok:
         return Robustness(d, b, float("nan"), (), f"no s makes the load resistible ({res.status})")

@@ -22,7 +22,35 @@ from .scene import (
     object_edges, slip_margin,
 )
 
-__all__ = ["plot_grasp"]
+__all__ = ["plot_grasp", "FORMATS", "plain_text", "save_figure"]
+
+FORMATS = (".png", ".svg", ".pdf")
+"""The picture formats :func:`plot_grasp` writes (from the file's extension)."""
+
+
+def plain_text(*items) -> None:
+    """Draw these texts (``Text`` objects, or legends: all their texts) as typed, without mathtext.
+
+    Names (contacts, joints, files) are free text: a ``$`` in them must not start matplotlib's
+    mathtext (``c$$1`` would fail to draw). Tick labels keep their own mathtext (``10^-2``).
+    """
+    for item in items:
+        if item is None:
+            continue
+        texts = item.get_texts() if hasattr(item, "get_texts") else [item]
+        for t in texts:
+            t.set_parse_math(False)
+
+
+def save_figure(fig, path, *, option: str | None = None, overwrite: bool = False, dpi: int = 110) -> int:
+    """Save a matplotlib figure to ``path`` atomically (:mod:`powergrasp.output`), format from the extension.
+
+    Returns the file size in bytes.
+    """
+    from .output import write_output
+
+    fmt = Path(path).suffix.lower().lstrip(".") or "png"
+    return write_output(path, lambda fh: fig.savefig(fh, format=fmt, dpi=dpi), option=option, overwrite=overwrite)
 
 
 def _cone_lines(c, n, mu, h, k=12):
@@ -70,10 +98,10 @@ def _object_surfaces(obj, k: int = 32) -> list[tuple[np.ndarray, np.ndarray, np.
         a, b = np.meshgrid([-1.0, 1.0], [-1.0, 1.0])
         for ax in range(3):
             for sgn in (-1.0, 1.0):
-                P = [None, None, None]
+                P: list[np.ndarray] = [a, a, a]
                 o1, o2 = [i for i in range(3) if i != ax]
                 P[ax], P[o1], P[o2] = np.full_like(a, sgn * h[ax]), a * h[o1], b * h[o2]
-                grids.append(tuple(P))
+                grids.append((P[0], P[1], P[2]))
     out = []
     for X, Y, Z in grids:
         W = np.stack([X, Y, Z], axis=-1) @ M[:3, :3].T + M[:3, 3]
@@ -87,37 +115,43 @@ def plot_grasp(
     solution=None,
     analysis=None,
     *,
-    options: SceneOptions = SceneOptions(),
+    options: SceneOptions | None = None,
     links: bool = True,
     overwrite: bool = False,
     dpi: int = 110,
+    option: str | None = None,
 ) -> dict:
     """Draw the grasp and save it as a PNG.
 
     Args:
         loaded: A :class:`~powergrasp.loading.LoadedGrasp`.
-        path: Output PNG file.
+        path: Output picture: ``.png`` (or ``.svg``, ``.pdf``), checked before any drawing and
+            written atomically (:mod:`powergrasp.output`).
         solution: Optional object with ``forces`` (n, 3) (a ForceSolution).
         analysis: Optional :class:`~powergrasp.analysis.Analysis` (for the
             uncontrollable modes when ``options.uncontrollable``).
-        options: Scales and what to draw (as for the HTML scene).
+        options: Scales and what to draw (as for the HTML scene; default ``SceneOptions()``).
         links: Draw each link's visual bounding box (from the URDF).
         overwrite: Replace an existing file.
+        option: The option that named ``path`` (``--png``), for error messages.
 
     Returns:
         ``{"force_scale", "cone_height", "size", "warnings"}``: the scales
         used and the problems met (missing meshes).
 
     Raises:
-        FileExistsError: ``path`` exists and ``overwrite`` is false.
+        FileExistsError: ``path`` exists (or appears while drawing) and ``overwrite`` is false (an
+            :class:`~powergrasp.output.OutputExistsError`, also an InputError).
+        InputError: ``path`` cannot be written or has another extension than :data:`FORMATS`.
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     from mpl_toolkits.mplot3d import Axes3D  # noqa: F401  (registers the 3-D projection)
 
-    out = Path(path)
-    if out.exists() and not overwrite:
-        raise FileExistsError(str(out))
+    from .output import check_output
+
+    check_output(path, option, overwrite, suffix=FORMATS)
+    options = options if options is not None else SceneOptions()
     g = loaded.grasp
     P = np.asarray(g.points, float)
     boxes = []
@@ -160,7 +194,7 @@ def plot_grasp(
             ax.plot(*s.T, color="#3fa9f5", lw=0.5, alpha=0.5)
         ax.quiver(*P[i], *(0.12 * size * g.normals[i]), color="#1f4fbf", lw=1.5)
         ax.scatter(*P[i], color="k", s=14)
-        ax.text(*P[i], " " + g.contact_names[i], fontsize=8)
+        ax.text(*P[i], " " + g.contact_names[i], fontsize=8, parse_math=False)
     fscale = None
     title = f"{Path(loaded.hand.source).name} + {Path(loaded.spec.source).name}"
     if solution is not None:
@@ -188,7 +222,7 @@ def plot_grasp(
     title += f"\ncones: height {cone_h:.3g}, half-angle atan(mu)"
     if obj is not None:
         title += f"\nobject (sand): {object_description(obj)}"
-    ax.set_title(title, fontsize=8)
+    ax.set_title(title, fontsize=8, parse_math=False)
     c = (lo + hi) / 2
     r = max(float(np.max(hi - lo)) / 2, 1e-9) * 1.1
     ax.set_xlim(c[0] - r, c[0] + r)
@@ -202,6 +236,6 @@ def plot_grasp(
     ax.set_ylabel("y")
     ax.set_zlabel("z")
     fig.tight_layout()
-    fig.savefig(out, dpi=dpi)
+    save_figure(fig, path, option=option, overwrite=overwrite, dpi=dpi)
     return {"force_scale": fscale, "cone_height": float(cone_h), "size": size, "warnings": tuple(warnings),
             "object": None if obj is None else obj.shape}

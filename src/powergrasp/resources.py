@@ -46,10 +46,11 @@ def package_dirs_for(urdf_path: str | os.PathLike | None, extra: Sequence[str | 
     erd = example_robot_data_dir()
     if erd is not None:  # package://example-robot-data/robots/... and package://NAME_description/...
         dirs += [erd, erd.parent, erd.parent.parent]
-    for d in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep):
-        if d:
-            dirs.append(Path(d))
-    seen, out = set(), []
+    for entry in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep):
+        if entry:
+            dirs.append(Path(entry))
+    seen: set[Path] = set()
+    out: list[Path] = []
     for d in dirs:
         if d not in seen:
             seen.add(d)

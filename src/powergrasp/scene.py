@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import math
 import uuid as _uuid
+from typing import Any
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -131,18 +132,18 @@ class Scene:
 
         return static_html(self.packed(), self.legend, self.info, title or self.legend.get("title", "powergrasp"))
 
-    def save_html(self, path, *, overwrite: bool = False) -> int:
-        """Write :meth:`to_html` to ``path``; returns its size in bytes.
+    def save_html(self, path, *, overwrite: bool = False, option: str | None = None) -> int:
+        """Write :meth:`to_html` to ``path`` (atomically, :mod:`powergrasp.output`); returns its size in bytes.
 
         Raises:
-            FileExistsError: ``path`` exists and ``overwrite`` is false.
+            FileExistsError: ``path`` exists (or appears while writing) and ``overwrite`` is false
+                (an :class:`~powergrasp.output.OutputExistsError`, also an InputError).
+            InputError: ``path`` cannot be written (a folder, a missing folder, a full disk, ...).
         """
-        p = Path(path)
-        if p.exists() and not overwrite:
-            raise FileExistsError(str(p))
-        data = self.to_html().encode("utf-8")
-        p.write_bytes(data)
-        return len(data)
+        from .output import check_output, write_output
+
+        check_output(path, option, overwrite)
+        return write_output(path, self.to_html().encode("utf-8"), option=option, overwrite=overwrite)
 
     def send(self, vis) -> None:
         """Send every command to a live ``meshcat.Visualizer`` (or anything with ``window.send``)."""
@@ -196,7 +197,7 @@ def margin_color(margin: float) -> tuple[float, float, float]:
     m = min(1.0, float(margin))
     red, yellow, green = np.array([0.9, 0.1, 0.1]), np.array([0.95, 0.85, 0.1]), np.array([0.1, 0.75, 0.2])
     c = red + (yellow - red) * (m / 0.5) if m < 0.5 else yellow + (green - yellow) * ((m - 0.5) / 0.5)
-    return tuple(float(x) for x in c)
+    return (float(c[0]), float(c[1]), float(c[2]))
 
 
 def _hex(rgb) -> int:
@@ -287,7 +288,7 @@ class _Builder:
         return m
 
     def mesh_object(self, path: str, geometry: dict, material: dict, matrix=None, name: str = "", render_order=None) -> None:
-        obj = {
+        obj: dict[str, Any] = {
             "metadata": {"version": 4.5, "type": "Object"},
             "geometries": [geometry],
             "materials": [material],
@@ -549,7 +550,8 @@ def _add_arrow(b: _Builder, path: str, start, vec, color: int, st: _ArrowStyle, 
     mat = b.material(color, opacity)
     b.mesh_object(path + "/shaft", _cylinder(st.shaft_radius, st.shaft_radius, 1.0, 12), mat, _T(p=[0, 0.5, 0]))
     b.transform(path + "/shaft", np.diag([1.0, s_len, 1.0, 1.0]))
-    b.mesh_object(path + "/head", _cylinder(0.0, st.head_radius, st.head_length, 16), dict(mat, uuid=_uid()), _T(p=[0, st.head_length / 2, 0]))
+    head = _cylinder(0.0, st.head_radius, st.head_length, 16)
+    b.mesh_object(path + "/head", head, dict(mat, uuid=_uid()), _T(p=[0, st.head_length / 2, 0]))
     b.transform(path + "/head", _T(p=[0, h_off, 0], s=h_scale))
 
 
@@ -658,7 +660,7 @@ def build_scene(
         )
         b.transform(f"{ROOT}/cones/{name}", _T(_frame_y(nv), c))
 
-    legend = {
+    legend: dict[str, Any] = {
         "title": f"powergrasp: {Path(str(grasp.meta.get('urdf', loaded.hand.source))).name} + "
         f"{Path(str(grasp.meta.get('contacts', loaded.spec.source))).name}",
         "notes": [],
@@ -802,6 +804,7 @@ def build_scene(
 
     # --- animation of a history
     if history is not None:
+        assert hist_forces is not None and fscale is not None
         info["animation"] = _add_history(b, grasp, history, hist_forces, fscale, st, options, legend, solution is not None)
 
     b.commands.append({"type": "set_property", "path": "/Axes", "property": "visible", "value": True})

@@ -15,28 +15,50 @@ Schema (see README for the full description)::
 
 Every problem raises :class:`~powergrasp.errors.InputError` naming the file
 and the field (``contacts[2].normal``).
+
+The file is read by :mod:`powergrasp.yamlio` (at most 1 MiB, no duplicate keys, bounded aliases
+and nesting, YAML 1.2 floats such as ``1e3``), and every number of it, in every section
+(``history:`` and ``controller:`` too), follows one rule (:meth:`_Reader.number`): a finite
+integer or float of magnitude at most :data:`MAX_NUMBER` (1e15). A file lists at most
+:data:`MAX_CONTACTS` contacts.
 """
 
 from __future__ import annotations
 
-import difflib
+import collections
 import math
-import re
+import os
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Iterable, Mapping
 
 import numpy as np
-import yaml
 
-from .errors import InputError
+from .errors import InputError, escape, excerpt, key_text, suggest
+from .yamlio import load_yaml, read_text, read_yaml
 
-__all__ = ["ContactSpec", "GraspSpec", "ObjectSpec", "TransmissionSpec", "read_spec", "parse_spec", "DEFAULTS", "OBJECT_SIZES"]
+__all__ = [
+    "ContactSpec", "GraspSpec", "ObjectSpec", "TransmissionSpec", "read_spec", "parse_spec", "DEFAULTS", "OBJECT_SIZES",
+    "MAX_NUMBER", "MAX_CONTACTS", "suggest", "read_configuration",
+]
+
+MAX_NUMBER = 1e15
+"""The largest magnitude of any number in a contacts file (coordinates, forces, gains, times, ...).
+
+Larger values are refused (exit code 2) naming the field: 1e308 coordinates or 10**400 would
+overflow the geometry (squares, SVDs) and cannot be a hand's dimensions in any unit.
+"""
+
+_MAX_TEXT = "1e15"  # MAX_NUMBER as messages write it
+
+MAX_CONTACTS = 500
+"""The most contacts a file may list (the analysis builds dense 3n x 3n matrices)."""
 
 DEFAULTS = {"mu": 0.7, "f_min": 0.1, "f_max": 10.0, "stiffness": 1.0}
 """Defaults used when neither ``defaults:`` nor the contact give a value."""
 
-TOP_KEYS = ("configuration", "actuated", "root", "transmission", "object", "defaults", "contacts", "load", "history", "controller")
+TOP_KEYS = (
+    "configuration", "actuated", "root", "transmission", "object", "defaults", "contacts", "load", "history", "controller",
+)
 CONTACT_KEYS = ("name", "link", "point", "normal", "frame", "mu", "f_min", "f_max", "stiffness", "snap")
 TRANSMISSION_KEYS = ("matrix", "joints", "actuators")
 DEFAULT_KEYS = ("mu", "f_min", "f_max", "stiffness")
@@ -124,60 +146,79 @@ class GraspSpec:
         return InputError(message, file=self.source, field=fieldname, hint=hint)
 
 
-def suggest(name: str, choices) -> str | None:
-    """A hint naming the closest valid choices, or ``None``."""
-    close = difflib.get_close_matches(str(name), [str(c) for c in choices], n=3, cutoff=0.5)
-    if close:
-        return "did you mean " + " or ".join(repr(c) for c in close) + "?"
-    choices = list(choices)
-    if len(choices) <= 12:
-        return "valid: " + ", ".join(map(str, choices))
-    return None
-
-
-_FLOAT_RE = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)$")
-
-
 class _Reader:
+    """Reads the values of one contacts file: one number rule, one message format, did-you-mean hints.
+
+    Used for every section of the file (the grasp here, ``history:`` and ``controller:`` in
+    :mod:`powergrasp.scenario`).
+    """
+
     def __init__(self, source: str):
         self.source = source
         self.warnings: list[str] = []
 
-    def err(self, fieldname, message, hint=None):
-        return InputError(message, file=self.source, field=fieldname, hint=hint)
+    def err(self, fieldname: str | None, message: str, hint: str | None = None) -> InputError:
+        return InputError(message, file=self.source, field=fieldname or None, hint=hint)
 
-    def mapping(self, value, fieldname, allowed) -> dict:
-        if value is None:
+    def warn(self, fieldname: str, message: str) -> None:
+        """Record a warning ``file: field: message`` (escaped: always one line)."""
+        self.warnings.append(escape(f"{self.source}: {fieldname}: {message}"))
+
+    def mapping(self, value: Any, fieldname: str, allowed: Iterable[str], *, required: bool = False) -> dict:
+        """``value`` as a mapping whose keys are all in ``allowed`` (``None``: ``{}`` unless ``required``)."""
+        if value is None and not required:
             return {}
         if not isinstance(value, dict):
-            raise self.err(fieldname, f"must be a mapping, got {type(value).__name__}")
+            raise self.err(fieldname, f"must be a mapping, got {_kind(value)}")
         for k in value:
             if not isinstance(k, str) or k not in allowed:
-                raise self.err(f"{fieldname}.{k}" if fieldname else str(k), "unknown key", suggest(k, allowed))
+                key = key_text(k)
+                raise self.err(f"{fieldname}.{key}" if fieldname else key, "unknown key", suggest(k, allowed))
         return value
 
-    def number(self, value, fieldname, *, positive=False, nonneg=False) -> float:
-        if isinstance(value, str) and _FLOAT_RE.match(value.strip()):
-            value = float(value)  # YAML 1.1 reads 1e3 (no dot) as a string
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.err(fieldname, f"must be a number, got {value!r}")
+    def number(self, value: Any, fieldname: str, *, positive: bool = False, nonneg: bool = False) -> float:
+        """The one number rule of the file: a finite int or float, ``|x| <=`` :data:`MAX_NUMBER`."""
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+            raise self.err(fieldname, f"must be a number, got {_got(value)}")
+        if isinstance(value, (int, np.integer)) and abs(int(value)) > MAX_NUMBER:
+            raise self.err(fieldname, f"must be a number of magnitude at most {_MAX_TEXT}, got {_got(int(value))}")
         x = float(value)
         if not math.isfinite(x):
-            raise self.err(fieldname, f"must be finite, got {value!r}")
+            raise self.err(fieldname, f"must be finite, got {x}")
+        if abs(x) > MAX_NUMBER:
+            raise self.err(fieldname, f"must be a number of magnitude at most {_MAX_TEXT}, got {x:g}")
         if positive and not x > 0:
             raise self.err(fieldname, f"must be > 0, got {x:g}")
         if nonneg and x < 0:
             raise self.err(fieldname, f"must be >= 0, got {x:g}")
         return x
 
-    def vector(self, value, fieldname, length) -> np.ndarray:
+    def vector(self, value: Any, fieldname: str, length: int) -> np.ndarray:
         if not isinstance(value, (list, tuple)):
-            raise self.err(fieldname, f"must be a list of {length} numbers, got {value!r}")
+            raise self.err(fieldname, f"must be a list of {length} numbers, got {_got(value)}")
         if len(value) != length:
             raise self.err(fieldname, f"must have {length} components, got {len(value)}")
         return np.array([self.number(v, f"{fieldname}[{i}]") for i, v in enumerate(value)])
 
-    def stiffness(self, value, fieldname) -> np.ndarray:
+    def direction(self, value: Any, fieldname: str) -> np.ndarray:
+        """A nonzero 3-vector, normalised (scaled by its largest component first: no overflow, no underflow)."""
+        v = self.vector(value, fieldname, 3)
+        big = float(np.abs(v).max())
+        norm = big * float(np.linalg.norm(v / big)) if big > 0 else 0.0
+        if norm < 1e-9:
+            raise self.err(fieldname, "is zero: a normal must point into the object")
+        if abs(norm - 1.0) > 1e-6:
+            self.warn(fieldname, f"not a unit vector (norm {norm:g}); normalised")
+        u = v / big
+        return u / np.linalg.norm(u)
+
+    def choice(self, value: Any, fieldname: str, choices: tuple[str, ...]) -> str:
+        """One of the strings ``choices`` (a did-you-mean hint otherwise)."""
+        if not isinstance(value, str) or value not in choices:
+            raise self.err(fieldname, f"must be {_one_of(choices)}, got {_got(value)}", suggest(value, choices))
+        return value
+
+    def stiffness(self, value: Any, fieldname: str) -> np.ndarray:
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             return self.number(value, fieldname, positive=True) * np.eye(3)
         if isinstance(value, (list, tuple)) and len(value) == 3 and all(not isinstance(v, (list, tuple)) for v in value):
@@ -190,20 +231,20 @@ class _Reader:
             scale = max(np.abs(M).max(), 1e-300)
             if not np.allclose(M, M.T, atol=1e-9 * scale, rtol=0):
                 raise self.err(fieldname, "3x3 stiffness must be symmetric")
-            if np.linalg.eigvalsh(M).min() <= 1e-12 * scale:
+            if np.linalg.eigvalsh(M / scale).min() <= 1e-12:
                 raise self.err(fieldname, "3x3 stiffness must be positive definite")
             return 0.5 * (M + M.T)
-        raise self.err(fieldname, f"must be a number, a 3-vector or a 3x3 matrix, got {value!r}")
+        raise self.err(fieldname, f"must be a number, a 3-vector or a 3x3 matrix, got {_got(value)}")
 
-
-    def names(self, value, fieldname, length=None) -> tuple[str, ...]:
+    def names(self, value: Any, fieldname: str, length: int | None = None, what: str = "name") -> tuple[str, ...]:
         if not isinstance(value, list) or not all(isinstance(v, str) and v for v in value):
-            raise self.err(fieldname, "must be a list of names")
-        dup = sorted({v for v in value if value.count(v) > 1})
+            raise self.err(fieldname, f"must be a list of {what}s")
+        dup = [v for v, n in collections.Counter(value).items() if n > 1]
         if dup:
-            raise self.err(fieldname, f"name listed twice: {dup[0]}")
+            raise self.err(fieldname, f"{what} listed twice: {excerpt(dup[0])}")
         if length is not None and len(value) != length:
-            raise self.err(fieldname, f"must have {length} names (one per {'row' if 'joints' in fieldname else 'column'} of the matrix), got {len(value)}")
+            per = "row" if "joints" in fieldname else "column"
+            raise self.err(fieldname, f"must have {length} names (one per {per} of the matrix), got {len(value)}")
         return tuple(value)
 
     def transmission(self, value) -> TransmissionSpec:
@@ -243,9 +284,7 @@ class _Reader:
             if extra:
                 raise self.err("object.shape", f"missing: '{extra[0]}' describes a shape", "shape: " + " | ".join(OBJECT_SIZES))
             return None
-        shape = obj["shape"]
-        if not isinstance(shape, str) or shape not in OBJECT_SIZES:
-            raise self.err("object.shape", f"must be one of {', '.join(OBJECT_SIZES)}, got {shape!r}", suggest(shape, OBJECT_SIZES))
+        shape = self.choice(obj["shape"], "object.shape", tuple(OBJECT_SIZES))
         parts = OBJECT_SIZES[shape]
         need = f"a {shape} needs {len(parts)} number{'s' if len(parts) > 1 else ''} ({', '.join(parts)})"
         if "size" not in obj:
@@ -254,33 +293,41 @@ class _Reader:
         if isinstance(size, (int, float, str)) and not isinstance(size, bool) and len(parts) == 1:
             size = [size]  # sphere: size: 0.04
         if not isinstance(size, (list, tuple)) or len(size) != len(parts):
-            got = f"{len(size)}" if isinstance(size, (list, tuple)) else repr(size)
+            got = f"{len(size)}" if isinstance(size, (list, tuple)) else excerpt(size)
             raise self.err("object.size", f"{need}, got {got}")
         size = tuple(self.number(v, f"object.size[{i}]", positive=True) for i, v in enumerate(size))
         if "pose" in obj:
             pose = obj["pose"]
             if not isinstance(pose, (list, tuple)) or len(pose) not in (3, 6):
-                got = f"{len(pose)}" if isinstance(pose, (list, tuple)) else repr(pose)
+                got = f"{len(pose)}" if isinstance(pose, (list, tuple)) else excerpt(pose)
                 raise self.err("object.pose", f"needs 3 (x, y, z) or 6 (x, y, z, roll, pitch, yaw) numbers, got {got}")
             pose = [self.number(v, f"object.pose[{i}]") for i, v in enumerate(pose)] + [0.0] * (6 - len(pose))
         else:
             pose = [float(x) for x in origin] + [0.0, 0.0, 0.0]
-        return ObjectSpec(shape, size, tuple(pose))
+        x, y, z, roll, pitch, yaw = pose
+        return ObjectSpec(shape, size, (x, y, z, roll, pitch, yaw))
 
 
-def read_spec(path: str | Path) -> GraspSpec:
-    """Read and validate a contacts YAML file."""
-    p = Path(path)
+def read_spec(path: str | os.PathLike[str]) -> GraspSpec:
+    """Read and validate a contacts YAML file (UTF-8, at most :data:`powergrasp.yamlio.MAX_FILE_BYTES` bytes)."""
     src = str(path)
-    if not p.exists():
-        raise InputError("file not found", file=src)
-    if not p.is_file():
-        raise InputError("not a regular file", file=src)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read: {exc}", file=src) from None
-    return parse_spec(text, source=src)
+    return parse_spec(read_text(path, src), source=src)
+
+
+def read_configuration(path: str | os.PathLike[str]) -> dict[str, float]:
+    """The joint values of a YAML file: a mapping ``joint: value``, or a contacts file's ``configuration:``.
+
+    Read with the contacts file's rules (:mod:`powergrasp.yamlio`, :meth:`_Reader.number`).
+    """
+    src = str(path)
+    doc = read_yaml(path, src)
+    rd = _Reader(src)
+    if isinstance(doc, dict) and isinstance(doc.get("configuration"), dict):
+        doc = doc["configuration"]
+    if not isinstance(doc, dict):
+        raise InputError("must hold a mapping joint: value", file=src, field="--configuration")
+    conf = rd.mapping(doc, "configuration", _AnyKey())
+    return {k: rd.number(v, f"configuration.{key_text(k)}") for k, v in conf.items()}
 
 
 def parse_spec(text: str, source: str = "<contacts>") -> GraspSpec:
@@ -292,34 +339,21 @@ def parse_spec(text: str, source: str = "<contacts>") -> GraspSpec:
             file=source,
             hint="the arguments are HAND CONTACTS, in this order",
         )
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark is not None else "YAML"
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise InputError(f"YAML syntax error: {problem}", file=source, field=where) from None
-    except Exception as exc:  # yaml can raise odd errors on binary garbage
-        raise InputError(f"cannot parse YAML: {exc}", file=source) from None
+    doc = load_yaml(text, source)
     if not isinstance(doc, dict):
         raise InputError("top level must be a mapping with a 'contacts' list", file=source)
     rd.mapping(doc, "", TOP_KEYS)
 
     conf_raw = rd.mapping(doc.get("configuration"), "configuration", _AnyKey())
-    configuration = {str(k): rd.number(v, f"configuration.{k}") for k, v in conf_raw.items()}
+    configuration = {str(k): rd.number(v, f"configuration.{key_text(k)}") for k, v in conf_raw.items()}
 
     actuated = doc.get("actuated")
     if actuated is not None:
-        if not isinstance(actuated, list) or not all(isinstance(j, str) for j in actuated):
-            raise rd.err("actuated", "must be a list of joint names")
-        dup = sorted({j for j in actuated if actuated.count(j) > 1})
-        if dup:
-            raise rd.err("actuated", f"joint listed twice: {dup[0]}")
-        actuated = tuple(actuated)
+        actuated = rd.names(actuated, "actuated", what="joint name")
 
     root = doc.get("root")
     if root is not None and (not isinstance(root, str) or not root):
-        raise rd.err("root", f"must be a link name, got {root!r}")
+        raise rd.err("root", f"must be a link name, got {_got(root)}")
     transmission = rd.transmission(doc["transmission"]) if doc.get("transmission") is not None else None
     if transmission is not None and transmission.joints is not None and actuated is not None:
         if tuple(transmission.joints) != tuple(actuated):
@@ -343,6 +377,8 @@ def parse_spec(text: str, source: str = "<contacts>") -> GraspSpec:
         raise rd.err("contacts", "missing: the file must list at least one contact")
     if not isinstance(raw_contacts, list) or not raw_contacts:
         raise rd.err("contacts", "must be a non-empty list of contacts")
+    if len(raw_contacts) > MAX_CONTACTS:
+        raise rd.err("contacts", f"lists {len(raw_contacts)} contacts; at most {MAX_CONTACTS} are supported")
     contacts = []
     seen: dict[str, int] = {}
     for i, c in enumerate(raw_contacts):
@@ -350,28 +386,20 @@ def parse_spec(text: str, source: str = "<contacts>") -> GraspSpec:
         c = rd.mapping(c, f, CONTACT_KEYS)
         name = c.get("name", f"c{i + 1}")
         if not isinstance(name, (str, int)) or isinstance(name, bool):
-            raise rd.err(f"{f}.name", f"must be a string, got {name!r}")
+            raise rd.err(f"{f}.name", f"must be a string, got {_got(name)}")
         name = str(name)
         if name in seen:
-            raise rd.err(f"{f}.name", f"duplicate contact name {name!r} (also contacts[{seen[name]}])")
+            raise rd.err(f"{f}.name", f"duplicate contact name {excerpt(name)} (also contacts[{seen[name]}])")
         seen[name] = i
         for key in ("link", "point", "normal"):
             if key not in c:
                 raise rd.err(f"{f}.{key}", "missing")
         link = c["link"]
         if not isinstance(link, str) or not link:
-            raise rd.err(f"{f}.link", f"must be a link name, got {link!r}")
+            raise rd.err(f"{f}.link", f"must be a link name, got {_got(link)}")
         point = rd.vector(c["point"], f"{f}.point", 3)
-        normal = rd.vector(c["normal"], f"{f}.normal", 3)
-        nn = float(np.linalg.norm(normal))
-        if nn < 1e-9:
-            raise rd.err(f"{f}.normal", "is zero: a normal must point into the object")
-        if abs(nn - 1.0) > 1e-6:
-            rd.warnings.append(f"{source}: {f}.normal: not a unit vector (norm {nn:g}); normalised")
-        normal = normal / nn
-        frame = c.get("frame", "link")
-        if frame not in ("link", "world"):
-            raise rd.err(f"{f}.frame", f"must be 'link' or 'world', got {frame!r}")
+        normal = rd.direction(c["normal"], f"{f}.normal")
+        frame = rd.choice(c.get("frame", "link"), f"{f}.frame", ("link", "world"))
         mu = rd.number(c["mu"], f"{f}.mu", nonneg=True) if "mu" in c else dflt["mu"]
         fmin = rd.number(c["f_min"], f"{f}.f_min", nonneg=True) if "f_min" in c else dflt["f_min"]
         fmax = rd.number(c["f_max"], f"{f}.f_max", nonneg=True) if "f_max" in c else dflt["f_max"]
@@ -380,7 +408,7 @@ def parse_spec(text: str, source: str = "<contacts>") -> GraspSpec:
         K = rd.stiffness(c["stiffness"], f"{f}.stiffness") if "stiffness" in c else k_default
         snap = c.get("snap", False)
         if not isinstance(snap, bool):
-            raise rd.err(f"{f}.snap", f"must be true or false, got {snap!r}")
+            raise rd.err(f"{f}.snap", f"must be true or false, got {_got(snap)}")
         contacts.append(
             ContactSpec(name, link, tuple(point), tuple(normal), frame, mu, fmin, fmax, K, index=i, snap=snap)
         )
@@ -403,7 +431,7 @@ def parse_spec(text: str, source: str = "<contacts>") -> GraspSpec:
         contacts=tuple(contacts),
         configuration=configuration,
         actuated=actuated,
-        origin=tuple(float(x) for x in origin),
+        origin=(float(origin[0]), float(origin[1]), float(origin[2])),
         load=load,
         warnings=tuple(rd.warnings),
         raw=doc,
@@ -416,8 +444,41 @@ def parse_spec(text: str, source: str = "<contacts>") -> GraspSpec:
 class _AnyKey:
     """'Allowed keys' that accepts any string key (joint names)."""
 
-    def __contains__(self, k):
+    def __contains__(self, k: object) -> bool:
         return isinstance(k, str)
 
-    def __iter__(self):
+    def __iter__(self) -> Any:
         return iter(())
+
+
+def _kind(value: Any) -> str:
+    """A user-facing type name: ``a list``, ``a mapping``, ``a string``, ``nothing`` ..."""
+    if value is None:
+        return "nothing"
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, dict):
+        return "a mapping"
+    if isinstance(value, (list, tuple)):
+        return "a list"
+    if isinstance(value, str):
+        return "a string"
+    if isinstance(value, (int, float)):
+        return "a number"
+    return f"a {type(value).__name__}"
+
+
+def _one_of(choices: tuple[str, ...]) -> str:
+    """``a or b`` / ``one of a, b, c``."""
+    if len(choices) == 2:
+        return f"{choices[0]} or {choices[1]}"
+    return "one of " + ", ".join(choices)
+
+
+def _got(value: Any) -> str:
+    """What the user wrote, for ``..., got <this>``: short, bounded, with its kind when not obvious."""
+    if value is None:
+        return "nothing (an empty value)"
+    if isinstance(value, (list, tuple, dict)):
+        return f"{_kind(value)} {excerpt(value)}"
+    return excerpt(value)

@@ -14,6 +14,7 @@ Lengths are in the URDF's units; poses are 4 x 4 homogeneous matrices.
 from __future__ import annotations
 
 import os
+from typing import Any
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -146,13 +147,19 @@ def _scale_of(mesh) -> tuple[float, float, float]:
     s = np.atleast_1d(np.asarray(s, dtype=float))
     if s.size == 1:
         return (float(s[0]),) * 3
-    return tuple(float(x) for x in s[:3])
+    return (float(s[0]), float(s[1]), float(s[2]))
+
+
+def _rgba(values) -> tuple[float, float, float, float]:
+    """A URDF ``rgba`` as four floats."""
+    r, g, b, a = (float(x) for x in values)
+    return (r, g, b, a)
 
 
 def _read_mesh(path: Path):
     import trimesh
 
-    m = trimesh.load(str(path), force="mesh", process=False)
+    m: Any = trimesh.load(str(path), force="mesh", process=False)
     m.merge_vertices()  # STL stores three vertices per triangle: share them
     V = np.asarray(m.vertices, dtype=float)
     F = np.asarray(m.faces, dtype=np.int64)
@@ -185,10 +192,10 @@ def load_visuals(urdf_path: str | os.PathLike, *, max_faces: int = DEFAULT_MAX_F
     except Exception as exc:
         msg = " ".join(str(exc).split()) or type(exc).__name__
         raise InputError(f"URDF does not parse: {msg}", file=src, field="urdf") from None
-    named = {}
+    named: dict[str, tuple[float, float, float, float]] = {}
     for mat in urdf.robot.materials or ():
         if mat.name and mat.color is not None:
-            named[mat.name] = tuple(float(x) for x in mat.color.rgba)
+            named[mat.name] = _rgba(mat.color.rgba)
     shapes: list[VisualShape] = []
     meshes: dict[str, MeshData] = {}
     failed: set[str] = set()
@@ -200,7 +207,7 @@ def load_visuals(urdf_path: str | os.PathLike, *, max_faces: int = DEFAULT_MAX_F
             mat = vis.material
             if mat is not None:
                 if mat.color is not None:
-                    rgba = tuple(float(x) for x in mat.color.rgba)
+                    rgba = _rgba(mat.color.rgba)
                 elif mat.name in named:
                     rgba = named[mat.name]
             g = vis.geometry

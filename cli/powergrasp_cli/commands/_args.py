@@ -1,13 +1,32 @@
-"""Parsing of the small option values shared by ``optimize`` and ``simulate`` (vectors, weights)."""
+"""Parsing of the small option values shared by the subcommands (finite numbers, vectors, weights)."""
 
 from __future__ import annotations
 
 import math
 
-from powergrasp.cost import CONSTRAINTS, Weights
-from powergrasp.errors import InputError
+import typer
 
-__all__ = ["parse_vector", "parse_weights"]
+from powergrasp.cost import CONSTRAINTS, Weights
+from powergrasp.errors import InputError, excerpt
+
+__all__ = ["finite", "option_name", "parse_vector", "parse_weights"]
+
+
+def option_name(param: typer.CallbackParam) -> str:
+    """The long name of an option (``--zeta``) for messages."""
+    opts = list(getattr(param, "opts", []) or [])
+    longs = [o for o in opts if o.startswith("--")]
+    return (longs or opts or [str(param.name)])[0]
+
+
+def finite(param: typer.CallbackParam, value: float | None) -> float | None:
+    """Callback of every float option: ``inf`` and ``nan`` are refused (InputError naming the option, exit 2).
+
+    Use as ``typer.Option(..., callback=finite)``; it runs while the command line is parsed, before any work.
+    """
+    if value is not None and not math.isfinite(value):
+        raise InputError(f"must be a finite number, got {value}", field=option_name(param))
+    return value
 
 
 def parse_vector(text: str, option: str, length: int | None = None) -> list[float]:
@@ -16,9 +35,9 @@ def parse_vector(text: str, option: str, length: int | None = None) -> list[floa
     try:
         vals = [float(p) for p in parts]
     except ValueError:
-        raise InputError(f"must be comma-separated numbers, got {text!r}", field=option) from None
+        raise InputError(f"must be comma-separated numbers, got {excerpt(text)}", field=option) from None
     if not vals or not all(math.isfinite(v) for v in vals):
-        raise InputError(f"must be finite numbers, got {text!r}", field=option)
+        raise InputError(f"must be finite numbers, got {excerpt(text)}", field=option)
     if length is not None and len(vals) != length:
         raise InputError(f"must have {length} components, got {len(vals)}", field=option)
     return vals
@@ -35,8 +54,11 @@ def parse_weights(text: str | None) -> Weights:
                 k, _, v = item.partition("=")
                 k = k.strip()
                 if k not in CONSTRAINTS:
-                    raise InputError(f"unknown weight {k!r}", field="--weights", hint="valid: " + ", ".join(CONSTRAINTS))
-                kw[k] = float(v)
+                    raise InputError(f"unknown weight {excerpt(k)}", field="--weights", hint="valid: " + ", ".join(CONSTRAINTS))
+                x = float(v)
+                if not math.isfinite(x):
+                    raise InputError(f"{k}: must be a finite number, got {excerpt(v)}", field="--weights")
+                kw[k] = x
             return Weights(**kw)
         vals = parse_vector(text, "--weights", 3)
         return Weights(*vals)

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import typer
-from rich.table import Table
 
 from powergrasp.analysis import DEFAULT_TOL, Analysis, analyze
 from powergrasp.linalg import readable_basis
 
-from ..common import HAND_HELP, fmt_vec, load, out, print_json
+from ..common import HAND_HELP, Table, fmt_vec, load, out, print_json, styled
+from ._args import finite
 
 
 def register(app: typer.Typer) -> None:
@@ -20,7 +20,7 @@ def analyze_cmd(
     hand: str = typer.Argument(..., help=HAND_HELP),
     contacts: str = typer.Argument(..., help="Contacts YAML file."),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
-    tol: float = typer.Option(DEFAULT_TOL, "--tol", help="Relative tolerance of the rank decisions (SVD)."),
+    tol: float = typer.Option(DEFAULT_TOL, "--tol", callback=finite, help="Relative tolerance of the rank decisions (SVD)."),
 ) -> None:
     """Analyse a grasp: which internal forces the hand can control, and which not."""
     from powergrasp.errors import InputError
@@ -37,17 +37,21 @@ def analyze_cmd(
     else:
         render_analysis(a)
         for note in degenerate_notes(a):
-            out.print(f"[bold]Note:[/bold] {note}")
-    if a.load_residual is not None and a.load_residual > 1e-6:
+            out.print(styled(("Note:", "bold"), f" {note}"))
+    eq = None if a.grasp.load is None else a.equilibrium(a.grasp.load)
+    if eq is not None and not eq.ok:
         from powergrasp.errors import InfeasibleError
 
         dirs = "; ".join(fmt_vec(w, 3) for w in a.wrench_null.T)
         raise InfeasibleError(
-            f"the load {fmt_vec(a.grasp.load)} is not in R(G): no contact forces balance it (relative residual"
-            f" {a.load_residual:.2e}); rank G = {a.rank_G}, unresistible wrench directions (f; m): {dirs}",
+            f"the load {fmt_vec(a.grasp.load)} is not in R(G): no contact forces balance it ({eq.describe()}); "
+            f"unresistible wrench directions (f; m): {dirs}",
             file=contacts,
             field="load",
             hint="add contacts that resist these directions or change the load",
+            load=a.grasp.load,
+            residual=eq.residual,
+            tolerance=eq.tolerance,
         )
 
 
@@ -142,7 +146,7 @@ def render_analysis(a: Analysis) -> None:
     else:
         out.print("Every internal force is controllable (h = g).")
     if a.rank_G < 6:
-        out.print(f"[bold]rank G = {a.rank_G} < 6[/bold]: wrenches (f; m) no contact force can resist:")
+        out.print(styled((f"rank G = {a.rank_G} < 6", "bold"), ": wrenches (f; m) no contact force can resist:"))
         for w in a.wrench_null.T:
             out.print("  " + fmt_vec(w, 3))
 
@@ -150,12 +154,12 @@ def render_analysis(a: Analysis) -> None:
         p = Table(title=f"Load w = {fmt_vec(gr.load)}: particular solution t = -G_K^R w", title_justify="left")
         p.add_column("contact")
         p.add_column("force")
+        pf = np.asarray(a.particular_forces)
         for i in range(gr.n):
-            p.add_row(gr.contact_names[i], fmt_vec(a.particular_forces[3 * i : 3 * i + 3]))
+            p.add_row(gr.contact_names[i], fmt_vec(pf[3 * i : 3 * i + 3]))
         out.print(p)
         tq = ", ".join(f"{j} = {_num(v)}" for j, v in zip(gr.joint_names, np.asarray(a.particular_torques)))
         out.print(f"Torques D^T t: {tq or '(no actuated joint)'}")
-        if a.load_residual is not None and a.load_residual > 1e-6:
-            out.print(
-                f"[bold red]The load is not in R(G)[/bold red]: relative equilibrium residual {a.load_residual:.2e}"
-            )
+        eq = a.equilibrium(gr.load)
+        if not eq.ok:
+            out.print(styled(("The load is not in R(G)", "bold red"), f": {eq.describe()}"))

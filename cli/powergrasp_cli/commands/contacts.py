@@ -3,17 +3,18 @@
 from __future__ import annotations
 
 import re
-import sys
 from pathlib import Path
 
 import numpy as np
 import typer
 
 from powergrasp.contact_search import OBJECT_SIZES, Primitive, contacts_document, find_contacts, pose_matrix
-from powergrasp.errors import InputError
+from powergrasp.errors import InputError, excerpt
 from powergrasp.loading import load_hand, missing_meshes
+from powergrasp.output import write_output
 
-from ..common import HAND_HELP, check_output, err
+from ..common import HAND_HELP, check_output, err, warn_all
+from ._args import finite
 
 
 def register(app: typer.Typer) -> None:
@@ -42,18 +43,10 @@ def _configuration(text: str | None) -> dict[str, float]:
         is_file = p.is_file()
     except OSError:  # e.g. a long joint=value list is "File name too long" as a path
         is_file = False
-    if is_file:
-        import yaml
+    if is_file:  # the contacts file's reader: same YAML rules, same number rule
+        from powergrasp.spec import read_configuration
 
-        try:
-            doc = yaml.safe_load(p.read_text(encoding="utf-8"))
-        except Exception as exc:  # yaml errors of any kind
-            raise InputError(f"cannot read YAML: {' '.join(str(exc).split())}", file=text, field="--configuration") from None
-        if isinstance(doc, dict) and isinstance(doc.get("configuration"), dict):
-            doc = doc["configuration"]
-        if not isinstance(doc, dict):
-            raise InputError("must hold a mapping joint: value", file=text, field="--configuration")
-        items = list(doc.items())
+        return read_configuration(text)
     else:
         items = []
         for part in [s for s in re.split(r"[,\s]+", text.strip()) if s]:
@@ -65,8 +58,8 @@ def _configuration(text: str | None) -> dict[str, float]:
     for name, value in items:
         try:
             x = float(value)
-        except (TypeError, ValueError):
-            raise InputError(f"joint {name}: not a number: {value!r}", field="--configuration") from None
+        except (TypeError, ValueError, OverflowError):
+            raise InputError(f"joint {name}: not a number: {excerpt(value)}", field="--configuration") from None
         if not np.isfinite(x):
             raise InputError(f"joint {name}: must be finite", field="--configuration")
         out[str(name)] = x
@@ -76,10 +69,16 @@ def _configuration(text: str | None) -> dict[str, float]:
 def contacts_cmd(
     hand: str = typer.Argument(..., help=HAND_HELP),
     obj: str = typer.Option(..., "--object", help="Object primitive: cylinder, sphere or box."),
-    size: str = typer.Option(..., "--size", help="cylinder: 'radius length' (axis = object z); sphere: 'radius'; box: 'x y z'. URDF length unit."),
+    size: str = typer.Option(
+        ..., "--size",
+        help="cylinder: 'radius length' (axis = object z); sphere: 'radius'; box: 'x y z'. URDF length unit."
+    ),
     pose: str = typer.Option("0 0 0", "--pose", help="Object pose in the world: 'x y z' or 'x y z roll pitch yaw' (rad)."),
     configuration: str = typer.Option(None, "--configuration", help="Joint positions: 'joint=value,...' or a YAML file."),
-    tol: float = typer.Option(1e-4, "--tol", help="Largest link-object gap counted as contact (URDF length unit)."),
+    tol: float = typer.Option(
+        1e-4, "--tol", callback=finite,
+        help="Largest link-object gap counted as contact (URDF length unit)."
+    ),
     links: str = typer.Option(None, "--links", help="Only these links (comma-separated)."),
     root: str = typer.Option(None, "--root", help="Write 'root: LINK' (hand on an arm)."),
     output: str = typer.Option(..., "-o", "--output", help="Contacts YAML file to write."),
@@ -95,12 +94,10 @@ def contacts_cmd(
     ps = _numbers(pose, "--pose", (3, 6))
     if not (np.isfinite(tol) and tol >= 0):
         raise InputError(f"must be >= 0, got {tol:g}", field="--tol")
-    check_output(output, "-o", overwrite)
-    out_path = Path(output)
+    check_output(output, "-o", overwrite, suffix=(".yaml", ".yml"))
     conf = _configuration(configuration)
     h = load_hand(hand)
-    for w in missing_meshes(h):
-        print(f"powergrasp: warning: {w}", file=sys.stderr)
+    warn_all(list(h.warnings) + missing_meshes(h))
     q, warnings = h.configuration(conf, source="--configuration")
     link_list = None
     if links:
@@ -112,9 +109,8 @@ def contacts_cmd(
         below = set(h.links_below(root))
         link_list = [lk for lk in (link_list or h.links) if lk in below]
     prim = Primitive(obj, tuple(sz), pose_matrix(ps))
-    found, w2, nearest = find_contacts(h, q, prim, tol, links=link_list)
-    for w in warnings + w2:
-        print(f"powergrasp: warning: {w}", file=sys.stderr)
+    found, w2, nearest = find_contacts(h, q, prim, tol, links=link_list, tol_name="--tol")
+    warn_all(warnings + w2)
     if not found:
         where = f" (nearest: link {nearest[0]} at {nearest[1]:.4g})" if nearest else ""
         raise InputError(f"no link surface within {tol:g} of the object{where}", field="--pose",
@@ -124,11 +120,5 @@ def contacts_cmd(
         f"Object: {obj} {dict(zip(OBJECT_SIZES[obj], sz))}, pose {ps}. Normals point into the object."
     )
     text = contacts_document(found, prim, conf, root=root, header=header)
-    try:
-        with open(out_path, "w" if overwrite else "x", encoding="utf-8") as fh:
-            fh.write(text)
-    except FileExistsError:
-        raise InputError("file exists; not overwritten", file=output, field="-o", hint="pass --overwrite to replace it") from None
-    except OSError as exc:
-        raise InputError(f"cannot write: {exc.strerror}", file=output, field="-o") from None
+    write_output(output, text, option="-o", overwrite=overwrite)
     err.print(f"{len(found)} contacts written to {output}: " + ", ".join(c.link for c in found))

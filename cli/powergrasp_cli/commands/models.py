@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import typer
-from rich.table import Table
 
 from powergrasp.models import hand_models
 from powergrasp.resources import example_robot_data_dir
 
-from ..common import out, print_json
+from ..common import Table, out, print_json
 
 
 def register(app: typer.Typer) -> None:

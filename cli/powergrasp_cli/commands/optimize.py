@@ -5,15 +5,14 @@ from __future__ import annotations
 import numpy as np
 import typer
 from rich import box
-from rich.table import Table
 
 from powergrasp.analysis import analyze
 from powergrasp.cost import CONSTRAINTS
 from powergrasp.errors import InfeasibleError, InputError
 from powergrasp.optimize import ForceSolution, optimize, robustness
 
-from ..common import HAND_HELP, fmt_vec, load, out, print_json
-from ._args import parse_vector, parse_weights
+from ..common import HAND_HELP, Table, fmt_vec, load, out, print_json, styled
+from ._args import finite, parse_vector, parse_weights
 
 
 def register(app: typer.Typer) -> None:
@@ -27,7 +26,7 @@ def optimize_cmd(
     method: str = typer.Option("newton", "--method", help="newton (eq. 34) or gradient (eq. 31)."),
     weights: str = typer.Option(None, "--weights", help="Weights of max_force,min_normal,friction: '1,1,1' or 'friction=2'."),
     y0: str = typer.Option(None, "--y0", help="Strictly feasible start y0 (h comma-separated values); default: phase 1."),
-    tol: float = typer.Option(1e-8, "--tol", help="Stop when ||dV/dy|| * max f_max / V <= tol."),
+    tol: float = typer.Option(1e-8, "--tol", callback=finite, help="Stop when ||dV/dy|| * max f_max / V <= tol."),
     max_iter: int = typer.Option(200, "--max-iter", help="Iteration limit."),
     max_load: str = typer.Option(
         None, "--max-load", help="Load direction d = 'fx,fy,fz,mx,my,mz' (or 'load'): largest s with s*d resistible."
@@ -145,11 +144,12 @@ def render(grasp, a, sol: ForceSolution, rob=None) -> None:
     c, k = sol.limiting(grasp)
     out.print(f"V = {sol.V:.8g}   y = {fmt_vec(sol.y, 6)}")
     out.print(f"smallest margin {sol.min_margin:.5g} at {c}.{k}")
-    status = "[green]converged[/green]" if sol.converged else "[bold red]NOT converged[/bold red]"
-    out.print(
-        f"{status} ({sol.method}): {sol.iterations} iterations, |dV/dy| = {sol.grad_norm:.3e}, "
-        f"smallest Hessian eigenvalue {sol.min_hess_eig:.3e}; {sol.message}"
-    )
+    status = ("converged", "green") if sol.converged else ("NOT converged", "bold red")
+    out.print(styled(
+        status,
+        f" ({sol.method}): {sol.iterations} iterations, |dV/dy| = {sol.grad_norm:.3e}, "
+        f"smallest Hessian eigenvalue {sol.min_hess_eig:.3e}; {sol.message}",
+    ))
     for e in sol.events:
         out.print(f"  note: {e}")
     if rob is not None:

@@ -5,7 +5,6 @@ from __future__ import annotations
 import csv
 import dataclasses
 import sys
-from pathlib import Path
 from typing import List, Optional
 
 import numpy as np
@@ -16,10 +15,10 @@ from powergrasp.control import History, simulate
 from powergrasp.cost import CONSTRAINTS
 from powergrasp.errors import InfeasibleError, InputError
 from powergrasp.optimize import optimize
-from powergrasp.scenario import COMPENSATIONS, METHODS, scenario_from_spec
+from powergrasp.scenario import COMPENSATIONS, MAX_STEPS, METHODS, scenario_from_spec, scenario_warnings
 
-from ..common import HAND_HELP, check_output, err, fmt_vec, load, out, print_json
-from ._args import parse_vector, parse_weights
+from ..common import HAND_HELP, check_outputs, err, fmt_vec, load, out, print_json, warn_all
+from ._args import finite, parse_vector, parse_weights
 
 
 def register(app: typer.Typer) -> None:
@@ -34,23 +33,30 @@ def simulate_cmd(
     plot_file: str = typer.Option(None, "--plot", help="Write plots (torques, y, V, smallest margin) to this PNG."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Allow --csv/--plot to replace existing files."),
     method: str = typer.Option(None, "--method", help="newton or gradient (overrides controller.method)."),
-    zeta: float = typer.Option(None, "--zeta", help="Gain zeta, in 1/s (overrides controller.zeta)."),
-    dt: float = typer.Option(None, "--dt", help="Time step, in s."),
-    duration: float = typer.Option(None, "--duration", help="Simulated time, in s."),
+    zeta: float = typer.Option(None, "--zeta", callback=finite, help="Gain zeta, in 1/s (overrides controller.zeta)."),
+    dt: float = typer.Option(None, "--dt", callback=finite, help="Time step, in s."),
+    duration: float = typer.Option(None, "--duration", callback=finite, help="Simulated time, in s."),
     y0: Optional[List[str]] = typer.Option(
         None, "--y0", help="Start y0 (h comma-separated values, or 'auto'); repeat for several runs in one plot."
     ),
     compensation: str = typer.Option(None, "--compensation", help="servo (hybrid, fig. 3) or measured (fig. 2)."),
-    delay: float = typer.Option(None, "--delay", help="Sensor delay of the measured load, in s (implies measured)."),
+    delay: float = typer.Option(
+        None, "--delay", callback=finite,
+        help="Sensor delay of the measured load, in s (implies measured)."
+    ),
     weights: str = typer.Option(None, "--weights", help="Weights of max_force,min_normal,friction."),
+    max_steps: int = typer.Option(
+        MAX_STEPS, "--max-steps", help="The most time steps (duration / dt) a run may have; raise it for long, fine runs."
+    ),
 ) -> None:
     """Simulate the grasp-force controller (quasi-static, discrete time) under the file's load history."""
-    check_output(csv_file, "--csv", overwrite)
-    check_output(plot_file, "--plot", overwrite, suffix=".png")
+    check_outputs([(csv_file, "--csv", None), (plot_file, "--plot", ".png")], overwrite)
     loaded = load(hand, contacts)
     grasp = loaded.grasp
     a = analyze(grasp)
-    hist, ctrl = scenario_from_spec(loaded.spec, a.h)
+    if max_steps < 1:
+        raise InputError(f"must be at least 1, got {max_steps}", field="--max-steps")
+    hist, ctrl = scenario_from_spec(loaded.spec, a.h, max_steps=max_steps)
     changes: dict = {}
     if method is not None:
         if method not in METHODS:
@@ -75,7 +81,14 @@ def simulate_cmd(
         raise InputError("a sensor delay needs --compensation measured", field="--delay")
     if weights is not None:
         changes["weights"] = parse_weights(weights)
-    ctrl = dataclasses.replace(ctrl, **changes)
+    try:
+        ctrl = dataclasses.replace(ctrl, **changes)
+    except InputError as exc:  # e.g. the step cap, with --dt / --duration
+        name = (exc.field or "").removeprefix("controller.")
+        if name == "dt" and dt is None:
+            name = "duration"
+        raise InputError(exc.message, field=f"--{name}" if name in changes else exc.field, hint=exc.hint) from None
+    warn_all(scenario_warnings(hist, ctrl, contacts))
     if ctrl.compensation == "servo" and ctrl.delay > 0:
         ctrl = dataclasses.replace(ctrl, delay=0.0)
     if ctrl.dt > ctrl.duration:
@@ -102,9 +115,9 @@ def simulate_cmd(
         opt = None
 
     if csv_file is not None:
-        write_csv(csv_file, runs, grasp)
+        write_csv(csv_file, runs, grasp, overwrite=overwrite)
     if plot_file is not None:
-        write_plot(plot_file, runs, grasp, opt, reference)
+        write_plot(plot_file, runs, grasp, opt, reference, overwrite=overwrite)
     if json_out:
         print_json(to_json(runs, a, opt, reference))
     else:
@@ -182,13 +195,18 @@ def render(runs, grasp, a, opt, reference) -> None:
         )
 
 
-def write_csv(path: str, runs, grasp) -> None:
-    """One row per time step (and run): time, load, y, torques, V, smallest margin, every sigma."""
+def write_csv(path: str, runs, grasp, *, overwrite: bool = False) -> None:
+    """One row per time step (and run): time, load, y, torques, V, smallest margin, every sigma.
+
+    Written atomically, never replacing a file without ``overwrite`` (:func:`powergrasp.output.open_output`).
+    """
+    from powergrasp.output import open_output
+
     h = runs[0].y.shape[1]
     header = ["run", "time"] + [f"w_{c}" for c in ("fx", "fy", "fz", "mx", "my", "mz")]
     header += [f"y{k + 1}" for k in range(h)] + [f"tau_{j}" for j in grasp.joint_names] + ["V", "min_margin"]
     header += [f"sigma_{c}_{k}" for c in grasp.contact_names for k in CONSTRAINTS]
-    with open(path, "x" if not Path(path).exists() else "w", newline="") as fh:
+    with open_output(path, option="--csv", overwrite=overwrite, text=True, newline="") as fh:
         wr = csv.writer(fh)
         wr.writerow(header)
         for r, H in enumerate(runs):
@@ -201,14 +219,16 @@ def write_csv(path: str, runs, grasp) -> None:
                 wr.writerow(row)
 
 
-def write_plot(path: str, runs, grasp, opt, reference) -> None:
-    """Figs. 4, 5, 7 of the paper: torque histories; plus y, V and the smallest margin."""
-    import matplotlib
+def write_plot(path: str, runs, grasp, opt, reference, *, overwrite: bool = False) -> None:
+    """Figs. 4, 5, 7 of the paper: torque histories; plus y, V and the smallest margin (written atomically)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from powergrasp.plot import plain_text, save_figure
 
-    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
+    fig = Figure(figsize=(11, 7))
+    FigureCanvasAgg(fig)  # no pyplot: no global state, no window
+    axes = fig.subplots(2, 2, sharex=True)
     ax_t, ax_y, ax_v, ax_m = axes.ravel()
     styles = ["-", "--", ":", "-."]
     for r, H in enumerate(runs):
@@ -234,9 +254,8 @@ def write_plot(path: str, runs, grasp, opt, reference) -> None:
     ax_m.set_title("smallest margin min(-sigma) [force]")
     for ax in axes.ravel():
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7, loc="best")
+        plain_text(ax.legend(fontsize=7, loc="best"))  # joint names are free text (a '$' is no mathtext)
     for ax in axes[1]:
         ax.set_xlabel("time [s]")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, option="--plot", overwrite=overwrite, dpi=110)

@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 import sys
+from typing import Any
 
 import typer
 
 from powergrasp.errors import InputError
+from powergrasp.scenario import MAX_STEPS
 
-from ..common import HAND_HELP, check_output, load, out
+from ..common import HAND_HELP, check_outputs, load, out, warn_all
+from ..live import DEFAULT_HOST
+from ._args import finite, parse_vector
 
 
 def register(app: typer.Typer) -> None:
@@ -16,13 +20,12 @@ def register(app: typer.Typer) -> None:
 
 
 def _parse_dir(text: str) -> tuple[float, float, float]:
-    try:
-        v = tuple(float(x) for x in text.split(","))
-    except ValueError:
-        v = ()
-    if len(v) != 3 or not any(v):
-        raise InputError(f"must be three numbers 'x,y,z', not all zero, got {text!r}", field="--view-dir")
-    return v
+    """``"x,y,z"``: three finite numbers, not all zero, scaled so the largest is 1 (no overflow downstream)."""
+    v = parse_vector(text, "--view-dir", 3)
+    big = max(abs(x) for x in v)
+    if big == 0:
+        raise InputError("must be three numbers 'x,y,z', not all zero", field="--view-dir")
+    return (v[0] / big, v[1] / big, v[2] / big)
 
 
 def view_cmd(
@@ -31,22 +34,41 @@ def view_cmd(
     html: str = typer.Option(None, "--html", help="Write one self-contained, offline HTML file (meshcat scene)."),
     png: str = typer.Option(None, "--png", help="Write a matplotlib 3-D picture (contacts, normals, cones, forces, link boxes)."),
     serve: bool = typer.Option(False, "--serve", help="Open a live meshcat viewer (starts a local server; Ctrl-C stops it)."),
+    host: str = typer.Option(
+        DEFAULT_HOST, "--host",
+        help="With --serve: the address to listen on (default 127.0.0.1, this machine only; 0.0.0.0 exposes it to the "
+        "network)."
+    ),
+    port: int = typer.Option(
+        None, "--port",
+        help="With --serve: the web port (default: the first free port from 7000; 0: any free port)."
+    ),
     solve: bool = typer.Option(False, "--solve", help="Draw the optimal contact forces (powergrasp.optimize)."),
     simulate: bool = typer.Option(False, "--simulate", help="Add the controller history as an animation (powergrasp.control)."),
+    max_steps: int = typer.Option(MAX_STEPS, "--max-steps", help="With --simulate: the most time steps (duration / dt)."),
     uncontrollable: bool = typer.Option(False, "--uncontrollable", help="Draw the uncontrollable internal-force modes."),
-    force_scale: float = typer.Option(None, "--force-scale", help="Arrow length per force unit, in length units per force unit (default: automatic)."),
-    cone_height: float = typer.Option(None, "--cone-height", help="Height of the friction cones, in length units (default: 18% of the scene size)."),
+    force_scale: float = typer.Option(
+        None, "--force-scale", callback=finite,
+        help="Arrow length per force unit, in length units per force unit (default: automatic)."
+    ),
+    cone_height: float = typer.Option(
+        None, "--cone-height", callback=finite,
+        help="Height of the friction cones, in length units (default: 18% of the scene size)."
+    ),
     max_faces: int = typer.Option(4000, "--max-faces", help="Face budget per mesh; larger meshes are decimated."),
     view_dir: str = typer.Option("1,-0.7,0.8", "--view-dir", help="Initial camera direction from the scene centre, 'x,y,z'."),
     links: bool = typer.Option(True, "--links/--no-links", help="In the PNG, draw each link's bounding box."),
-    show_object: bool = typer.Option(True, "--object/--no-object", help="Draw the object when the contacts file describes its shape (object: shape, size, pose)."),
+    show_object: bool = typer.Option(
+        True, "--object/--no-object",
+        help="Draw the object when the contacts file describes its shape (object: shape, size, pose)."
+    ),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace existing output files."),
 ) -> None:
     """Show a grasp: hand, contacts, normals, friction cones and (with --solve) the optimal forces."""
     from powergrasp.analysis import analyze
     from powergrasp.scene import SceneOptions, build_scene
 
-    if not (html or png or serve):
+    if html is None and png is None and not serve:
         raise InputError("nothing to do", field="view", hint="give --html OUT.html, --png OUT.png or --serve")
     if force_scale is not None and not force_scale > 0:
         raise InputError(f"must be > 0, got {force_scale:g}", field="--force-scale")
@@ -55,8 +77,11 @@ def view_cmd(
     if max_faces < 12:
         raise InputError(f"must be at least 12, got {max_faces}", field="--max-faces")
     vdir = _parse_dir(view_dir)
-    check_output(html, "--html", overwrite)
-    check_output(png, "--png", overwrite)
+    check_outputs([(html, "--html", (".html", ".htm")), (png, "--png", ".png")], overwrite)
+    if not serve and (host != DEFAULT_HOST or port is not None):
+        raise InputError("only with --serve", field="--host" if host != DEFAULT_HOST else "--port")
+    if port is not None and not 0 <= port <= 65535:
+        raise InputError(f"must be a port number 0..65535, got {port}", field="--port")
 
     loaded = load(hand, contacts, mesh_warnings=False)  # the scene names each missing mesh itself
     analysis = analyze(loaded.grasp)
@@ -72,7 +97,14 @@ def view_cmd(
             from powergrasp.control import simulate as run_simulation
         except ImportError:
             raise InputError("needs powergrasp.control, missing from this installation", field="--simulate") from None
-        history = run_simulation(loaded.grasp, analysis)
+        from powergrasp.scenario import scenario_from_spec, scenario_warnings
+
+        # the run of `powergrasp simulate` on this file: its history: and controller: sections
+        if max_steps < 1:
+            raise InputError(f"must be at least 1, got {max_steps}", field="--max-steps")
+        hist, ctrl = scenario_from_spec(loaded.spec, analysis.h, max_steps=max_steps)
+        warn_all(scenario_warnings(hist, ctrl, contacts))
+        history = run_simulation(loaded.grasp, analysis, history=hist, controller=ctrl)
     opts = SceneOptions(
         force_scale=force_scale, cone_height=cone_height, uncontrollable=uncontrollable, max_faces=max_faces, view_dir=vdir,
         object=show_object,
@@ -80,10 +112,9 @@ def view_cmd(
     scene = None
     if html or serve:
         scene = build_scene(loaded, solution, history, analysis, options=opts)
-        for w in scene.warnings:
-            print(f"powergrasp: warning: {w}", file=sys.stderr)
+        warn_all(scene.warnings)
     if html:
-        size = scene.save_html(html, overwrite=overwrite)
+        size = scene.save_html(html, overwrite=overwrite, option="--html")
         i = scene.info
         extra = f", {i['meshes_stored']} meshes stored for {i['mesh_instances']} uses" if i["mesh_instances"] else ""
         anim = f", animation of {i['animation']['samples']} samples" if i.get("animation") else ""
@@ -93,37 +124,41 @@ def view_cmd(
     if png:
         from powergrasp.plot import plot_grasp
 
-        r = plot_grasp(loaded, png, solution, analysis, options=opts, links=links, overwrite=overwrite)
+        r = plot_grasp(loaded, png, solution, analysis, options=opts, links=links, overwrite=overwrite, option="--png")
         if scene is None:
-            for w in r["warnings"]:
-                print(f"powergrasp: warning: {w}", file=sys.stderr)
+            warn_all(r["warnings"])
         out.print(f"wrote {png}" + (f" (1 force unit = {r['force_scale']:g} length units)" if r["force_scale"] else ""))
+    if history is not None and history.stopped:  # as `powergrasp simulate`: the run up to the stop is shown, exit 3
+        from powergrasp.errors import InfeasibleError
+
+        stop = InfeasibleError(history.message, file=contacts, field="history")
+        if not serve:
+            raise stop
+        warn_all([f"{stop.one_line()}; the animation ends there"])
     if serve:
-        _serve(scene)
+        _serve(scene, host, port)
 
 
-def _serve(scene) -> None:
-    """Send the scene to a live meshcat server and keep it running until Ctrl-C."""
+def _serve(scene: Any, host: str, port: int | None) -> None:
+    """Serve the scene in a live meshcat viewer on ``host`` only, until Ctrl-C or SIGTERM."""
     import signal
     import time
 
-    import meshcat
+    from ..live import LiveViewer, is_loopback
 
-    def _stop(signum, frame):
+    def _stop(signum: int, frame: object) -> None:
         raise KeyboardInterrupt
 
     signal.signal(signal.SIGTERM, _stop)
-    vis = meshcat.Visualizer()
-    try:
-        scene.send(vis)
-        out.print(f"meshcat viewer listening at {vis.url()} (Ctrl-C to stop)")
-        sys.stdout.flush()
-        while True:
-            time.sleep(1.0)
-    except KeyboardInterrupt:
-        out.print("stopped")
-    finally:
-        proc = getattr(vis.window, "server_proc", None)
-        if proc is not None and proc.poll() is None:  # the meshcat server this command started
-            proc.terminate()
-            proc.wait(timeout=10)
+    signal.signal(signal.SIGINT, _stop)  # also when started in the background (SIGINT ignored)
+    with LiveViewer(host, port) as live:
+        try:
+            scene.send(live.visualizer())
+            bound = ", ".join(f"[{a}]:{p}" if ":" in a else f"{a}:{p}" for a, p in live.addresses)
+            reach = "this machine only" if all(is_loopback(a) for a, _ in live.addresses) else "REACHABLE FROM THE NETWORK"
+            out.print(f"meshcat viewer listening at {live.url} (bound to {bound}: {reach}; Ctrl-C to stop)")
+            sys.stdout.flush()
+            while True:
+                time.sleep(1.0)
+        except KeyboardInterrupt:
+            out.print("stopped")

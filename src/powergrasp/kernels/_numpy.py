@@ -1,20 +1,20 @@
-"""Pure-numpy kernels of the hot paths (the fallback of :mod:`powergrasp._kernels_numba`, same numbers).
+"""Pure-numpy kernels of the hot paths (the contract: :mod:`powergrasp.kernels`; same numbers as the compiled backend).
 
-Every kernel is vectorised over the contacts. Shapes: n contacts, h = dim y.
-``K`` is the tuple :func:`pack` returns (built once per grasp by :class:`powergrasp.cost.ForceCost`);
-``P0`` (n, 3) and ``pn0`` (n,) are the particular solution ``-G_K^R w`` and its normal components
-(see :func:`particular`). Units: forces [force], V [1/force^2].
+Every kernel is vectorised over the contacts; the arguments and outputs are those of
+:class:`powergrasp.kernels.Kernels`.
 
-* :func:`derivatives`, :func:`value`: V (eq. 20), its gradient and Hessian (eqs. 25-28).
+* :func:`derivatives`, :func:`value`, :func:`values`: V (eq. 20), its gradient and Hessian (eqs. 25-28).
 * :func:`minimize`: damped Newton (or metric-gradient) descent with an Armijo line search that never
   leaves the strictly feasible set; stops on the relative gradient ``||g|| F / V <= tol``, or at
   round-off. When the full step fails the Armijo test while the first-order decrease it predicts,
   ``-alpha0 g.d`` (the squared Newton decrement for Newton steps), is below ``roundoff * V`` (a
   decrease V cannot resolve, so backtracking would only creep on round-off noise), the step is taken
-  if V does not grow beyond its round-off (``_V_ROUNDOFF``) and ``||g||`` shrinks; otherwise the run
+  if V does not grow beyond its round-off (``V_ROUNDOFF``) and ``||g||`` shrinks; otherwise the run
   stops, converged to round-off.
 * :func:`controller_step`: one discrete step of the controller of Section 5 (eqs. 31, 34).
 * :func:`phase1`: log-barrier phase 1 on (y, s): maximise the smallest normalised margin s.
+
+The sigma rule is :func:`_constraints`, the V rule :func:`_V_rows`; everything else reads them.
 """
 
 from __future__ import annotations
@@ -23,26 +23,20 @@ import math
 
 import numpy as np
 
-__all__ = ["pack", "particular", "derivatives", "value", "values", "state", "min_margin", "min_eig", "minimize", "solve_from",
-           "controller_step",
-           "phase1", "BACKEND"]
+from . import (ARMIJO, BACKTRACK_HALVINGS, PHASE1_ARMIJO, PHASE1_HALVINGS, PHASE1_NU, PHASE1_S_OFFSET, PHASE1_T_MIN,
+               STATIONARY, V_ROUNDOFF, V_TINY, Method, Packed, Phase1Status, Status, StepReason, pack_arrays)
+
+__all__ = ["BACKEND", "pack", "particular", "value", "values", "derivatives", "state", "forces_state", "min_margin",
+           "min_eig", "minimize", "solve_from", "controller_step", "phase1"]  # = KERNELS + BACKEND (a literal: mypy reads it)
 
 BACKEND = "numpy"
 
-_ARMIJO = 1e-4
-_V_ROUNDOFF = 4e-15  # relative round-off of an evaluation of V (about 18 ulp; powergrasp.control.V_ROUNDOFF)
-_BACKTRACK = 0.5 ** np.arange(1, 31)  # step fractions tried after a rejected full step
+_BACKTRACK = 0.5 ** np.arange(1, BACKTRACK_HALVINGS + 1)  # step fractions tried after a rejected full step
 
 
-def pack(E3, NE, fmax, fmin, alpha, wv, normals):
-    """Per-grasp arrays: ``(E3 (n,3,h), NE (n,h), f_max, f_min, alpha (n,), w (3,), normals (n,3), E (3n,h), EtE, NENE)``."""
-    c = np.ascontiguousarray
-    E3, NE = c(E3, dtype=float), c(NE, dtype=float)
-    n, _, h = E3.shape
-    EtE = np.einsum("nih,nik->nhk", E3, E3).reshape(n, h * h)  # E_i^T E_i
-    NENE = np.einsum("nh,nk->nhk", NE, NE).reshape(n, h * h)  # NE_i NE_i^T
-    return (E3, NE, c(fmax, dtype=float), c(fmin, dtype=float), c(alpha, dtype=float), c(wv, dtype=float),
-            c(normals, dtype=float), E3.reshape(3 * n, h), EtE, NENE)
+def pack(E3, NE, f_max, f_min, alpha, weights, normals) -> Packed:
+    """The per-grasp record, with ``EtE`` (read by the Hessians of :func:`derivatives` and :func:`phase1`)."""
+    return pack_arrays(E3, NE, f_max, f_min, alpha, weights, normals, gram=True)
 
 
 def particular(w, G3, normals):
@@ -52,53 +46,73 @@ def particular(w, G3, normals):
     return P0, np.einsum("ni,ni->n", P0, normals)
 
 
-def _sig(y, P0, pn0, K):
-    """``(P, r, pn, sigma)`` at y: contact forces (n, 3), their norms and normal parts (n,), sigma (3, n)."""
-    E3, NE, fmax, fmin, a = K[:5]
-    E = K[7]
-    n = E3.shape[0]
-    P = P0 + (E @ y).reshape(n, 3)
-    r = np.sqrt(np.einsum("ni,ni->n", P, P))
-    pn = pn0 + NE @ y
-    sig = np.empty((3, n))
-    np.subtract(r, fmax, out=sig[0])
-    np.subtract(fmin, pn, out=sig[1])
-    np.multiply(a, r, out=sig[2])
-    sig[2] -= pn
-    return P, r, pn, sig
+def _E(K: Packed) -> np.ndarray:
+    """E as (3n, h) (a view of ``K.E3``)."""
+    n, _, h = K.E3.shape
+    return K.E3.reshape(3 * n, h)
 
 
-def value(y, P0, pn0, K):
-    """V(y) [1/force^2]; inf unless every sigma < 0."""
-    wv = K[5]
-    sig = _sig(y, P0, pn0, K)[3]
-    if sig.size and sig.max() >= 0:
-        return float("inf")
+def _constraints(r, pn, K: Packed) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The sigma rule: (max_force, min_normal, friction) values from the force norms r and normal parts pn (..., n)."""
+    return r - K.f_max, K.f_min - pn, K.alpha * r - pn
+
+
+def _V_rows(sig, wv) -> np.ndarray | float:
+    """The V rule: ``sum_ij w_j / (2 sigma_ij^2)`` of sigma (..., 3, n) (rows: the constraints); no feasibility test."""
     q = 1.0 / sig
     q *= q
-    return 0.5 * float(wv @ q.sum(axis=1))
+    return 0.5 * (q.sum(axis=-1) @ wv)
 
 
-def values(Y, P0, pn0, K) -> np.ndarray:
-    """V at several points: Y (k, h) -> (k,) (inf where infeasible)."""
-    E3, NE, fmax, fmin, a, wv, _, E = K[:8]
-    n = E3.shape[0]
-    k = Y.shape[0]
-    P = P0[None] + (Y @ E.T).reshape(k, n, 3)
-    r = np.sqrt(np.einsum("kni,kni->kn", P, P))
-    pn = pn0[None] + Y @ NE.T
-    s1 = r - fmax
-    s2 = fmin - pn
-    s3 = a * r - pn
+def _V_many(sig, wv) -> np.ndarray:
+    """:func:`_V_rows` of sigma (k, 3, n), inf where some sigma >= 0."""
+    k = sig.shape[0]
+    bad = (sig >= 0).reshape(k, -1).any(axis=1)
     with np.errstate(divide="ignore"):
-        V = 0.5 * (wv[0] * np.sum(1.0 / (s1 * s1), axis=1) + wv[1] * np.sum(1.0 / (s2 * s2), axis=1)
-                   + wv[2] * np.sum(1.0 / (s3 * s3), axis=1))
-    bad = (s1.max(axis=1, initial=-1.0) >= 0) | (s2.max(axis=1, initial=-1.0) >= 0) | (s3.max(axis=1, initial=-1.0) >= 0)
+        V = np.asarray(_V_rows(sig, wv), dtype=float).reshape(k)
     V[bad] = np.inf
     return V
 
 
-def derivatives(y, P0, pn0, K):
+def _sig(y, P0, pn0, K: Packed):
+    """``(P, r, pn, sigma)`` at y: contact forces (n, 3), their norms and normal parts (n,), sigma (3, n)."""
+    n = K.E3.shape[0]
+    P = P0 + (_E(K) @ y).reshape(n, 3)
+    r = np.sqrt(np.einsum("ni,ni->n", P, P))
+    pn = pn0 + K.NE @ y
+    sig = np.empty((3, n))
+    sig[0], sig[1], sig[2] = _constraints(r, pn, K)
+    return P, r, pn, sig
+
+
+def value(y, P0, pn0, K: Packed) -> float:
+    """V(y) [1/force^2]; inf unless every sigma < 0."""
+    sig = _sig(y, P0, pn0, K)[3]
+    if sig.size and sig.max() >= 0:
+        return float("inf")
+    return float(_V_rows(sig, K.weights))
+
+
+def values(Y, P0, pn0, K: Packed) -> np.ndarray:
+    """V at several points: Y (k, h) -> (k,) (inf where infeasible)."""
+    n = K.E3.shape[0]
+    k = Y.shape[0]
+    P = P0[None] + (Y @ _E(K).T).reshape(k, n, 3)
+    r = np.sqrt(np.einsum("kni,kni->kn", P, P))
+    pn = pn0[None] + Y @ K.NE.T
+    return _V_many(np.stack(_constraints(r, pn, K), axis=1), K.weights)
+
+
+def forces_state(P, K: Packed) -> tuple[np.ndarray, np.ndarray]:
+    """``(sigma (k, n, 3), V (k,))`` of k sets of contact forces P (k, n, 3)."""
+    P = np.asarray(P, dtype=float)
+    r = np.sqrt(np.einsum("kni,kni->kn", P, P))
+    pn = np.einsum("kni,ni->kn", P, K.normals)
+    sig = np.stack(_constraints(r, pn, K), axis=1)  # (k, 3, n)
+    return np.ascontiguousarray(sig.transpose(0, 2, 1)), _V_many(sig, K.weights)
+
+
+def derivatives(y, P0, pn0, K: Packed):
     """``(V, grad (h,), hess (h, h))`` (eqs. 25-28); ``(inf, nan, nan)`` outside the strictly feasible set.
 
     With u_i = p_i/|p_i| and q_i = alpha_i u_i - n_i the gradient is ``sum_i E_i^T (k_r u_i - (c2 + c3) n_i)``
@@ -106,7 +120,7 @@ def derivatives(y, P0, pn0, K):
     ``gr = u^T E_i``, ``NE = n^T E_i``, ``s3 = q^T E_i`` (c = dV/dsigma, d = d2V/dsigma2, k_r = c1 + alpha c3),
     stacked so that the three rank-one sums are one matrix product.
     """
-    E3, NE, fmax, fmin, a, wv, _, E, EtE, NENE = K
+    E3, NE, a, wv = K.E3, K.NE, K.alpha, K.weights
     n, _, h = E3.shape
     P, r, pn, sig = _sig(y, P0, pn0, K)
     if n and sig.max() >= 0:
@@ -128,15 +142,13 @@ def derivatives(y, P0, pn0, K):
     S[2 * n:] -= NE
     D = np.concatenate([d[0] - kor, d[1], d[2]])
     H = (S.T * D) @ S
-    H += (kor @ EtE).reshape(h, h)
+    H += (kor @ K.EtE).reshape(h, h)
     return V, grad, H
 
 
-def state(y, P0, pn0, K):
+def state(y, P0, pn0, K: Packed) -> tuple[np.ndarray, np.ndarray]:
     """``(P (n, 3), sigma (n, 3))``: contact forces at y and their constraint values (columns max_force, min_normal, friction)."""
-    _, r, pn, sig = _sig(y, P0, pn0, K)
-    n = K[0].shape[0]
-    P = P0 + (K[7] @ y).reshape(n, 3)
+    P, _, _, sig = _sig(y, P0, pn0, K)
     return P, np.ascontiguousarray(sig.T)
 
 
@@ -161,39 +173,38 @@ def _newton_dir(H, g):
         return np.zeros_like(g), False
 
 
-def minimize(y0, P0, pn0, K, F, tol, max_iter, method, Z, roundoff):
-    """Minimise V from the strictly feasible y0: method 0 Newton (eq. 34), 1 gradient in the metric Z (eq. 31).
+def minimize(y0, P0, pn0, K: Packed, F, tol, max_iter, method, Z, roundoff):
+    """Minimise V from the strictly feasible y0: :class:`~powergrasp.kernels.Method` NEWTON (eq. 34) or GRADIENT
+    in the metric Z (eq. 31).
 
-    Returns ``(Y (k+1, h) iterates, Vs (k+1,), hess_fallback (k,) bool, status, k, g, H, slope)``.
-    status: 0 converged (relative gradient <= tol), 1 iteration limit, 2 line search failed,
-    3 line search failed at round-off (converged: ``-alpha0 g.d <= roundoff V``), 4 no descent
-    direction, 5 start not strictly feasible.
+    Returns ``(Y (k+1, h) iterates, Vs (k+1,), hess_fallback (k,) bool, status, k, g, H, slope)``,
+    status a :class:`~powergrasp.kernels.Status`.
     """
-    h = K[0].shape[2]
+    h = K.E3.shape[2]
     y = np.array(y0, dtype=float)
     V, g, H = derivatives(y, P0, pn0, K)
     Y = [y.copy()]
     Vs = [V]
     fb: list[bool] = []
     if not np.isfinite(V):
-        return np.array(Y), np.array(Vs), np.zeros(0, bool), 5, 0, g, H, 0.0
+        return np.array(Y), np.array(Vs), np.zeros(0, bool), Status.NOT_FEASIBLE, 0, g, H, 0.0
     if h == 0:
-        return np.array(Y), np.array(Vs), np.zeros(0, bool), 0, 0, g, H, 0.0
+        return np.array(Y), np.array(Vs), np.zeros(0, bool), Status.CONVERGED, 0, g, H, 0.0
     it = 0
     slope = 0.0
     while True:
         gn = float(np.sqrt(g @ g))
         if gn * F <= tol * V:
-            status = 0
+            status = Status.CONVERGED
             break
         if it >= max_iter:
-            status = 1
+            status = Status.MAX_ITER
             break
-        if method == 0:
+        if method == Method.NEWTON:
             d, ok = _newton_dir(H, g)
             flag = False
             if not ok or not float(g @ d) < 0:  # H singular or not positive definite
-                d = -g * (F * F / max(V, 1e-300))
+                d = -g * (F * F / max(V, V_TINY))
                 flag = True
             alpha0 = 1.0
         else:
@@ -203,28 +214,28 @@ def minimize(y0, P0, pn0, K, F, tol, max_iter, method, Z, roundoff):
             alpha0 = float(-(g @ d) / curv) if curv > 0 else 1.0
         slope = float(g @ d)
         if not slope < 0:
-            status = 4
+            status = Status.NO_DESCENT
             break
         y_new = y + alpha0 * d
         V_new, g_new, H_new = derivatives(y_new, P0, pn0, K)  # reused when the full step is accepted
-        if not V_new <= V + _ARMIJO * alpha0 * slope:
+        if not V_new <= V + ARMIJO * alpha0 * slope:
             if -alpha0 * slope <= roundoff * V:
                 # V cannot resolve the predicted decrease: take the step if V does not grow and the
                 # gradient shrinks (the Newton step is reliable there), else stop: optimal to round-off
-                if V_new <= V * (1.0 + _V_ROUNDOFF) and float(g_new @ g_new) < float(g @ g):
+                if V_new <= V * (1.0 + V_ROUNDOFF) and float(g_new @ g_new) < float(g @ g):
                     fb.append(flag)
                     y, V, g, H = y_new, V_new, g_new, H_new
                     it += 1
                     Y.append(y.copy())
                     Vs.append(V)
                     continue
-                status = 3
+                status = Status.ROUNDOFF
                 break
             fr = alpha0 * _BACKTRACK
             Vk = values(y[None] + fr[:, None] * d[None], P0, pn0, K)
-            ok = np.nonzero(Vk <= V + _ARMIJO * fr * slope)[0]
+            ok = np.nonzero(Vk <= V + ARMIJO * fr * slope)[0]
             if ok.size == 0:
-                status = 3 if -alpha0 * slope <= roundoff * V else 2
+                status = Status.ROUNDOFF if -alpha0 * slope <= roundoff * V else Status.LINE_SEARCH_FAILED
                 break
             y_new = y + float(fr[int(ok[0])]) * d
             V_new, g_new, H_new = derivatives(y_new, P0, pn0, K)
@@ -236,42 +247,41 @@ def minimize(y0, P0, pn0, K, F, tol, max_iter, method, Z, roundoff):
     return np.array(Y), np.array(Vs), np.array(fb, dtype=bool), status, it, g, H, slope
 
 
-def solve_from(y0, P0, pn0, K, Fs, F, tol, max_iter, method, Z, roundoff):
+def solve_from(y0, P0, pn0, K: Packed, Fs, F, tol, max_iter, method, Z, roundoff):
     """Check y0, minimise from it and evaluate the result, in one call.
 
     Returns ``(m0, Y, Vs, hess_fallback, status, k, g, H, slope, P, sigma, min_eig)``: m0 the smallest
-    normalised margin of y0 (when not > 0, status 5 and nothing was minimised: P, sigma are those of y0),
+    normalised margin of y0 (when not > 0, status NOT_FEASIBLE and nothing was minimised: P, sigma are those of y0),
     then :func:`minimize`'s outputs, the contact forces P (n, 3) and sigma (n, 3) at the last iterate and
     the smallest eigenvalue of its Hessian.
     """
     P, sig = state(y0, P0, pn0, K)
     m0 = min_margin(sig, Fs)
-    h = K[0].shape[2]
+    h = K.E3.shape[2]
     if not m0 > 0:
-        return (m0, np.empty((0, h)), np.empty(0), np.zeros(0, bool), 5, 0, np.empty(h), np.empty((h, h)), 0.0,
+        return (m0, np.empty((0, h)), np.empty(0), np.zeros(0, bool), Status.NOT_FEASIBLE, 0, np.empty(h), np.empty((h, h)), 0.0,
                 P, sig, float("nan"))
     Y, Vs, fb, status, it, g, H, slope = minimize(y0, P0, pn0, K, F, tol, max_iter, method, Z, roundoff)
     Pf, sigf = state(Y[-1], P0, pn0, K)
     return m0, Y, Vs, fb, status, it, g, H, slope, Pf, sigf, min_eig(H)
 
 
-def controller_step(y, P0, pn0, K, F, method, Z, step_scale, max_reductions, v_roundoff):
-    """One discrete controller step from y: method 0 Newton law (eq. 34), 1 gradient law (eq. 31).
+def controller_step(y, P0, pn0, K: Packed, F, method, Z, step_scale, max_reductions, v_roundoff):
+    """One discrete controller step from y: :class:`~powergrasp.kernels.Method` NEWTON law (eq. 34) or GRADIENT law
+    (eq. 31).
 
     The step ``step_scale * d`` (``step_scale = dt zeta``, d the Newton direction ``-H^-1 g`` or
     ``-Z g``; ``-Z g`` also when H is not positive definite) is halved while V would grow beyond
     ``V (1 + v_roundoff)`` or leave the feasible set, at most ``max_reductions`` times (then y is kept).
 
-    Returns ``(y_new, V, frac, reason, hess_fallback)``; reason: 0 step (or reduced step) accepted,
-    1 at rest (the predicted decrease is below what V resolves: y kept), 2 the step would leave the
-    feasible set, 3 V would grow, 4 not moved (V infinite at y, h = 0, or stationary to round-off).
+    Returns ``(y_new, V, frac, reason, hess_fallback)``, reason a :class:`~powergrasp.kernels.StepReason`.
     """
-    h = K[0].shape[2]
+    h = K.E3.shape[2]
     V, g, H = derivatives(y, P0, pn0, K)
-    if not math.isfinite(V) or h == 0 or math.sqrt(float(g @ g)) * F <= 1e-12 * V:
-        return np.array(y, dtype=float), V, 0.0, 4, False
+    if not math.isfinite(V) or h == 0 or math.sqrt(float(g @ g)) * F <= STATIONARY * V:
+        return np.array(y, dtype=float), V, 0.0, StepReason.NOT_MOVED, False
     fbk = False
-    if method == 0:
+    if method == Method.NEWTON:
         d, ok = _newton_dir(H, g)
         if not ok or not float(g @ d) < 0:
             d = -(Z @ g)
@@ -280,17 +290,17 @@ def controller_step(y, P0, pn0, K, F, method, Z, step_scale, max_reductions, v_r
         d = -(Z @ g)
     step = step_scale * d
     frac = 1.0
-    reason = 0
+    reason = StepReason.ACCEPTED
     bound = V * (1.0 + v_roundoff)
     for _ in range(max_reductions + 1):
         Vn = value(y + frac * step if frac != 1.0 else y + step, P0, pn0, K)
         if Vn <= bound:  # V does not grow (beyond the round-off of its evaluation)
             break
-        if frac == 1.0 and abs(float(g @ step)) <= 1e-12 * V:
-            frac, reason = 0.0, 1  # the predicted decrease is below what V resolves: at rest
+        if frac == 1.0 and abs(float(g @ step)) <= STATIONARY * V:
+            frac, reason = 0.0, StepReason.AT_REST  # the predicted decrease is below what V resolves
             break
-        if reason == 0:
-            reason = 2 if not math.isfinite(Vn) else 3
+        if reason == StepReason.ACCEPTED:
+            reason = StepReason.LEAVES_FEASIBLE if not math.isfinite(Vn) else StepReason.V_GROWS
         frac *= 0.5
     else:
         frac = 0.0
@@ -298,19 +308,19 @@ def controller_step(y, P0, pn0, K, F, method, Z, step_scale, max_reductions, v_r
 
 
 # ------------------------------------------------------------------------------------------ phase 1 (log barrier)
-def _barrier(x, P0, pn0, K, Fs, t, want):
+def _barrier(x, P0, pn0, K: Packed, Fs, t, want):
     """``f_t(x) = -t s + phi(x)`` with phi the log barrier of the phase-1 cones of every contact.
 
     x = (y, s). Per contact i, with p = P0_i + E_i y and pn = n_i^T p:
     max-force cone ``-log((f_max - s F)^2 - |p|^2)``, friction cone ``-log((pn - s F)^2 - alpha^2 |p|^2)``,
-    minimum normal force ``-log(pn - f_min - s F)`` (barrier parameter nu = 5 n). For a cone with
+    minimum normal force ``-log(pn - f_min - s F)`` (barrier parameter nu = PHASE1_NU n). For a cone with
     affine ``u(x)`` (gradient c_u) and ``v(x)`` (Jacobian J): ``grad = -(2/D) r``, ``hess = (4/D^2) r r^T
     + (2/D)(J^T J - c_u c_u^T)`` with ``D = u^2 - |v|^2``, ``r = u c_u - J^T v``.
     """
-    E3, NE, fmax, fmin, a, wv, _, E, EtE, NENE = K
+    E3, NE, fmax, fmin, a = K.E3, K.NE, K.f_max, K.f_min, K.alpha
     n, _, h = E3.shape
     y, s = x[:h], x[h]
-    P = P0 + (E @ y).reshape(n, 3)
+    P = P0 + (_E(K) @ y).reshape(n, 3)
     pp = (P * P).sum(axis=1)
     pn = pn0 + NE @ y
     u1 = fmax - s * Fs
@@ -338,33 +348,30 @@ def _barrier(x, P0, pn0, K, Fs, t, want):
     g = -(k1 @ R1) - (k3 @ C3) - (il @ Cl)
     g[h] -= t
     H = (R1.T * (k1 * k1)) @ R1 + (C3.T * (k3 * k3)) @ C3 + (Cl.T * (il * il - k3)) @ Cl
-    H[:h, :h] += ((k1 + k3 * a2) @ EtE).reshape(h, h)
+    H[:h, :h] += ((k1 + k3 * a2) @ K.EtE).reshape(h, h)
     H[h, h] -= float(k1 @ (Fs * Fs))
     return f, g, H
 
 
-def phase1(P0, pn0, K, Fs, kappa, mu, lam_center, max_newton, s_floor):
+def phase1(P0, pn0, K: Packed, Fs, kappa, mu, lam_center, max_newton, s_floor):
     """Barrier phase 1: a y with the smallest normalised margin ``s = min_ij -sigma_ij / F_i`` > 0.
 
     Maximises s over x = (y, s) by the barrier method: minimise ``-t s + phi(x)`` by Newton steps
     (halved until they stay inside the domain and pass an Armijo test), multiplying t by ``mu`` each time
-    the point is centred (``lambda <= lam_center``). Starts at y = 0, s = (smallest margin at y = 0) - 1,
-    t = ds phi there. At a centred point, ``s* - s <= bound = (nu + (lambda + sqrt(nu)) lambda / (1 -
-    lambda)) / t`` (Nesterov, Introductory Lectures, Thm 4.2.7; nu = 5n).
+    the point is centred (``lambda <= lam_center``). Starts at y = 0, s = (smallest margin at y = 0) -
+    PHASE1_S_OFFSET, t = ds phi there. At a centred point, ``s* - s <= bound = (nu + (lambda + sqrt(nu))
+    lambda / (1 - lambda)) / t`` (Nesterov, Introductory Lectures, Thm 4.2.7; nu = PHASE1_NU n).
 
-    Returns ``(y, s, status, newton_steps, bound)``; status 0: s > 0 and ``bound <= kappa s`` (so
-    ``s >= s*/(1 + kappa)``); 1: ``s + bound <= s_floor`` (no margin above s_floor exists); 2: step
-    limit; 3: numerical failure (Hessian not positive definite, or no decrease).
+    Returns ``(y, s, status, newton_steps, bound)``, status a :class:`~powergrasp.kernels.Phase1Status`.
     """
-    E3, NE, fmax, fmin, a = K[:5]
-    n, _, h = E3.shape
-    nu = 5.0 * n
+    n, _, h = K.E3.shape
+    nu = PHASE1_NU * n
     x = np.zeros(h + 1)
     r0 = np.sqrt((P0 * P0).sum(axis=1))
-    m0 = np.concatenate([(fmax - r0) / Fs, (pn0 - fmin) / Fs, (pn0 - a * r0) / Fs])
-    x[h] = float(m0.min(initial=np.inf)) - 1.0
+    sig0 = np.stack(_constraints(r0, pn0, K), axis=1)  # sigma at y = 0
+    x[h] = min_margin(sig0, Fs) - PHASE1_S_OFFSET
     _, g, _ = _barrier(x, P0, pn0, K, Fs, 0.0, True)
-    t = max(float(g[h]), 1e-8)
+    t = max(float(g[h]), PHASE1_T_MIN)
     newton = 0
     bound = float("inf")
     while newton < max_newton:
@@ -372,30 +379,30 @@ def phase1(P0, pn0, K, Fs, kappa, mu, lam_center, max_newton, s_floor):
         try:
             dx = np.linalg.solve(H, -g)
         except np.linalg.LinAlgError:
-            return x[:h].copy(), float(x[h]), 3, newton, bound
+            return x[:h].copy(), float(x[h]), Phase1Status.NUMERICAL, newton, bound
         lam2 = -float(g @ dx)
         if not lam2 >= 0:  # H not positive definite (round-off)
-            return x[:h].copy(), float(x[h]), 3, newton, bound
+            return x[:h].copy(), float(x[h]), Phase1Status.NUMERICAL, newton, bound
         lam = float(np.sqrt(lam2))
         if lam <= lam_center:
             bound = (nu + (lam + np.sqrt(nu)) * lam / (1.0 - lam)) / t
             s = float(x[h])
             if s > 0.0 and bound <= kappa * s:
-                return x[:h].copy(), s, 0, newton, bound
+                return x[:h].copy(), s, Phase1Status.FOUND, newton, bound
             if s + bound <= s_floor:
-                return x[:h].copy(), s, 1, newton, bound
+                return x[:h].copy(), s, Phase1Status.NO_MARGIN, newton, bound
             t *= mu
             continue
         step = 1.0
         slope = float(g @ dx)
-        for _ in range(40):
+        for _ in range(PHASE1_HALVINGS):
             xn = x + step * dx
             fn = _barrier(xn, P0, pn0, K, Fs, t, False)[0]
-            if fn <= f + 0.01 * step * slope:
+            if fn <= f + PHASE1_ARMIJO * step * slope:
                 break
             step *= 0.5
         else:
-            return x[:h].copy(), float(x[h]), 3, newton + 1, bound
+            return x[:h].copy(), float(x[h]), Phase1Status.NUMERICAL, newton + 1, bound
         newton += 1
         x = xn
-    return x[:h].copy(), float(x[h]), 2, newton, bound
+    return x[:h].copy(), float(x[h]), Phase1Status.STEP_LIMIT, newton, bound

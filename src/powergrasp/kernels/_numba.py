@@ -1,10 +1,13 @@
-"""Compiled (numba) kernels of the hot paths; the same algorithms as :mod:`powergrasp._kernels_numpy`.
+"""Compiled (numba) kernels of the hot paths; the contract is :mod:`powergrasp.kernels`, the same algorithms as
+:mod:`powergrasp.kernels._numpy`.
 
 Imported only through :func:`powergrasp.backend.kernels` (never by ``powergrasp analyze``): importing
 this module imports numba and loads (or, on the first run, compiles and caches on disk) the kernels.
 
-Every function has the signature and the meaning of its namesake in :mod:`powergrasp._kernels_numpy`
-(see there for the arguments); the numbers agree to round-off (the tests compare both backends).
+Every public function has the signature and the meaning given in :class:`powergrasp.kernels.Kernels`;
+the numbers agree with the numpy backend to round-off (``tests/test_kernels_contract.py``).
+The sigma rule is :func:`_sigma3`, the V terms :func:`_vterms` (both inlined into their callers, so that
+the callers' floating-point flags apply).
 The loops run over contacts and over the entries of y; nothing allocates inside the per-contact loop.
 One difference of method: the Newton direction is solved by Cholesky here (H is positive definite on the
 strictly feasible set, V being convex; a failed Cholesky means a gradient step), by LU in numpy
@@ -14,18 +17,26 @@ strictly feasible set, V being convex; a failed Cholesky means a gradient step),
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
-__all__ = ["pack", "particular", "derivatives", "value", "state", "min_margin", "min_eig", "minimize", "solve_from", "controller_step",
-           "phase1", "BACKEND"]
+from ..backend import numba_cache_dir
+
+numba_cache_dir()  # before numba is imported, also when this module is imported directly: never cache in the package
+from numba import njit  # noqa: E402
+
+from . import (  # noqa: E402
+    ARMIJO, BACKTRACK_HALVINGS, PHASE1_ARMIJO, PHASE1_HALVINGS, PHASE1_NU, PHASE1_S_OFFSET, PHASE1_T_MIN, STATIONARY,
+    V_ROUNDOFF, V_TINY, Method, Packed, Phase1Status, Status, StepReason, pack_arrays,
+)
+
+__all__ = ["BACKEND", "pack", "particular", "value", "values", "derivatives", "state", "forces_state", "min_margin",
+           "min_eig", "minimize", "solve_from", "controller_step", "phase1"]  # = KERNELS + BACKEND (a literal: mypy reads it)
 
 BACKEND = "numba"
 
-_ARMIJO = 1e-4
 _FM = {"reassoc", "contract"}  # lets LLVM vectorise the sums (round-off-level reordering); inf/nan semantics kept
-_V_ROUNDOFF = 4e-15  # relative round-off of an evaluation of V (about 18 ulp; powergrasp.control.V_ROUNDOFF)
-_BIG = 1e300
 _GEMM_MIN_H = 16  # from this h on, sum_i E_i^T M_i E_i is one BLAS product E^T [M_i E_i] (faster than the loops)
+_JACOBI_MAX_H = 8  # min_eig: cyclic Jacobi up to this h, Householder + bisection above
+_NEWTON = int(Method.NEWTON)  # the compiled kernels take the method as a plain int (one specialisation)
 
 
 @njit(cache=True)
@@ -59,6 +70,21 @@ def _contact(i, y, P0, pn0, E3, NE, p):
     for j in range(h):
         pn += NE[i, j] * y[j]
     return pn
+
+
+@njit(inline="always")
+def _sigma3(r, pn, fmax_i, fmin_i, a_i):
+    """The sigma rule of one contact: (max_force, min_normal, friction) from |p_i| and p_i . n_i."""
+    return r - fmax_i, fmin_i - pn, a_i * r - pn
+
+
+@njit(inline="always")
+def _vterms(s1, s2, s3, wv):
+    """``(1/s1, 1/s2, 1/s3, w_1/s1^2, w_2/s2^2, w_3/s3^2)``: the V terms of one contact (V = half their sum)."""
+    i1 = 1.0 / s1
+    i2 = 1.0 / s2
+    i3 = 1.0 / s3
+    return i1, i2, i3, wv[0] * (i1 * i1), wv[1] * (i2 * i2), wv[2] * (i3 * i3)
 
 
 @njit(cache=True, fastmath=_FM)
@@ -120,17 +146,10 @@ def _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, want, g, H):
     for i in range(n):
         pn = _contact(i, y, P0, pn0, E3, NE, p)
         r = np.sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2])
-        s1 = r - fmax[i]
-        s2 = fmin[i] - pn
-        s3 = a[i] * r - pn
+        s1, s2, s3 = _sigma3(r, pn, fmax[i], fmin[i], a[i])
         if s1 >= 0.0 or s2 >= 0.0 or s3 >= 0.0:
             return np.inf
-        i1 = 1.0 / s1
-        i2 = 1.0 / s2
-        i3 = 1.0 / s3
-        q1 = wv[0] * (i1 * i1)
-        q2 = wv[1] * (i2 * i2)
-        q3 = wv[2] * (i3 * i3)
+        i1, i2, i3, q1, q2, q3 = _vterms(s1, s2, s3, wv)
         V += q1 + q2 + q3
         if not want:
             continue
@@ -194,16 +213,51 @@ def _value(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn):
 @njit(cache=True)
 def _state(y, P0, pn0, E3, NE, fmax, fmin, a):
     n = E3.shape[0]
-    h = E3.shape[2]
     P = np.empty((n, 3))
     sig = np.empty((n, 3))
     for i in range(n):
         pn = _contact(i, y, P0, pn0, E3, NE, P[i])
         r = np.sqrt(P[i, 0] * P[i, 0] + P[i, 1] * P[i, 1] + P[i, 2] * P[i, 2])
-        sig[i, 0] = r - fmax[i]
-        sig[i, 1] = fmin[i] - pn
-        sig[i, 2] = a[i] * r - pn
+        sig[i, 0], sig[i, 1], sig[i, 2] = _sigma3(r, pn, fmax[i], fmin[i], a[i])
     return P, sig
+
+
+@njit(cache=True)
+def _forces_state(P, fmax, fmin, a, wv, Nn):
+    """(sigma (k, n, 3), V (k,)) of k sets of contact forces P (k, n, 3)."""
+    k = P.shape[0]
+    n = P.shape[1]
+    sig = np.empty((k, n, 3))
+    V = np.empty(k)
+    for t in range(k):
+        v = 0.0
+        for i in range(n):
+            p = P[t, i]
+            r = np.sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2])
+            pn = p[0] * Nn[i, 0] + p[1] * Nn[i, 1] + p[2] * Nn[i, 2]
+            s1, s2, s3 = _sigma3(r, pn, fmax[i], fmin[i], a[i])
+            sig[t, i, 0] = s1
+            sig[t, i, 1] = s2
+            sig[t, i, 2] = s3
+            if s1 >= 0.0 or s2 >= 0.0 or s3 >= 0.0:
+                v = np.inf
+            elif v < np.inf:
+                q = _vterms(s1, s2, s3, wv)
+                v += q[3] + q[4] + q[5]
+        V[t] = 0.5 * v
+    return sig, V
+
+
+@njit(cache=True)
+def _values(Y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn):
+    """V at the rows of Y (k, h)."""
+    k = Y.shape[0]
+    out = np.empty(k)
+    g0 = np.empty(0)
+    H0 = np.empty((0, 0))
+    for t in range(k):
+        out[t] = _eval(Y[t], P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, False, g0, H0)
+    return out
 
 
 @njit(cache=True)
@@ -254,11 +308,9 @@ def _jacobi_min_eig(H):
 
 @njit(cache=True)
 def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, F, tol, max_iter, method, Z, roundoff):
-    """Damped Newton (method 0) or metric-gradient (method 1) minimisation of V from a strictly feasible y0.
+    """Damped Newton (Method.NEWTON) or metric-gradient minimisation of V from a strictly feasible y0.
 
-    Returns ``(Y (k+1, h) iterates, Vs (k+1,), hess_fallback (k,), status, k, g, H, slope)``.
-    status: 0 converged (relative gradient <= tol), 1 iteration limit, 2 line search failed,
-    3 line search failed at round-off (converged), 4 no descent direction, 5 start infeasible.
+    Returns ``(Y (k+1, h) iterates, Vs (k+1,), hess_fallback (k,), status (Status), k, g, H, slope)``.
     """
     h = E3.shape[2]
     Y = np.empty((max_iter + 1, h))
@@ -273,25 +325,25 @@ def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, F, tol, max_iter, meth
     Y[0] = y
     Vs[0] = V
     if not np.isfinite(V):
-        return Y[:1], Vs[:1], fb[:0], 5, 0, g, H, 0.0
+        return Y[:1], Vs[:1], fb[:0], Status.NOT_FEASIBLE, 0, g, H, 0.0
     if h == 0:
-        return Y[:1], Vs[:1], fb[:0], 0, 0, g, H, 0.0
+        return Y[:1], Vs[:1], fb[:0], Status.CONVERGED, 0, g, H, 0.0
     it = 0
-    status = 1
+    status = Status.MAX_ITER
     slope = 0.0
     yn = np.empty(h)
     while True:
         gn = np.sqrt(np.dot(g, g))
         if gn * F <= tol * V:
-            status = 0
+            status = Status.CONVERGED
             break
         if it >= max_iter:
-            status = 1
+            status = Status.MAX_ITER
             break
-        if method == 0:
+        if method == _NEWTON:
             d, ok = _chol_solve(H, -g)
             if not ok or not np.dot(g, d) < 0.0:
-                sc = F * F / max(V, 1e-300)
+                sc = F * F / max(V, V_TINY)
                 for j in range(h):
                     d[j] = -g[j] * sc
                 fb[it] = True
@@ -302,16 +354,16 @@ def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, F, tol, max_iter, meth
             alpha0 = -np.dot(g, d) / curv if curv > 0.0 else 1.0
         slope = np.dot(g, d)
         if not slope < 0.0:
-            status = 4
+            status = Status.NO_DESCENT
             break
         for j in range(h):
             yn[j] = y[j] + alpha0 * d[j]
         Vn = _eval(yn, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, True, gn_, Hn_)
-        if not Vn <= V + _ARMIJO * alpha0 * slope:
+        if not Vn <= V + ARMIJO * alpha0 * slope:
             if -alpha0 * slope <= roundoff * V:
                 # V cannot resolve the predicted decrease: take the step if V does not grow and the
                 # gradient shrinks (the Newton step is reliable there), else stop: optimal to round-off
-                if Vn <= V * (1.0 + _V_ROUNDOFF) and np.dot(gn_, gn_) < np.dot(g, g):
+                if Vn <= V * (1.0 + V_ROUNDOFF) and np.dot(gn_, gn_) < np.dot(g, g):
                     y[:] = yn
                     V = Vn
                     g[:] = gn_
@@ -320,20 +372,20 @@ def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, F, tol, max_iter, meth
                     Y[it] = y
                     Vs[it] = V
                     continue
-                status = 3
+                status = Status.ROUNDOFF
                 break
             found = False
             fr = alpha0
-            for _ in range(30):
+            for _ in range(BACKTRACK_HALVINGS):
                 fr *= 0.5
                 for j in range(h):
                     yn[j] = y[j] + fr * d[j]
                 Vk = _eval(yn, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, False, gn_, Hn_)
-                if Vk <= V + _ARMIJO * fr * slope:
+                if Vk <= V + ARMIJO * fr * slope:
                     found = True
                     break
             if not found:
-                status = 3 if -alpha0 * slope <= roundoff * V else 2
+                status = Status.ROUNDOFF if -alpha0 * slope <= roundoff * V else Status.LINE_SEARCH_FAILED
                 break
             Vn = _eval(yn, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, True, gn_, Hn_)
         y[:] = yn
@@ -348,22 +400,20 @@ def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, F, tol, max_iter, meth
 
 @njit(cache=True)
 def _controller_step(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, F, method, Z, step_scale, max_reductions, v_roundoff):
-    """One discrete controller step (Newton law: method 0, gradient law: method 1).
+    """One discrete controller step (Newton law when ``method == Method.NEWTON``, else the gradient law).
 
-    Returns ``(y_new, V, frac, reason, hess_fallback)``; reason: 0 full or reduced step accepted,
-    1 at rest (y kept, nothing to log), 2 the step would leave the feasible set, 3 V would grow,
-    4 not moved (V infinite at y, h = 0, or stationary to round-off).
+    Returns ``(y_new, V, frac, reason (StepReason), hess_fallback)``.
     """
     h = E3.shape[2]
     g = np.empty(h)
     H = np.empty((h, h))
     V = _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, True, g, H)
     if not np.isfinite(V) or h == 0:
-        return y.copy(), V, 0.0, 4, False
-    if np.sqrt(np.dot(g, g)) * F <= 1e-12 * V:
-        return y.copy(), V, 0.0, 4, False
+        return y.copy(), V, 0.0, StepReason.NOT_MOVED, False
+    if np.sqrt(np.dot(g, g)) * F <= STATIONARY * V:
+        return y.copy(), V, 0.0, StepReason.NOT_MOVED, False
     fbk = False
-    if method == 0:
+    if method == _NEWTON:
         d, ok = _chol_solve(H, -g)
         if not ok or not np.dot(g, d) < 0.0:
             d = -(Z @ g)
@@ -372,7 +422,7 @@ def _controller_step(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, F, method, Z, st
         d = -(Z @ g)
     step = step_scale * d
     frac = 1.0
-    reason = 0
+    reason = StepReason.ACCEPTED
     yn = np.empty(h)
     done = False
     for _ in range(max_reductions + 1):
@@ -382,13 +432,13 @@ def _controller_step(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, F, method, Z, st
         if Vn <= V * (1.0 + v_roundoff):
             done = True
             break
-        if frac == 1.0 and abs(np.dot(g, step)) <= 1e-12 * V:
+        if frac == 1.0 and abs(np.dot(g, step)) <= STATIONARY * V:
             frac = 0.0
-            reason = 1
+            reason = StepReason.AT_REST
             done = True
             break
-        if reason == 0:
-            reason = 2 if not np.isfinite(Vn) else 3
+        if reason == StepReason.ACCEPTED:
+            reason = StepReason.LEAVES_FEASIBLE if not np.isfinite(Vn) else StepReason.V_GROWS
         frac *= 0.5
     if not done:
         frac = 0.0
@@ -404,7 +454,7 @@ def _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Nn, Fs, t, want, g, H):
     """f_t(x) = -t s + phi(x), phi the log barrier of the phase-1 cones; inf outside. Fills g, H when want.
 
     The y-block of the Hessian of contact i is ``E_i^T M_i E_i`` (M_i 3 x 3) and its (y, s) column
-    ``E_i^T m_i``: the formulas of :func:`powergrasp._kernels_numpy._barrier` grouped per contact.
+    ``E_i^T m_i``: the formulas of :func:`powergrasp.kernels._numpy._barrier` grouped per contact.
     """
     n = E3.shape[0]
     h = E3.shape[2]
@@ -510,28 +560,21 @@ def _chol_solve(H, b):
 
 @njit(cache=True)
 def _phase1(P0, pn0, E3, NE, fmax, fmin, a, Nn, Fs, kappa, mu, lam_center, max_newton, s_floor):
-    """Barrier phase 1 (see :func:`powergrasp._kernels_numpy.phase1`). Returns ``(y, s, status, newton, bound)``."""
+    """Barrier phase 1 (see :func:`powergrasp.kernels._numpy.phase1`). Returns ``(y, s, status, newton, bound)``."""
     n = E3.shape[0]
     h = E3.shape[2]
-    nu = 5.0 * n
+    nu = PHASE1_NU * n
     x = np.zeros(h + 1)
-    # start: y = 0, s one unit below the smallest normalised margin at y = 0
-    smin = np.inf
-    for i in range(n):
-        pp = P0[i, 0] ** 2 + P0[i, 1] ** 2 + P0[i, 2] ** 2
-        r = np.sqrt(pp)
-        m1 = (fmax[i] - r) / Fs[i]
-        m2 = (pn0[i] - fmin[i]) / Fs[i]
-        m3 = (pn0[i] - a[i] * r) / Fs[i]
-        smin = min(smin, m1, m2, m3)
-    x[h] = smin - 1.0
+    # start: y = 0, s PHASE1_S_OFFSET below the smallest normalised margin at y = 0
+    sig0 = _state(x[:h], P0, pn0, E3, NE, fmax, fmin, a)[1]
+    x[h] = _min_margin(sig0, Fs) - PHASE1_S_OFFSET
     g = np.empty(h + 1)
     H = np.empty((h + 1, h + 1))
     g2 = np.empty(0)
     H2 = np.empty((0, 0))
     # t0: the s-component of grad phi at the start (so the start is nearly centred in s)
     _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Nn, Fs, 0.0, True, g, H)
-    t = max(g[h], 1e-8)
+    t = max(g[h], PHASE1_T_MIN)
     newton = 0
     bound = np.inf
     xn = np.empty(h + 1)
@@ -539,54 +582,65 @@ def _phase1(P0, pn0, E3, NE, fmax, fmin, a, Nn, Fs, kappa, mu, lam_center, max_n
         f = _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Nn, Fs, t, True, g, H)
         dx, ok = _chol_solve(H, -g)
         if not ok:
-            return x[:h].copy(), x[h], 3, newton, bound
+            return x[:h].copy(), x[h], Phase1Status.NUMERICAL, newton, bound
         lam2 = -np.dot(g, dx)
         lam = np.sqrt(max(lam2, 0.0))
         if lam <= lam_center:
             bound = (nu + (lam + np.sqrt(nu)) * lam / (1.0 - lam)) / t
             s = x[h]
             if s > 0.0 and bound <= kappa * s:
-                return x[:h].copy(), s, 0, newton, bound
+                return x[:h].copy(), s, Phase1Status.FOUND, newton, bound
             if s + bound <= s_floor:
-                return x[:h].copy(), s, 1, newton, bound
+                return x[:h].copy(), s, Phase1Status.NO_MARGIN, newton, bound
             t *= mu
             continue
         # Newton step, halved until it stays inside the domain and passes the Armijo test
         step = 1.0
         accepted = False
-        for _ in range(40):
+        for _ in range(PHASE1_HALVINGS):
             for j in range(h + 1):
                 xn[j] = x[j] + step * dx[j]
             fn = _barrier(xn, P0, pn0, E3, NE, fmax, fmin, a, Nn, Fs, t, False, g2, H2)
-            if fn <= f + 0.01 * step * np.dot(g, dx):
+            if fn <= f + PHASE1_ARMIJO * step * np.dot(g, dx):
                 accepted = True
                 break
             step *= 0.5
         newton += 1
         if not accepted:
-            return x[:h].copy(), x[h], 3, newton, bound
+            return x[:h].copy(), x[h], Phase1Status.NUMERICAL, newton, bound
         x[:] = xn
-    return x[:h].copy(), x[h], 2, newton, bound
+    return x[:h].copy(), x[h], Phase1Status.STEP_LIMIT, newton, bound
 
 
 # ------------------------------------------------------------------------------------------ Python entry points
-def pack(E3, NE, fmax, fmin, alpha, wv, normals):
-    """The per-grasp arrays, in the order the kernels take them (contiguous float64)."""
-    c = np.ascontiguousarray
-    return (c(E3, dtype=float), c(NE, dtype=float), c(fmax, dtype=float), c(fmin, dtype=float),
-            c(alpha, dtype=float), c(wv, dtype=float), c(normals, dtype=float))
+def pack(E3, NE, f_max, f_min, alpha, weights, normals) -> Packed:
+    """The per-grasp record; ``EtE`` empty (the loops assemble the Hessians without it)."""
+    return pack_arrays(E3, NE, f_max, f_min, alpha, weights, normals, gram=False)
 
 
-def derivatives(y, P0, pn0, K):
-    return _derivatives(y, P0, pn0, *K)
+def _arrays(K: Packed):
+    """The arrays of K the compiled loops take, in their argument order (E3, NE, f_max, f_min, alpha, weights, normals)."""
+    return K.E3, K.NE, K.f_max, K.f_min, K.alpha, K.weights, K.normals
 
 
-def value(y, P0, pn0, K):
-    return _value(y, P0, pn0, *K)
+def derivatives(y, P0, pn0, K: Packed):
+    return _derivatives(y, P0, pn0, *_arrays(K))
 
 
-def state(y, P0, pn0, K):
-    return _state(y, P0, pn0, *K[:5])
+def value(y, P0, pn0, K: Packed) -> float:
+    return float(_value(y, P0, pn0, *_arrays(K)))
+
+
+def values(Y, P0, pn0, K: Packed) -> np.ndarray:
+    return _values(np.ascontiguousarray(Y, dtype=float), P0, pn0, *_arrays(K))
+
+
+def state(y, P0, pn0, K: Packed):
+    return _state(y, P0, pn0, K.E3, K.NE, K.f_max, K.f_min, K.alpha)
+
+
+def forces_state(P, K: Packed):
+    return _forces_state(np.ascontiguousarray(P, dtype=float), K.f_max, K.f_min, K.alpha, K.weights, K.normals)
 
 
 @njit(cache=True)
@@ -605,11 +659,13 @@ def min_margin(sig, Fs):
     return float(_min_margin(sig, Fs))
 
 
-def min_eig(H):
-    H = np.ascontiguousarray(H, dtype=float)
-    if H.shape[0] <= 8:
-        return float(_jacobi_min_eig(H))
-    return float(_tridiag_min_eig(H))
+@njit(cache=True)
+def _min_eig(H):
+    return _jacobi_min_eig(H) if H.shape[0] <= _JACOBI_MAX_H else _tridiag_min_eig(H)
+
+
+def min_eig(H) -> float:
+    return float(_min_eig(np.ascontiguousarray(H, dtype=float)))
 
 
 @njit(cache=True, fastmath=_FM)
@@ -699,8 +755,8 @@ def _tridiag_min_eig(H):
     return 0.5 * (lo + hi)
 
 
-def minimize(y0, P0, pn0, K, F, tol, max_iter, method, Z, roundoff):
-    return _minimize(y0, P0, pn0, *K, F, tol, max_iter, method, Z, roundoff)
+def minimize(y0, P0, pn0, K: Packed, F, tol, max_iter, method, Z, roundoff):
+    return _minimize(y0, P0, pn0, *_arrays(K), F, tol, max_iter, int(method), Z, roundoff)
 
 
 @njit(cache=True)
@@ -710,23 +766,22 @@ def _solve_from(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, Fs, F, tol, max_iter
     h = E3.shape[2]
     if not m0 > 0.0:
         e = np.empty((0, h))
-        return (m0, e, np.empty(0), np.zeros(0, dtype=np.bool_), 5, 0, np.empty(h), np.empty((h, h)), 0.0,
-                P, sig, np.nan)
+        return (m0, e, np.empty(0), np.zeros(0, dtype=np.bool_), Status.NOT_FEASIBLE, 0, np.empty(h), np.empty((h, h)),
+                0.0, P, sig, np.nan)
     Y, Vs, fb, status, it, g, H, slope = _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, F, tol, max_iter,
                                                    method, Z, roundoff)
     Pf, sigf = _state(Y[Y.shape[0] - 1], P0, pn0, E3, NE, fmax, fmin, a)
-    me = _jacobi_min_eig(H) if h <= 8 else _tridiag_min_eig(H)
-    return m0, Y, Vs, fb, status, it, g, H, slope, Pf, sigf, me
+    return m0, Y, Vs, fb, status, it, g, H, slope, Pf, sigf, _min_eig(H)
 
 
-def solve_from(y0, P0, pn0, K, Fs, F, tol, max_iter, method, Z, roundoff):
-    return _solve_from(y0, P0, pn0, *K, Fs, F, tol, max_iter, method, Z, roundoff)
+def solve_from(y0, P0, pn0, K: Packed, Fs, F, tol, max_iter, method, Z, roundoff):
+    return _solve_from(y0, P0, pn0, *_arrays(K), Fs, F, tol, max_iter, int(method), Z, roundoff)
 
 
-def controller_step(y, P0, pn0, K, F, method, Z, step_scale, max_reductions, v_roundoff):
-    return _controller_step(y, P0, pn0, *K, F, method, Z, step_scale, max_reductions, v_roundoff)
+def controller_step(y, P0, pn0, K: Packed, F, method, Z, step_scale, max_reductions, v_roundoff):
+    return _controller_step(y, P0, pn0, *_arrays(K), F, int(method), Z, step_scale, max_reductions, v_roundoff)
 
 
-def phase1(P0, pn0, K, Fs, kappa, mu, lam_center, max_newton, s_floor):
-    E3, NE, fmax, fmin, a, _, Nn = K
-    return _phase1(P0, pn0, E3, NE, fmax, fmin, a, Nn, Fs, kappa, mu, lam_center, max_newton, s_floor)
+def phase1(P0, pn0, K: Packed, Fs, kappa, mu, lam_center, max_newton, s_floor):
+    return _phase1(P0, pn0, K.E3, K.NE, K.f_max, K.f_min, K.alpha, K.normals, Fs, kappa, mu, lam_center, max_newton,
+                   s_floor)

@@ -1,0 +1,211 @@
+"""The kernel contract: what every backend of the hot paths provides, and the names it shares.
+
+Two backends implement it, with the same algorithms and the same numbers to round-off:
+:mod:`powergrasp.kernels._numba` (compiled loops) and :mod:`powergrasp.kernels._numpy` (vectorised
+over the contacts). :func:`powergrasp.backend.kernels` is the one registry that returns one of them;
+the tests run the same cases over both (``tests/test_kernels_contract.py``).
+
+Shapes: n contacts, h = dim y. Every kernel takes the per-grasp arrays as one :class:`Packed` record
+``K`` (built once per grasp by :class:`powergrasp.cost.ForceCost` with the backend's :func:`pack`) and
+the load as ``P0`` (n, 3), ``pn0`` (n,): the particular solution ``-G_K^R w`` and its normal components
+(:func:`particular`). Units: forces [force], V [1/force^2].
+
+The three constraints of contact i at the contact force p_i (columns of every sigma array, in the
+order of :data:`powergrasp.cost.CONSTRAINTS`): ``||p_i|| - f_max,i`` (maximum force),
+``f_min,i - p_i.n_i`` (minimum normal force), ``alpha_i ||p_i|| - p_i.n_i`` (friction), and
+``V = sum_ij w_j / (2 sigma_ij^2)`` where every sigma < 0 (``inf`` elsewhere).
+
+A new kernel (a constraint kind, a contact model) is a change here (the name in :data:`KERNELS`, its
+signature in :class:`Kernels`), one function per backend and one case in the contract test.
+
+The numeric constants of the algorithms are defined here once and read by both backends. The compiled
+backend freezes them at compilation and numba's on-disk cache only watches its own source file: after
+changing a constant here, touch ``_numba.py`` (or empty ``NUMBA_CACHE_DIR``).
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum
+from typing import NamedTuple, Protocol
+
+import numpy as np
+
+__all__ = [
+    "Packed", "pack_arrays", "Method", "Status", "StepReason", "Phase1Status", "Kernels", "KERNELS",
+    "ARMIJO", "V_ROUNDOFF", "BACKTRACK_HALVINGS", "STATIONARY", "V_TINY",
+    "PHASE1_NU", "PHASE1_ARMIJO", "PHASE1_HALVINGS", "PHASE1_T_MIN", "PHASE1_S_OFFSET",
+]
+
+
+class Packed(NamedTuple):
+    """The per-grasp arrays every kernel reads (contiguous float64; the same fields in both backends).
+
+    Attributes:
+        E3: The blocks E_i of E, (n, 3, h).
+        NE: ``n_i^T E_i``, (n, h).
+        f_max: Maximum contact forces, (n,).
+        f_min: Minimum normal forces, (n,).
+        alpha: Friction coefficients ``1/sqrt(1 + mu_i^2)``, (n,).
+        weights: Constraint weights w_j (3,), columns max_force, min_normal, friction.
+        normals: Contact normals n_i, (n, 3).
+        EtE: ``E_i^T E_i`` flattened, (n, h*h): read by the numpy backend's Hessians only; the compiled
+            backend, whose loops do not need it, packs it empty (0, 0) (n h^2 floats per grasp saved).
+    """
+
+    E3: np.ndarray
+    NE: np.ndarray
+    f_max: np.ndarray
+    f_min: np.ndarray
+    alpha: np.ndarray
+    weights: np.ndarray
+    normals: np.ndarray
+    EtE: np.ndarray
+
+
+def pack_arrays(E3, NE, f_max, f_min, alpha, weights, normals, *, gram: bool) -> Packed:
+    """A :class:`Packed` of contiguous float64 arrays; ``gram``: build ``EtE`` (else empty)."""
+    c = np.ascontiguousarray
+    E3 = c(E3, dtype=float)
+    n, _, h = E3.shape
+    EtE = np.einsum("nih,nik->nhk", E3, E3).reshape(n, h * h) if gram else np.empty((0, 0))
+    return Packed(E3, c(NE, dtype=float), c(f_max, dtype=float), c(f_min, dtype=float), c(alpha, dtype=float),
+                  c(weights, dtype=float), c(normals, dtype=float), EtE)
+
+
+class Method(IntEnum):
+    """Descent direction of :func:`minimize` and :func:`controller_step`."""
+
+    NEWTON = 0
+    """``-H^-1 g`` (eq. 34); a gradient step when H is not positive definite."""
+    GRADIENT = 1
+    """``-Z g`` in the metric Z (eq. 31)."""
+
+
+class Status(IntEnum):
+    """How :func:`minimize` (and :func:`solve_from`) ended."""
+
+    CONVERGED = 0
+    """The relative gradient ``||g|| F / V <= tol``."""
+    MAX_ITER = 1
+    """The iteration limit was reached."""
+    LINE_SEARCH_FAILED = 2
+    """No backtracked step passed the Armijo test."""
+    ROUNDOFF = 3
+    """The line search failed where the predicted decrease ``-alpha0 g.d <= roundoff V``: converged to round-off."""
+    NO_DESCENT = 4
+    """The direction is not a descent direction (``g.d >= 0``)."""
+    NOT_FEASIBLE = 5
+    """The start is not strictly feasible (nothing was minimised)."""
+
+
+class StepReason(IntEnum):
+    """Why :func:`controller_step` took less than the full step (or none)."""
+
+    ACCEPTED = 0
+    """The full step (or, with ``frac < 1``, a reduced step) was taken."""
+    AT_REST = 1
+    """The predicted decrease is below what V resolves: y kept."""
+    LEAVES_FEASIBLE = 2
+    """The full step would leave the strictly feasible set (then halved)."""
+    V_GROWS = 3
+    """The full step would make V grow (then halved)."""
+    NOT_MOVED = 4
+    """Not moved: V infinite at y, h = 0, or stationary to round-off."""
+
+
+class Phase1Status(IntEnum):
+    """How the barrier :func:`phase1` ended."""
+
+    FOUND = 0
+    """s > 0 and its duality bound shows ``s >= s* / (1 + kappa)``."""
+    NO_MARGIN = 1
+    """``s + bound <= s_floor``: no margin above s_floor exists."""
+    STEP_LIMIT = 2
+    """The Newton step limit was reached."""
+    NUMERICAL = 3
+    """Numerical failure (Hessian not positive definite, or no decrease)."""
+
+
+ARMIJO = 1e-4
+"""Sufficient-decrease factor of the line search of :func:`minimize`."""
+V_ROUNDOFF = 4e-15
+"""Relative round-off of an evaluation of V (about 18 ulp): a step may not make V grow beyond ``V (1 + V_ROUNDOFF)``."""
+BACKTRACK_HALVINGS = 30
+"""Step fractions tried by :func:`minimize` after a rejected full step: ``0.5, 0.25, ..., 0.5**30``."""
+STATIONARY = 1e-12
+""":func:`controller_step`: y is stationary when ``||g|| F <= STATIONARY V``, at rest when ``|g.step| <= STATIONARY V``."""
+V_TINY = 1e-300
+"""Floor of V in the scale ``F^2 / V`` of the gradient step that replaces a failed Newton step."""
+PHASE1_NU = 5.0
+"""Barrier parameter of phase 1 per contact (nu = 5 n: two second-order cones and one half-line)."""
+PHASE1_ARMIJO = 0.01
+"""Sufficient-decrease factor of the damped Newton steps of phase 1."""
+PHASE1_HALVINGS = 40
+"""Step halvings tried by a phase-1 Newton step before it counts as a numerical failure."""
+PHASE1_T_MIN = 1e-8
+"""Floor of the initial barrier weight t of phase 1."""
+PHASE1_S_OFFSET = 1.0
+"""Phase 1 starts at y = 0 with s this far below the smallest normalised margin there."""
+
+
+class Kernels(Protocol):
+    """The interface of a backend module (``BACKEND`` is its name, ``"numba"`` or ``"numpy"``).
+
+    Every function below exists in both backends with this signature and meaning.
+    """
+
+    BACKEND: str
+
+    def pack(self, E3, NE, f_max, f_min, alpha, weights, normals) -> Packed:
+        """The per-grasp record (``EtE`` built only where the backend reads it)."""
+
+    def particular(self, w, G3, normals) -> tuple[np.ndarray, np.ndarray]:
+        """``(P0 (n, 3), pn0 (n,))``: ``-G_K^R w`` per contact and its normal parts; G3 is G_K^R as (n, 3, 6)."""
+
+    def value(self, y, P0, pn0, K: Packed) -> float:
+        """V(y) [1/force^2]; inf unless every sigma < 0."""
+
+    def values(self, Y, P0, pn0, K: Packed) -> np.ndarray:
+        """V at the rows of Y (k, h) -> (k,) (inf where infeasible)."""
+
+    def derivatives(self, y, P0, pn0, K: Packed) -> tuple[float, np.ndarray, np.ndarray]:
+        """``(V, grad (h,), hess (h, h))`` (eqs. 25-28); ``(inf, nan, nan)`` outside the strictly feasible set."""
+
+    def state(self, y, P0, pn0, K: Packed) -> tuple[np.ndarray, np.ndarray]:
+        """``(P (n, 3), sigma (n, 3))``: the contact forces at y and their constraint values."""
+
+    def forces_state(self, P, K: Packed) -> tuple[np.ndarray, np.ndarray]:
+        """``(sigma (k, n, 3), V (k,))`` of k sets of contact forces P (k, n, 3) (V inf where some sigma >= 0)."""
+
+    def min_margin(self, sig, Fs) -> float:
+        """Smallest normalised margin ``min_ij -sigma_ij / Fs_i`` (inf for n = 0; nan propagates)."""
+
+    def min_eig(self, H) -> float:
+        """Smallest eigenvalue of the symmetric part of H (inf for h = 0, nan if H is not finite)."""
+
+    def minimize(self, y0, P0, pn0, K: Packed, F, tol, max_iter, method, Z, roundoff) -> tuple:
+        """Minimise V from the strictly feasible y0 (:class:`Method`); damped Newton or metric gradient.
+
+        Returns ``(Y (k+1, h) iterates, Vs (k+1,), hess_fallback (k,) bool, status (:class:`Status`), k, g, H,
+        slope)``.
+        """
+
+    def solve_from(self, y0, P0, pn0, K: Packed, Fs, F, tol, max_iter, method, Z, roundoff) -> tuple:
+        """Check y0, :func:`minimize` from it and evaluate the result, in one call.
+
+        Returns ``(m0, Y, Vs, hess_fallback, status, k, g, H, slope, P, sigma, min_eig)``; m0 the smallest
+        normalised margin of y0 (when not > 0: status NOT_FEASIBLE, P and sigma those of y0).
+        """
+
+    def controller_step(self, y, P0, pn0, K: Packed, F, method, Z, step_scale, max_reductions,
+                        v_roundoff) -> tuple:
+        """One discrete controller step (eqs. 31, 34). Returns ``(y_new, V, frac, reason (:class:`StepReason`),
+        hess_fallback)``."""
+
+    def phase1(self, P0, pn0, K: Packed, Fs, kappa, mu, lam_center, max_newton, s_floor) -> tuple:
+        """Barrier phase 1 on (y, s). Returns ``(y, s, status (:class:`Phase1Status`), newton_steps, bound)``."""
+
+
+KERNELS = ("pack", "particular", "value", "values", "derivatives", "state", "forces_state", "min_margin", "min_eig",
+           "minimize", "solve_from", "controller_step", "phase1")
+"""The public kernels of every backend (with ``BACKEND``, a backend module's ``__all__``)."""
