@@ -106,7 +106,7 @@ def newton_step(cost: ForceCost, y: np.ndarray, w: np.ndarray) -> np.ndarray:
 def bench_simulate(label: str, grasp, a, opts, backend: str) -> list[Row]:
     """Controller steps inside powergrasp.control.simulate (Newton law), amortised per step."""
     from powergrasp.control import simulate
-    from powergrasp.scenario import Controller, LoadEvent, LoadHistory
+    from powergrasp.controller import Controller, LoadEvent, LoadHistory
 
     w = np.asarray(grasp.load, float)
     y_star = optimize(grasp, a, load=w).y

@@ -8,11 +8,9 @@ from powergrasp.analysis import analyze
 from powergrasp.contact_search import Primitive, find_contacts, pose_matrix
 from powergrasp.geometry import link_shapes, snap_point
 from powergrasp.loading import load_grasp
-from powergrasp.resources import example_robot_data_dir
 
-from conftest import ROOT
+from conftest import CONTACTS
 
-pytestmark = pytest.mark.skipif(example_robot_data_dir() is None, reason="example-robot-data not installed")
 
 
 def cylinder_of(path):
@@ -25,7 +23,7 @@ def cylinder_of(path):
 
 @pytest.mark.parametrize("name", ["allegro_power", "allegro_fingertip"])
 def test_contacts_lie_on_cylinder_and_links(name):
-    path = ROOT / "contacts" / f"{name}.yaml"
+    path = CONTACTS / f"{name}.yaml"
     lg = load_grasp("allegro_right_hand", path)
     assert not [w for w in lg.warnings if "limits" in w]  # a real configuration, inside the joint limits
     obj = cylinder_of(path)
@@ -48,7 +46,7 @@ def test_contacts_lie_on_cylinder_and_links(name):
 
 
 def test_power_grasp_uses_palm_all_phalanges_and_the_opposing_thumb():
-    path = ROOT / "contacts" / "allegro_power.yaml"
+    path = CONTACTS / "allegro_power.yaml"
     lg = load_grasp("allegro_right_hand", path)
     g = lg.grasp
     links = set(g.links)
@@ -74,11 +72,12 @@ def test_power_grasp_uses_palm_all_phalanges_and_the_opposing_thumb():
     U = a.uncontrollable
     assert U.shape == (3 * g.n, a.g - a.h)
     np.testing.assert_allclose(U.T @ U, np.eye(a.g - a.h), atol=1e-10)
-    assert np.abs(a.G @ U).max() < 1e-10 and np.abs(a.E.T @ U).max() < 1e-10  # internal, not controllable
+    np.testing.assert_allclose(a.G @ U, 0, atol=1e-10, err_msg="G U (uncontrollable forces are internal)")
+    np.testing.assert_allclose(a.E.T @ U, 0, atol=1e-10, err_msg="E^T U (uncontrollable forces are not controllable)")
 
 
 def test_fingertip_grasp_controls_every_internal_force():
-    lg = load_grasp("allegro_right_hand", ROOT / "contacts" / "allegro_fingertip.yaml")
+    lg = load_grasp("allegro_right_hand", CONTACTS / "allegro_fingertip.yaml")
     assert lg.grasp.n == 4 and all(l.endswith("_tip") for l in lg.grasp.links)
     a = analyze(lg.grasp)
     assert (a.rank_G, a.g, a.h) == (6, 6, 6)
@@ -86,20 +85,20 @@ def test_fingertip_grasp_controls_every_internal_force():
 
 
 def test_both_grasps_hold_the_same_cylinder_with_the_same_settings():
-    docs = {k: yaml.safe_load((ROOT / "contacts" / f"allegro_{k}.yaml").read_text()) for k in ("power", "fingertip")}
+    docs = {k: yaml.safe_load((CONTACTS / f"allegro_{k}.yaml").read_text()) for k in ("power", "fingertip")}
     for key in ("defaults", "load", "history", "controller"):
         assert docs["power"][key] == docs["fingertip"][key], key
     assert docs["power"]["load"]["force"] == pytest.approx([0, -0.3 * 9.81, 0], abs=1e-9)  # 0.3 kg along -y (hand frame)
     assert set(docs["power"]["load"]) == {"force"}  # at the moment origin, the cylinder's centre
-    sizes = {k: cylinder_of(ROOT / "contacts" / f"allegro_{k}.yaml").size for k in docs}
+    sizes = {k: cylinder_of(CONTACTS / f"allegro_{k}.yaml").size for k in docs}
     assert sizes["power"] == sizes["fingertip"] == (0.04, 0.2)
     for k, d in docs.items():  # the load acts at the cylinder's axis
-        c = cylinder_of(ROOT / "contacts" / f"allegro_{k}.yaml").pose[:3, 3]
+        c = cylinder_of(CONTACTS / f"allegro_{k}.yaml").pose[:3, 3]
         np.testing.assert_allclose(d["object"]["origin"], c, atol=1e-12)
 
 
 def test_contacts_command_reproduces_the_power_grasp(cli, tmp_path):
-    path = ROOT / "contacts" / "allegro_power.yaml"
+    path = CONTACTS / "allegro_power.yaml"
     head = path.read_text().splitlines()[0]
     conf = yaml.safe_load(path.read_text())["configuration"]
     out = tmp_path / "p.yaml"
@@ -131,7 +130,7 @@ def test_fingers_thumb_and_palm_do_not_overlap(name):
     from powergrasp.contact_search import _transform
     from powergrasp.geometry import coal_geometry
 
-    lg = load_grasp("allegro_right_hand", ROOT / "contacts" / f"{name}.yaml")
+    lg = load_grasp("allegro_right_hand", CONTACTS / f"{name}.yaml")
     shapes, _ = link_shapes(lg.hand.urdf)
     groups = {f: [f"link_{4 * f + k}.0" for k in (1, 2, 3)] + [f"link_{4 * f + 3}.0_tip"] for f in range(3)}
     groups["thumb"] = ["link_14.0", "link_15.0", "link_15.0_tip"]
@@ -142,7 +141,7 @@ def test_fingers_thumb_and_palm_do_not_overlap(name):
         O = s.geometry.origin
         return coal_geometry(s), _transform(R @ O[:3, :3], R @ O[:3, 3] + p)
 
-    for (ga, la), (gb, lb) in itertools.combinations(groups.items(), 2):
+    for (_, la), (_, lb) in itertools.combinations(groups.items(), 2):
         for a in [s for s in shapes if s.link in la]:
             for b in [s for s in shapes if s.link in lb]:
                 d = coal.distance(*placed(a), *placed(b), coal.DistanceRequest(), coal.DistanceResult())

@@ -9,18 +9,16 @@ from powergrasp.cost import ForceCost
 from powergrasp.errors import InfeasibleError
 from powergrasp.loading import load_grasp
 from powergrasp.optimize import optimize, robustness
-from powergrasp.resources import example_robot_data_dir
 from powergrasp.scenario import scenario_from_spec
 
-from conftest import ROOT
+from conftest import CONTACTS
 
-pytestmark = pytest.mark.skipif(example_robot_data_dir() is None, reason="example-robot-data not installed")
 NAMES = ["allegro_power", "allegro_fingertip"]
 
 
 @pytest.fixture(scope="module", params=NAMES)
 def bundled(request):
-    lg = load_grasp("allegro_right_hand", ROOT / "contacts" / f"{request.param}.yaml")
+    lg = load_grasp("allegro_right_hand", CONTACTS / f"{request.param}.yaml")
     a = analyze(lg.grasp)
     return request.param, lg, a, optimize(lg.grasp, a)
 
@@ -51,7 +49,8 @@ def test_optimum_strictly_feasible_converged_in_equilibrium(bundled):
 
 
 def test_V_not_above_cvxpy_clarabel(bundled):
-    cp = pytest.importorskip("cvxpy")
+    import cvxpy as cp
+
     name, lg, a, sol = bundled
     g = lg.grasp
     cost = ForceCost(g, a)

@@ -3,10 +3,8 @@
 from __future__ import annotations
 
 import re
-import subprocess
-import sys
 
-from conftest import ROOT
+from conftest import ROOT, cli_env, run_python
 
 
 def test_maths_core_imports_no_pinocchio_and_no_cli():
@@ -17,14 +15,15 @@ def test_maths_core_imports_no_pinocchio_and_no_cli():
         " if m in sys.modules]\n"
         "print(','.join(bad))\n"
     )
-    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
-    assert p.returncode == 0, p.stderr
-    assert p.stdout.strip() == "", f"the maths core pulled in: {p.stdout.strip()}"
+    p = run_python(code, env=cli_env(POWERGRASP_BACKEND=None))
+    assert p.code == 0, p.err
+    assert p.out.strip() == "", f"the maths core pulled in: {p.out.strip()}"
 
 
 def test_library_never_imports_the_cli():
     pattern = re.compile(r"^\s*(from|import)\s+(powergrasp_cli|typer)\b", re.M)
-    offenders = [p.name for p in (ROOT / "src" / "powergrasp").glob("*.py") if pattern.search(p.read_text())]
+    package = ROOT / "src" / "powergrasp"
+    offenders = [str(p.relative_to(package)) for p in package.rglob("*.py") if pattern.search(p.read_text())]
     assert offenders == []
 
 
@@ -38,11 +37,28 @@ def test_import_powergrasp_is_light_and_every_public_name_resolves():
         "print(','.join(missing))\n"
         "print(powergrasp.__version__)\n"
     )
-    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
-    assert p.returncode == 0, p.stderr
-    heavy, missing, version = p.stdout.splitlines()
+    p = run_python(code, env=cli_env(POWERGRASP_BACKEND=None))
+    assert p.code == 0, p.err
+    heavy, missing, version = p.out.splitlines()
     assert heavy == "", f"'import powergrasp' imported {heavy} eagerly"
     assert missing == "", f"public names that do not resolve: {missing}"
     from importlib.metadata import version as installed_version
 
     assert version == installed_version("powergrasp"), "one source for the version: pyproject reads powergrasp.__version__"
+
+
+def test_maths_core_imports_no_yaml_and_no_file_reader():
+    """The maths core (grasp, analysis, cost, optimize, control and what they import: conic, kernels, the controller's
+    settings) reads no file: no YAML, no contacts-file reader, no URDF loading, no Pinocchio."""
+    code = (
+        "import sys\n"
+        "import powergrasp.grasp, powergrasp.analysis, powergrasp.cost, powergrasp.optimize, powergrasp.control\n"
+        "import powergrasp.conic, powergrasp.controller, powergrasp.kernels._numpy\n"
+        "from powergrasp import Controller, LoadEvent, LoadHistory, simulate\n"
+        "bad = [m for m in ('yaml', 'powergrasp.spec', 'powergrasp.scenario', 'powergrasp.yamlio', 'powergrasp.loading',"
+        " 'pinocchio') if m in sys.modules]\n"
+        "print(','.join(bad))\n"
+    )
+    p = run_python(code, env=cli_env(POWERGRASP_BACKEND=None))
+    assert p.code == 0, p.err
+    assert p.out.strip() == "", f"the maths core pulled in: {p.out.strip()}"

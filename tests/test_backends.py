@@ -2,10 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 
@@ -15,11 +11,9 @@ from powergrasp.control import simulate
 from powergrasp.cost import ForceCost, Weights, cost_for
 from powergrasp.errors import InfeasibleError, InputError
 from powergrasp.optimize import barrier_start, optimize
-from powergrasp.scenario import Controller
+from powergrasp.controller import Controller
 
-from optimize_helpers import ROOT, fig6  # noqa: F401  (fixtures)
-
-numba = pytest.importorskip("numba")
+from conftest import FIG6, cli_env, run_python
 
 
 def test_infeasible_load_falls_back_to_clarabel_report(fig6):
@@ -42,7 +36,8 @@ def test_phase1_policy(fig6):
     assert simulate(fig6, controller=short, backend="numba").phase1 == "barrier"
     assert simulate(fig6, controller=short, backend="numpy").phase1 == "clarabel"
     a, b = optimize(fig6, backend="numba"), optimize(fig6, backend="numpy")
-    assert b.V == pytest.approx(a.V, rel=1e-12) and np.allclose(a.y, b.y, rtol=1e-6, atol=1e-8)
+    assert b.V == pytest.approx(a.V, rel=1e-12)
+    np.testing.assert_allclose(a.y, b.y, rtol=1e-6, atol=1e-8, err_msg="y: numba vs numpy")
 
 
 def test_backend_selection(fig6, monkeypatch):
@@ -68,15 +63,14 @@ def test_cost_for_caches_per_grasp(fig6):
 def test_analyze_cli_imports_neither_numba_nor_the_kernels():
     code = (
         "import sys, runpy\n"
-        "sys.argv = ['powergrasp', 'analyze', 'urdf/fig6_two_fingers.urdf', 'contacts/fig6.yaml']\n"
+        "sys.argv = ['powergrasp', 'analyze', sys.argv[1], sys.argv[2]]\n"
         "try:\n    runpy.run_module('powergrasp_cli', run_name='__main__')\nexcept SystemExit as e:\n"
         "    assert not e.code, e.code\n"
         "bad = [m for m in ('numba', 'powergrasp.kernels._numba', 'scipy.sparse') if m in sys.modules]\n"
         "assert not bad, bad\n"
     )
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT / "src"), str(ROOT / "cli")]))
-    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr[-2000:]
+    r = run_python(code, *FIG6, env=cli_env(POWERGRASP_BACKEND=None))
+    assert r.code == 0, r.err[-2000:]
 
 
 @pytest.mark.parametrize("backend", ["numba", "numpy"])

@@ -9,26 +9,20 @@ No timing here (speed is measured by benchmarks/run.py only).
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
+
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from powergrasp.analysis import analyze  # noqa: E402
 from powergrasp.cost import ForceCost  # noqa: E402
-from powergrasp.loading import load_grasp  # noqa: E402
 from powergrasp.optimize import optimize  # noqa: E402
 
 from conic import CvxpyMinV, Problem, clarabel_max_margin, clarabel_min_V  # noqa: E402
 from synthetic import synthetic_grasp  # noqa: E402
-
-
-@pytest.fixture(scope="module")
-def fig6():
-    return load_grasp(ROOT / "urdf" / "fig6_two_fingers.urdf", ROOT / "contacts" / "fig6.yaml").grasp
 
 
 @pytest.mark.parametrize("n", [3, 4, 6, 10])

@@ -3,28 +3,18 @@
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
-from conftest import FIG1, FIG1_DT, FIG1_G, FIG1_LOAD, FIG6, FIG6_D, ROOT
+from conftest import FIG1, FIG1_DT, FIG1_G, FIG1_LOAD, FIG6, FIG6_D, CliResult, cli_env, run_cli, run_python
 
 
-def run_cli(*args, check=None):
-    """Run the CLI as a user would (a separate process)."""
-    env = dict(os.environ)
-    extra = os.pathsep.join([str(ROOT / "src"), str(ROOT / "cli")])
-    env["PYTHONPATH"] = extra + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-    p = subprocess.run(
-        [sys.executable, "-m", "powergrasp_cli", *map(str, args)], capture_output=True, text=True, env=env, cwd=ROOT
-    )
-    assert "Traceback" not in p.stderr, p.stderr
-    if check is not None:
-        assert p.returncode == check, (p.returncode, p.stdout, p.stderr)
-    return p
+def exits(code: int, *args: object) -> CliResult:
+    """``powergrasp ARGS`` in a separate process, which must exit with ``code``."""
+    r = run_cli(*args)
+    assert r.code == code, (r.code, r.out, r.err)
+    return r
 
 
 REQUIRED = {"contacts", "joints", "n", "m", "rank_G", "g", "q", "h", "G", "D", "K", "A", "E", "uncontrollable",
@@ -32,8 +22,8 @@ REQUIRED = {"contacts", "joints", "n", "m", "rank_G", "g", "q", "h", "G", "D", "
 
 
 def test_json_fig1():
-    p = run_cli("analyze", *FIG1, "--json", check=0)
-    d = json.loads(p.stdout)
+    p = exits(0, "analyze", *FIG1, "--json")
+    d = json.loads(p.out)
     assert REQUIRED <= d.keys()
     assert (d["n"], d["m"], d["rank_G"], d["g"], d["q"], d["h"]) == (3, 1, 6, 3, 1, 1)
     assert d["contacts"] == ["c1", "c2", "c3"] and d["joints"] == ["finger_joint"]
@@ -48,7 +38,7 @@ def test_json_fig1():
 
 
 def test_json_fig6_and_tol():
-    d = json.loads(run_cli("analyze", *FIG6, "--json", "--tol", "1e-7", check=0).stdout)
+    d = json.loads(exits(0, "analyze", *FIG6, "--json", "--tol", "1e-7").out)
     assert (d["g"], d["q"], d["h"]) == (6, 6, 4)
     assert d["tolerance"] == 1e-7
     np.testing.assert_allclose(d["D"], FIG6_D, atol=1e-12)
@@ -57,26 +47,26 @@ def test_json_fig6_and_tol():
 
 
 def test_tables_fig6():
-    p = run_cli("analyze", *FIG6, check=0)
+    p = exits(0, "analyze", *FIG6)
     for word in ("Structure", "controllable", "NOT controllable", "joint1", "f1_distal", "particular"):
-        assert word in p.stdout
+        assert word in p.out
 
 
 @pytest.mark.parametrize("tol", ["0", "1.5", "-1"])
 def test_bad_tol(tol):
-    p = run_cli("analyze", *FIG6, "--tol", tol, check=2)
-    assert "--tol" in p.stderr
+    p = exits(2, "analyze", *FIG6, "--tol", tol)
+    assert "--tol" in p.err
 
 
 def test_swapped_arguments_are_explained():
-    p = run_cli("analyze", FIG1[1], FIG1[0], check=2)
-    assert "HAND CONTACTS" in p.stderr and "XML" in p.stderr
+    p = exits(2, "analyze", FIG1[1], FIG1[0])
+    assert "HAND CONTACTS" in p.err and "XML" in p.err
 
 
 @pytest.mark.parametrize("cmd", [["view", "--html"], ["simulate", "--csv"]])
 def test_output_that_is_a_folder_is_refused(cmd, tmp_path):
-    p = run_cli(cmd[0], *FIG1, cmd[1], tmp_path, check=2)
-    assert "is a folder" in p.stderr and cmd[1] in p.stderr
+    p = exits(2, cmd[0], *FIG1, cmd[1], tmp_path)
+    assert "is a folder" in p.err and cmd[1] in p.err
 
 
 def test_cli_defaults_to_numpy_kernels():
@@ -90,9 +80,6 @@ def test_cli_defaults_to_numpy_kernels():
         "    pass\n"
         "print('numba' in sys.modules, os.environ['POWERGRASP_BACKEND'], file=sys.stderr)\n"
     )
-    env = dict(os.environ)
-    env.pop("POWERGRASP_BACKEND", None)
-    env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "src"), str(ROOT / "cli")] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
-    p = subprocess.run([sys.executable, "-c", code, *map(str, FIG6)], capture_output=True, text=True, env=env)
-    assert p.stderr.strip().splitlines()[-1] == "False numpy", p.stderr
-    json.loads(p.stdout)
+    p = run_python(code, *FIG6, env=cli_env(POWERGRASP_BACKEND=None))
+    assert p.err.strip().splitlines()[-1] == "False numpy", p.err
+    json.loads(p.out)

@@ -3,16 +3,12 @@
 Run through the real CLI (in process through main(argv), and once as a subprocess).
 """
 
-import os
-import subprocess
-import sys
-
 import pytest
 
-from conftest import DATA, ROOT
+from conftest import FIG6, run_cli
 
-FIG6 = ROOT / "urdf" / "fig6_two_fingers.urdf"
-GOOD = (ROOT / "contacts" / "fig6.yaml").read_text()
+FIG6_URDF, FIG6_YAML = FIG6
+GOOD = FIG6_YAML.read_text()
 C1 = "  - {name: c1, link: f1_proximal, frame: world, point: [0, 0, 1], normal: [1, 0, 0]}\n"
 
 
@@ -57,7 +53,7 @@ def test_invalid_contacts_file(cli, tmp_path, case):
     text, field = CASES[case]
     y = tmp_path / "bad.yaml"
     y.write_text(text)
-    r = cli("analyze", FIG6, y)
+    r = cli("analyze", FIG6_URDF, y)
     assert r.code == 2, (case, r.err)
     assert field in r.err, (case, r.err)
     assert str(y) in r.err
@@ -67,11 +63,11 @@ def test_invalid_contacts_file(cli, tmp_path, case):
 def test_unknown_link_suggests_closest(cli, tmp_path):
     y = tmp_path / "bad.yaml"
     y.write_text(CASES["unknown_link"][0])
-    assert "f1_proximal" in cli("analyze", FIG6, y).err
+    assert "f1_proximal" in cli("analyze", FIG6_URDF, y).err
 
 
 def test_missing_contacts_file(cli, tmp_path):
-    r = cli("analyze", FIG6, tmp_path / "nope.yaml")
+    r = cli("analyze", FIG6_URDF, tmp_path / "nope.yaml")
     assert r.code == 2 and "nope.yaml" in r.err and "not found" in r.err
 
 
@@ -105,7 +101,7 @@ def test_urdf_that_does_not_parse(cli, tmp_path, urdf_text):
 
 
 def test_missing_mesh_warns_and_analyses(cli, tmp_path):
-    text = (ROOT / "urdf" / "fig6_two_fingers.urdf").read_text()
+    text = FIG6_URDF.read_text()
     text = text.replace("<link name=\"f1_distal\">", "<link name=\"f1_distal\"><visual><geometry><mesh filename=\"package://nowhere/finger.stl\"/></geometry></visual>", 1)
     assert "nowhere" in text
     u = tmp_path / "meshy.urdf"
@@ -127,19 +123,16 @@ def test_configuration_outside_limits_warns(cli, tmp_path):
 
 
 def test_bad_tol(cli):
-    r = cli("analyze", FIG6, ROOT / "contacts" / "fig6.yaml", "--tol", "2")
+    r = cli("analyze", *FIG6, "--tol", "2")
     assert r.code == 2 and "--tol" in r.err
 
 
 def test_subprocess_reports_one_line_no_traceback(tmp_path):
     y = tmp_path / "bad.yaml"
     y.write_text(CASES["zero_normal"][0])
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "src"), str(ROOT / "cli"), env.get("PYTHONPATH", "")])
-    p = subprocess.run([sys.executable, "-m", "powergrasp_cli", "analyze", str(FIG6), str(y)], capture_output=True,
-                       text=True, env=env, timeout=120)
-    assert p.returncode == 2
-    assert "Traceback" not in p.stderr and "contacts[0].normal" in p.stderr
+    p = run_cli("analyze", FIG6_URDF, y, timeout=120)  # run_cli fails on a traceback
+    assert p.code == 2
+    assert "contacts[0].normal" in p.err
 
 
 def test_exponent_without_dot_is_a_number(tmp_path):

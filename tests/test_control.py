@@ -10,10 +10,11 @@ from powergrasp.control import V_ROUNDOFF, TorquePlant, simulate
 from powergrasp.cost import ForceCost
 from powergrasp.errors import InfeasibleError, InputError
 from powergrasp.optimize import optimize
-from powergrasp.scenario import Controller, LoadEvent, LoadHistory, parse_controller, parse_history
+from powergrasp.controller import Controller, LoadEvent, LoadHistory
+from powergrasp.scenario import parse_controller, parse_history
 from powergrasp.spec import parse_spec
 
-from optimize_helpers import fig1, fig6  # noqa: F401  (fixtures)
+from conftest import assert_norm_close
 
 
 def _controller_V(grasp, H):
@@ -31,9 +32,10 @@ def test_constant_load_converges_to_optimum_and_V_never_grows(fig6, method, zeta
     V = _controller_V(fig6, H)
     assert np.all(np.isfinite(V))
     assert np.all(np.diff(V) <= V[:-1] * V_ROUNDOFF)
-    assert np.allclose(H.V, V, rtol=1e-12)  # servo: actual forces = the controller's forces
-    assert np.linalg.norm(H.y[-1] - opt.y) <= 1e-5 * np.linalg.norm(opt.y)
-    assert np.allclose(H.torques[-1], opt.torques, atol=1e-4)
+    # servo: actual forces = the controller's forces
+    np.testing.assert_allclose(H.V, V, rtol=1e-12, atol=1e-8, err_msg="recorded V vs the controller's V")
+    assert_norm_close(H.y[-1], opt.y, rtol=1e-5, err_msg="final y vs the optimum")
+    np.testing.assert_allclose(H.torques[-1], opt.torques, rtol=1e-5, atol=1e-4, err_msg="final torques vs the optimum")
     assert np.all(H.min_margin > 0)
 
 
@@ -52,15 +54,16 @@ def test_after_a_load_step_converges_to_new_optimum(fig6):
     hist = LoadHistory(w, (LoadEvent("step", 0.8 * w, start=0.5),))
     H = simulate(fig6, history=hist, controller=Controller(duration=1.5))
     k = np.searchsorted(H.times, 0.5 - 1e-9)
-    assert np.allclose(H.loads[k - 1], w) and np.allclose(H.loads[k + 1], 1.8 * w)
+    np.testing.assert_allclose(H.loads[k - 1], w, rtol=1e-5, atol=1e-8, err_msg="load before the step")
+    np.testing.assert_allclose(H.loads[k + 1], 1.8 * w, rtol=1e-5, atol=1e-8, err_msg="load after the step")
     before = optimize(fig6, load=w)
     after = optimize(fig6, load=1.8 * w)
-    assert np.linalg.norm(H.y[k - 1] - before.y) < 1e-4 * np.linalg.norm(before.y)
-    assert np.linalg.norm(H.y[-1] - after.y) < 1e-5 * np.linalg.norm(after.y)
+    assert_norm_close(H.y[k - 1], before.y, rtol=1e-4, err_msg="y before the step vs its optimum")
+    assert_norm_close(H.y[-1], after.y, rtol=1e-5, err_msg="final y vs the optimum of the new load")
     # equilibrium holds at every step: G t + w = 0
     G = fig6.G
     for j in range(len(H.times)):
-        assert np.linalg.norm(G @ H.forces[j].ravel() + H.loads[j]) < 1e-9 * 10
+        assert_norm_close(G @ H.forces[j].ravel(), -H.loads[j], atol=1e-9 * 10, err_msg=f"equilibrium G t + w at step {j}")
 
 
 def test_unresistible_load_stops_with_report(fig6):
@@ -92,7 +95,8 @@ def test_plant_without_delay_equals_servo(fig6, fig1):
         w = np.asarray(g.load)
         y = optimize(g).y
         tau = g.D.T @ (cost.E @ y - cost.G_KR @ w)
-        assert np.allclose(plant.forces(tau, w), cost.forces(y, w), atol=1e-9)
+        np.testing.assert_allclose(plant.forces(tau, w), cost.forces(y, w), rtol=1e-5, atol=1e-9,
+                                   err_msg="plant forces vs the servo's forces")
 
 
 def test_sensor_delay_lowers_the_margins(fig6):
@@ -101,13 +105,14 @@ def test_sensor_delay_lowers_the_margins(fig6):
     servo = simulate(fig6, history=hist, controller=Controller(duration=0.8))
     late = simulate(fig6, history=hist, controller=Controller(duration=0.8, compensation="measured", delay=0.1))
     zero = simulate(fig6, history=hist, controller=Controller(duration=0.8, compensation="measured", delay=0.0))
-    assert np.allclose(zero.min_margin, servo.min_margin, atol=1e-9)
+    np.testing.assert_allclose(zero.min_margin, servo.min_margin, rtol=1e-5, atol=1e-9, err_msg="margins: zero delay vs servo")
     assert late.min_margin.min() < servo.min_margin.min() - 1e-3
     # during the delay the controller still sees the old load
     k = np.searchsorted(late.times, 0.35)
-    assert np.allclose(late.measured_loads[k], w) and np.allclose(late.loads[k], 3 * w)
+    np.testing.assert_allclose(late.measured_loads[k], w, rtol=1e-5, atol=1e-8, err_msg="measured load during the delay")
+    np.testing.assert_allclose(late.loads[k], 3 * w, rtol=1e-5, atol=1e-8, err_msg="actual load during the delay")
     G = fig6.G
-    assert np.linalg.norm(G @ late.forces[k].ravel() + late.loads[k]) < 1e-8
+    assert_norm_close(G @ late.forces[k].ravel(), -late.loads[k], atol=1e-8, err_msg="equilibrium G t + w during the delay")
 
 
 def test_step_reduction_is_logged(fig1):
@@ -131,10 +136,11 @@ controller: {method: gradient, zeta: 2, dt: 0.05, duration: 3, y0: [1, 2], Z: [1
     hist = parse_history(spec.raw["history"], "f.yaml", spec.origin, spec.load)
     w = hist.wrench(1.5)
     expected = np.array([0.5, 0, 3, 0, -2, np.sin(2 * np.pi * 1.5 / 2 + 0.5)])
-    assert np.allclose(w, expected)
-    assert np.allclose(hist.wrench(0.1)[:3], [0, 0, 1])
+    np.testing.assert_allclose(w, expected, rtol=1e-5, atol=1e-8, err_msg="wrench at t = 1.5")
+    np.testing.assert_allclose(hist.wrench(0.1)[:3], [0, 0, 1], rtol=1e-5, atol=1e-8, err_msg="force at t = 0.1")
     c = parse_controller(spec.raw["controller"], "f.yaml", 2)
-    assert c.method == "gradient" and c.steps == 60 and c.delay == 0.1 and np.allclose(c.metric(2), np.diag([1, 2]))
+    assert c.method == "gradient" and c.steps == 60 and c.delay == 0.1
+    np.testing.assert_allclose(c.metric(2), np.diag([1, 2]), rtol=1e-5, atol=1e-8, err_msg="controller metric Z")
 
 
 @pytest.mark.parametrize(

@@ -9,7 +9,7 @@ from powergrasp.analysis import analyze
 from powergrasp.conic import max_min_margin
 from powergrasp.cost import ForceCost, Weights
 
-from optimize_helpers import fig1, fig6, random_grasp  # noqa: F401  (fig1, fig6: fixtures)
+from conftest import random_grasp
 
 
 def _direct_V(grasp, E, GKR, y, w, wts=(1.0, 1.0, 1.0)):
@@ -69,7 +69,8 @@ def test_value_matches_direct_formula(k):
     Y = np.array(_feasible_points(cost, g.load, rng) + [1e6 * np.ones(cost.h)])
     Vs = cost.values(Y, g.load)
     assert np.isinf(Vs[-1])
-    assert np.allclose(Vs[:-1], [cost.value(y, g.load) for y in Y[:-1]], rtol=1e-13)
+    np.testing.assert_allclose(Vs[:-1], [cost.value(y, g.load) for y in Y[:-1]], rtol=1e-13, atol=1e-8,
+                               err_msg="values() vs value()")
 
 
 @pytest.mark.parametrize("k", range(len(CASES)))
@@ -88,9 +89,10 @@ def test_gradient_and_hessian_match_finite_differences(k):
             e[j] = eps
             fd_g[j] = (cost.value(y + e, w) - cost.value(y - e, w)) / (2 * eps)
             fd_H[:, j] = (cost.derivatives(y + e, w)[1] - cost.derivatives(y - e, w)[1]) / (2 * eps)
-        assert np.allclose(grad, fd_g, rtol=1e-5, atol=1e-7 * np.abs(grad).max())
-        assert np.allclose(H, fd_H, rtol=1e-5, atol=1e-7 * np.abs(H).max())
-        assert np.allclose(H, H.T, rtol=1e-12, atol=1e-14 * np.abs(H).max())
+        np.testing.assert_allclose(grad, fd_g, rtol=1e-5, atol=1e-7 * np.abs(grad).max(),
+                                   err_msg="gradient vs finite differences")
+        np.testing.assert_allclose(H, fd_H, rtol=1e-5, atol=1e-7 * np.abs(H).max(), err_msg="Hessian vs finite differences")
+        np.testing.assert_allclose(H, H.T, rtol=1e-12, atol=1e-14 * np.abs(H).max(), err_msg="Hessian symmetry")
         assert np.linalg.eigvalsh(H).min() > 0  # V is convex on the feasible set
 
 
@@ -100,7 +102,7 @@ def test_dV_dw_matches_finite_differences(fig6):
     y = max_min_margin(cost, w).y
     dw = cost.dV_dw(y, w)
     fd = np.array([(cost.value(y, w + 1e-6 * e) - cost.value(y, w - 1e-6 * e)) / 2e-6 for e in np.eye(6)])
-    assert np.allclose(dw, fd, rtol=1e-5, atol=1e-8)
+    np.testing.assert_allclose(dw, fd, rtol=1e-5, atol=1e-8, err_msg="dV/dw vs finite differences")
 
 
 def test_sigma_columns_and_infeasible_value(fig1):

@@ -12,7 +12,7 @@ import pytest
 
 from powergrasp.analysis import analyze
 from powergrasp.errors import InputError
-from powergrasp.loading import build_grasp, load_grasp
+from powergrasp.loading import build_grasp
 from powergrasp.hand import Hand
 from powergrasp.spec import parse_spec
 

@@ -3,14 +3,13 @@
 import json
 
 import numpy as np
-import pytest
 
 from powergrasp.analysis import analyze
 from powergrasp.grasp import Grasp
 
-from conftest import DATA, ROOT
+from conftest import DATA, FIG1
 
-FIG1 = ROOT / "urdf" / "fig1_gripper.urdf"
+FIG1_URDF = FIG1[0]
 PUSHERS = DATA / "pushers.urdf"
 
 
@@ -26,18 +25,18 @@ def test_all_contacts_on_the_palm_h0(cli, tmp_path):
   - {link: palm, frame: world, point: [0, 2, 3], normal: [0, -0.866, -0.5]}
   - {link: palm, frame: world, point: [1, 2, 2], normal: [0, -1, 0]}
 """)
-    r = cli("analyze", FIG1, y, "--json")
+    r = cli("analyze", FIG1_URDF, y, "--json")
     assert r.code == 0, r.err
     d = json.loads(r.out)
     assert d["h"] == 0 and d["g"] == 3
     assert any("h = 0" in note for note in d["degenerate"])
-    r = cli("analyze", FIG1, y)
+    r = cli("analyze", FIG1_URDF, y)
     assert r.code == 0 and "h = 0" in r.out
 
 
 def test_single_contact(cli, tmp_path):
     y = write(tmp_path, "contacts:\n  - {link: finger, frame: world, point: [0, 0, 2], normal: [0, 1, 0]}\n")
-    r = cli("analyze", FIG1, y, "--json")
+    r = cli("analyze", FIG1_URDF, y, "--json")
     assert r.code == 0, r.err
     d = json.loads(r.out)
     assert (d["g"], d["h"], d["rank_G"]) == (0, 0, 3)
@@ -81,7 +80,7 @@ def test_many_contacts_work():
     D = rng.normal(size=(3 * n, m))
     a = analyze(Grasp.from_arrays(P, N, D, load=[1, 2, 3, 0.1, 0.2, 0.3]))
     assert (a.rank_G, a.g, a.h) == (6, 3 * n - 6, m)  # generic D: every joint gives an internal force
-    assert np.allclose(a.G @ a.E, 0, atol=1e-9)
+    np.testing.assert_allclose(a.G @ a.E, 0, rtol=1e-5, atol=1e-9, err_msg="G E")
     assert a.load_residual < 1e-9
 
 

@@ -11,11 +11,11 @@ from powergrasp.hand import Hand
 from powergrasp.loading import LoadedGrasp, build_grasp
 from powergrasp.spec import parse_spec
 
-from conftest import DATA, ROOT
+from conftest import DATA, FIG1, FIG6
 
 HANDS = {
-    "fig6": (Hand.from_urdf(ROOT / "urdf" / "fig6_two_fingers.urdf"), (ROOT / "contacts" / "fig6.yaml").read_text()),
-    "fig1": (Hand.from_urdf(ROOT / "urdf" / "fig1_gripper.urdf"), (ROOT / "contacts" / "fig1.yaml").read_text()),
+    "fig6": (Hand.from_urdf(FIG6[0]), FIG6[1].read_text()),
+    "fig1": (Hand.from_urdf(FIG1[0]), FIG1[1].read_text()),
     "pushers": (Hand.from_urdf(DATA / "pushers_mimic.urdf"), (DATA / "pushers.yaml").read_text()),
 }
 KEYS = ["configuration", "actuated", "root", "transmission", "object", "origin", "defaults", "contacts", "load",

@@ -13,24 +13,12 @@ from pathlib import Path
 
 import pytest
 
-from conftest import FIG1, FIG6, ROOT
+from conftest import FIG1, FIG6, FIG6_SIM, ROOT, CliResult, cli_env, run_cli, run_python
 
-SIM6 = ROOT / "contacts" / "fig6_simulate.yaml"
-ENV = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT / "src"), str(ROOT / "cli")]), POWERGRASP_BACKEND="numpy")
-
-
-def run(*args, env: dict | None = None, timeout: float = 180) -> subprocess.CompletedProcess:
-    """The CLI as a user runs it (a separate process)."""
-    p = subprocess.run([sys.executable, "-m", "powergrasp_cli", *map(str, args)], capture_output=True, text=True,
-                       env=env or ENV, timeout=timeout, cwd=ROOT)
-    assert "Traceback" not in p.stderr, p.stderr
-    return p
-
-
-def one_error(p: subprocess.CompletedProcess, code: int = 2, *needles: str) -> str:
-    assert p.returncode == code, (p.returncode, p.stdout[-500:], p.stderr)
-    lines = p.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("powergrasp: error: "), p.stderr
+def one_error(p: CliResult, code: int = 2, *needles: str) -> str:
+    assert p.code == code, (p.code, p.out[-500:], p.err)
+    lines = p.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("powergrasp: error: "), p.err
     for n in needles:
         assert n in lines[0], (n, lines[0])
     return lines[0]
@@ -49,10 +37,10 @@ def entries(folder: Path) -> list[str]:
         (["view", *FIG6, "--png", "{d}/NAME"], "--png", "must be a .png file"),
         (["view", *FIG6, "--png", "{d}/out.txt"], "--png", "must be a .png file"),
         (["view", *FIG6, "--html", "{d}/out.png"], "--html", "must be a .html or .htm file"),
-        (["simulate", FIG6[0], SIM6, "--plot", "{d}/plot"], "--plot", "must be a .png file"),
+        (["simulate", FIG6[0], FIG6_SIM, "--plot", "{d}/plot"], "--plot", "must be a .png file"),
         (["view", *FIG6, "--html", "{d}/x.html", "--png", "{d}/x.html"], "--png", "same file as --html"),
-        (["simulate", FIG6[0], SIM6, "--csv", "{d}/X", "--plot", "{d}/X"], "--plot", "same file as --csv"),
-        (["simulate", FIG6[0], SIM6, "--csv", "{d}/X.png", "--plot", "{d}/sub/../X.png"], "--plot", "same file as --csv"),
+        (["simulate", FIG6[0], FIG6_SIM, "--csv", "{d}/X", "--plot", "{d}/X"], "--plot", "same file as --csv"),
+        (["simulate", FIG6[0], FIG6_SIM, "--csv", "{d}/X.png", "--plot", "{d}/sub/../X.png"], "--plot", "same file as --csv"),
         (["view", *FIG6, "--html", "{d}/newdir/"], "--html", "ends with a path separator"),
         (["view", *FIG6, "--html", "{d}/newdir/a.html"], "--html", "does not exist"),
         (["view", *FIG6, "--html", "{d}/dangling.html"], "--html", "symbolic link to a missing file"),
@@ -68,17 +56,17 @@ def test_bad_output_paths_are_refused_up_front(tmp_path, args, option, needle):
     (tmp_path / "dangling.html").symlink_to(tmp_path / "nowhere" / "x.html")
     before = entries(tmp_path)
     t0 = time.perf_counter()
-    p = run(*[str(a).replace("{d}", str(tmp_path)) for a in args])
+    p = run_cli(*[str(a).replace("{d}", str(tmp_path)) for a in args])
     one_error(p, 2, option, needle)
     assert entries(tmp_path) == before  # nothing written, not even NAME.png
-    assert p.stdout == ""  # refused before any work (no "wrote")
+    assert p.out == ""  # refused before any work (no "wrote")
     assert time.perf_counter() - t0 < 60
 
 
 def test_existing_non_regular_file_is_not_replaced_even_with_overwrite(tmp_path):
     fifo = tmp_path / "pipe.csv"
     os.mkfifo(fifo)
-    one_error(run("simulate", FIG6[0], SIM6, "--csv", fifo, "--overwrite"), 2, "--csv", "not a regular file")
+    one_error(run_cli("simulate", FIG6[0], FIG6_SIM, "--csv", fifo, "--overwrite"), 2, "--csv", "not a regular file")
 
 
 def test_unwritable_folder_is_exit_2(tmp_path):
@@ -88,7 +76,7 @@ def test_unwritable_folder_is_exit_2(tmp_path):
     ro.mkdir()
     ro.chmod(0o500)
     try:
-        one_error(run("view", *FIG6, "--html", ro / "x.html"), 2, "--html", "not writable")
+        one_error(run_cli("view", *FIG6, "--html", ro / "x.html"), 2, "--html", "not writable")
     finally:
         ro.chmod(0o700)
 
@@ -150,7 +138,7 @@ def test_file_appearing_while_writing_is_never_replaced(tmp_path, monkeypatch, c
         return real_fsync(fd)
 
     monkeypatch.setattr(output.os, "fsync", intruder)
-    r = cli("simulate", FIG6[0], SIM6, "--csv", target)
+    r = cli("simulate", FIG6[0], FIG6_SIM, "--csv", target)
     assert r.code == 2 and "--csv" in r.err and "appeared while the command ran" in r.err
     assert target.read_text() == "the other program's data"
     assert entries(tmp_path) == ["h.csv"]
@@ -187,8 +175,8 @@ def test_write_failure_is_exit_2_and_leaves_nothing(tmp_path, monkeypatch, cli, 
     assert entries(tmp_path) == []
 
 
-@pytest.mark.parametrize("args", [["simulate", FIG6[0], SIM6, "--csv", "{d}/h.csv"],
-                                  ["simulate", FIG6[0], SIM6, "--plot", "{d}/h.png"],
+@pytest.mark.parametrize("args", [["simulate", FIG6[0], FIG6_SIM, "--csv", "{d}/h.csv"],
+                                  ["simulate", FIG6[0], FIG6_SIM, "--plot", "{d}/h.png"],
                                   ["view", *FIG6, "--png", "{d}/v.png"]])
 def test_ctrl_c_while_writing_is_130_and_leaves_nothing(tmp_path, monkeypatch, cli, args):
     import powergrasp.output as output
@@ -219,14 +207,14 @@ def test_dollar_in_names_draws(tmp_path):
 
     urdf = tmp_path / "h.urdf"
     urdf.write_text(re.sub(r"\bjoint(\d)", r"j$$joint\1", FIG6[0].read_text()))
-    text = re.sub(r"\bjoint(\d)", r"j$$joint\1", SIM6.read_text())
+    text = re.sub(r"\bjoint(\d)", r"j$$joint\1", FIG6_SIM.read_text())
     text = re.sub(r"name: c(\d)", r"name: c$$\1", text)
     cfile = tmp_path / "c.yaml"
     cfile.write_text(text)
-    p = run("view", urdf, cfile, "--solve", "--png", tmp_path / "v.png")
-    assert p.returncode == 0, p.stderr
-    p = run("simulate", urdf, cfile, "--plot", tmp_path / "s.png", "--duration", "0.05")
-    assert p.returncode in (0, 3), p.stderr
+    p = run_cli("view", urdf, cfile, "--solve", "--png", tmp_path / "v.png")
+    assert p.code == 0, p.err
+    p = run_cli("simulate", urdf, cfile, "--plot", tmp_path / "s.png", "--duration", "0.05")
+    assert p.code in (0, 3), p.err
     assert (tmp_path / "v.png").read_bytes()[:4] == b"\x89PNG" and (tmp_path / "s.png").read_bytes()[:4] == b"\x89PNG"
 
 
@@ -237,7 +225,7 @@ def test_dollar_in_names_draws(tmp_path):
                                   ["analyze", *FIG6, "--json"]])
 def test_closed_pipe_is_exit_0_without_message(args):
     p = subprocess.Popen([sys.executable, "-m", "powergrasp_cli", *map(str, args)], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, env=ENV, cwd=ROOT)
+                         stderr=subprocess.PIPE, env=cli_env(), cwd=ROOT)
     p.stdout.close()  # the reader went away before the first byte (`| head -c0`)
     err = p.stderr.read().decode()
     assert p.wait(timeout=120) == 0 and err == "", err
@@ -245,7 +233,7 @@ def test_closed_pipe_is_exit_0_without_message(args):
 
 def test_head_on_a_real_pipe():
     cmd = f"{sys.executable} -m powergrasp_cli analyze {FIG1[0]} {FIG1[1]} | head -c1"
-    p = subprocess.run(["bash", "-o", "pipefail", "-c", cmd], capture_output=True, text=True, env=ENV, cwd=ROOT,
+    p = subprocess.run(["bash", "-o", "pipefail", "-c", cmd], capture_output=True, text=True, env=cli_env(), cwd=ROOT,
                        timeout=120)
     assert p.returncode == 0 and p.stderr == "", p.stderr
 
@@ -254,10 +242,10 @@ def test_head_on_a_real_pipe():
 
 
 FLOAT_OPTIONS = [
-    (["simulate", FIG6[0], SIM6], "--zeta"),
-    (["simulate", FIG6[0], SIM6], "--dt"),
-    (["simulate", FIG6[0], SIM6], "--duration"),
-    (["simulate", FIG6[0], SIM6], "--delay"),
+    (["simulate", FIG6[0], FIG6_SIM], "--zeta"),
+    (["simulate", FIG6[0], FIG6_SIM], "--dt"),
+    (["simulate", FIG6[0], FIG6_SIM], "--duration"),
+    (["simulate", FIG6[0], FIG6_SIM], "--delay"),
     (["view", *FIG6, "--html", "{d}/x.html"], "--force-scale"),
     (["view", *FIG6, "--html", "{d}/x.html"], "--cone-height"),
     (["optimize", *FIG6], "--tol"),
@@ -301,8 +289,8 @@ def test_huge_view_dir_is_scaled(tmp_path, cli):
 
 
 def test_no_arguments_prints_the_help():
-    p = run()
-    assert p.returncode == 0 and "Usage" in p.stdout and "error" not in p.stderr
+    p = run_cli()
+    assert p.code == 0 and "Usage" in p.out and "error" not in p.err
 
 
 # ----------------------------------------------------------------------------- environment
@@ -313,14 +301,13 @@ def test_empty_backend_variable_means_unset():
             "try:\n    main(['optimize', sys.argv[1], sys.argv[2], '--json'])\nexcept SystemExit:\n    pass\n"
             "print('numba' in sys.modules, repr(os.environ['POWERGRASP_BACKEND']), file=sys.stderr)\n")
     for value in ("", "  "):
-        p = subprocess.run([sys.executable, "-c", code, *map(str, FIG6)], capture_output=True, text=True,
-                           env=dict(ENV, POWERGRASP_BACKEND=value), timeout=120)
-        assert p.stderr.strip().splitlines()[-1] == "False 'numpy'", p.stderr
+        p = run_python(code, *FIG6, env=cli_env(POWERGRASP_BACKEND=value), timeout=120)
+        assert p.err.strip().splitlines()[-1] == "False 'numpy'", p.err
 
 
 @pytest.mark.parametrize("value", ["fortran", "numpy\n\x1b[31mfake", "x" * 500])
 def test_bad_backend_variable_is_exit_2(value):
-    line = one_error(run("analyze", *FIG1, env=dict(ENV, POWERGRASP_BACKEND=value)), 2, "POWERGRASP_BACKEND",
+    line = one_error(run_cli("analyze", *FIG1, env=cli_env(POWERGRASP_BACKEND=value)), 2, "POWERGRASP_BACKEND",
                      "auto, numba or numpy")
     assert len(line) < 300 and "\x1b" not in line
 
@@ -337,21 +324,19 @@ print(cfg.CACHE_DIR)
 
 
 def test_numba_cache_is_never_written_in_the_package(tmp_path):
-    pytest.importorskip("numba")
     pkg = ROOT / "src" / "powergrasp"
     for f in pkg.rglob("*.nb[ic]"):
         f.unlink()
-    env = dict(ENV, XDG_CACHE_HOME=str(tmp_path / "cache"))
-    env.pop("NUMBA_CACHE_DIR", None)
-    p = subprocess.run([sys.executable, "-c", NUMBA_CHECK], capture_output=True, text=True, env=env, timeout=300)
-    assert p.returncode == 0, p.stderr
-    assert p.stdout.strip() == str(tmp_path / "cache" / "powergrasp" / "numba")
+    env = cli_env(XDG_CACHE_HOME=str(tmp_path / "cache"), NUMBA_CACHE_DIR=None)
+    p = run_python(NUMBA_CHECK, env=env, timeout=300)
+    assert p.code == 0, p.err
+    assert p.out.strip() == str(tmp_path / "cache" / "powergrasp" / "numba")
     assert list((tmp_path / "cache").rglob("*.nbi")), "the compiled kernel is cached in the per-user folder"
     assert not list(pkg.rglob("*.nb[ic]"))
     # a user's NUMBA_CACHE_DIR wins
     env["NUMBA_CACHE_DIR"] = str(tmp_path / "mine")
-    p = subprocess.run([sys.executable, "-c", NUMBA_CHECK], capture_output=True, text=True, env=env, timeout=300)
-    assert p.returncode == 0 and p.stdout.strip() == str(tmp_path / "mine"), p.stderr
+    p = run_python(NUMBA_CHECK, env=env, timeout=300)
+    assert p.code == 0 and p.out.strip() == str(tmp_path / "mine"), p.err
     assert not list(pkg.rglob("*.nb[ic]"))
 
 
@@ -434,7 +419,7 @@ def _listeners(inodes: set[str]) -> list[tuple[str, int]]:
 
 def _start_serve(*extra: str) -> tuple[subprocess.Popen, str]:
     p = subprocess.Popen([sys.executable, "-m", "powergrasp_cli", "view", *map(str, FIG1), "--serve", *extra],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV, cwd=ROOT)
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=cli_env(), cwd=ROOT)
     seen = ""
     deadline = time.time() + 120
     while time.time() < deadline:
@@ -479,11 +464,11 @@ def test_serve_listens_on_loopback_only(sig):
 
 
 def test_serve_options(tmp_path):
-    one_error(run("view", *FIG1, "--html", tmp_path / "x.html", "--port", "7000"), 2, "--port", "only with --serve")
-    one_error(run("view", *FIG1, "--html", tmp_path / "x.html", "--host", "0.0.0.0"), 2, "--host", "only with --serve")
-    one_error(run("view", *FIG1, "--serve", "--port", "70000"), 2, "--port", "0..65535")
-    one_error(run("view", *FIG1, "--serve", "--host", "no-such-host.invalid"), 2, "--host", "cannot resolve")
-    one_error(run("view", *FIG1, "--serve", "--host", "192.0.2.1"), 2, "--host", "not an address of this machine")
+    one_error(run_cli("view", *FIG1, "--html", tmp_path / "x.html", "--port", "7000"), 2, "--port", "only with --serve")
+    one_error(run_cli("view", *FIG1, "--html", tmp_path / "x.html", "--host", "0.0.0.0"), 2, "--host", "only with --serve")
+    one_error(run_cli("view", *FIG1, "--serve", "--port", "70000"), 2, "--port", "0..65535")
+    one_error(run_cli("view", *FIG1, "--serve", "--host", "no-such-host.invalid"), 2, "--host", "cannot resolve")
+    one_error(run_cli("view", *FIG1, "--serve", "--host", "192.0.2.1"), 2, "--host", "not an address of this machine")
 
 
 def test_serve_port_in_use_is_exit_2():
@@ -493,6 +478,6 @@ def test_serve_port_in_use_is_exit_2():
     s.bind(("127.0.0.1", 0))
     s.listen(1)
     try:
-        one_error(run("view", *FIG1, "--serve", "--port", str(s.getsockname()[1])), 2, "--port", "in use")
+        one_error(run_cli("view", *FIG1, "--serve", "--port", str(s.getsockname()[1])), 2, "--port", "in use")
     finally:
         s.close()

@@ -13,14 +13,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import FIG6, ROOT
+from conftest import FIG1, FIG6
 
 from powergrasp.errors import InputError, suggest as errors_suggest
+from powergrasp.controller import MAX_STEPS, Controller, LoadEvent, LoadHistory
 from powergrasp.scenario import (
-    MAX_STEPS,
-    Controller,
-    LoadEvent,
-    LoadHistory,
     parse_controller,
     parse_history,
     scenario_from_spec,
@@ -419,8 +416,8 @@ def test_configuration_files_use_the_same_reader(cli, tmp_path):
 
 
 def test_bundled_files_still_read(cli):
-    for name in ("fig1.yaml", "fig6.yaml"):
-        spec = read_spec(ROOT / "contacts" / name)
+    for path in (FIG1[1], FIG6[1]):
+        spec = read_spec(path)
         scenario_from_spec(spec)
 
 

@@ -20,28 +20,22 @@ import numpy as np
 import pytest
 import yaml
 
-from conftest import DATA, FIG1, FIG6, ROOT
+from conftest import DATA, FIG1, FIG1_SIM, FIG6, FIG6_SIM
 from powergrasp import Grasp, load_grasp
 from powergrasp.analysis import COORDINATE_PRECISION, analyze
 from powergrasp.contact_search import FoundContact, Primitive, contacts_document, pose_matrix
 from powergrasp.control import simulate
 from powergrasp.errors import InfeasibleError, InputError
 from powergrasp.optimize import optimize, robustness
-from powergrasp.scenario import Controller, LoadEvent, LoadHistory, scenario_from_spec
+from powergrasp.controller import Controller, LoadEvent, LoadHistory
+from powergrasp.scenario import scenario_from_spec
 
 PUSHERS = DATA / "pushers.urdf"
-FIG1_SIM = ROOT / "contacts" / "fig1_simulate.yaml"
-FIG6_SIM = ROOT / "contacts" / "fig6_simulate.yaml"
 
 
 @pytest.fixture(autouse=True)
 def _numpy_backend(monkeypatch):
     monkeypatch.setenv("POWERGRASP_BACKEND", "numpy")
-
-
-@pytest.fixture(scope="module")
-def fig6():
-    return load_grasp(*FIG6).grasp
 
 
 # --- 1. the smallest margin over the run ---------------------------------------------------------------------------
@@ -210,7 +204,7 @@ def test_exact_grasps_keep_their_tight_test():
 
 
 def test_view_simulate_animates_the_files_scenario(cli, tmp_path, monkeypatch):
-    import powergrasp.scene as scene
+    import powergrasp.view as scene  # the CLI builds the scene through powergrasp.view
 
     seen = []
     real = scene.build_scene
@@ -232,7 +226,7 @@ def test_view_simulate_animates_the_files_scenario(cli, tmp_path, monkeypatch):
 
 
 def test_view_simulate_refuses_bad_sections(cli, tmp_path):
-    base = (ROOT / "contacts" / "fig6.yaml").read_text()
+    base = FIG6[1].read_text()
     for extra, name in (("controller: {zeta: -1}\n", "controller.zeta"),
                         ("history:\n  - {kind: jump, time: 0.5, force: [0, 0, 1]}\n", "history[0].kind")):
         f = tmp_path / "bad.yaml"
@@ -245,7 +239,7 @@ def test_view_simulate_refuses_bad_sections(cli, tmp_path):
 
 def test_view_simulate_exit_3_when_the_run_stops(cli, tmp_path):
     f = tmp_path / "ramp.yaml"
-    f.write_text((ROOT / "contacts" / "fig6.yaml").read_text() + (
+    f.write_text(FIG6[1].read_text() + (
         "history:\n  - {kind: ramp, start: 0.1, end: 0.5, force: [0, 0, 60], at: [1, 1.5, 1]}\n"
         "controller: {duration: 0.6}\n"))
     r = cli("view", FIG6[0], f, "--simulate", "--html", tmp_path / "s.html")

@@ -8,8 +8,6 @@ stderr line naming the file and the joint or link).
 from __future__ import annotations
 
 import os
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -23,7 +21,7 @@ from powergrasp.models import describe_model
 from powergrasp.spec import parse_spec
 from powergrasp.urdf_xml import MAX_URDF_BYTES, MAX_URDF_JOINTS, parse_urdf_xml
 
-from conftest import DATA, ROOT
+from conftest import DATA, ROOT, run_cli
 
 LIMIT = '<limit lower="-3" upper="3" effort="1" velocity="1"/>'
 CONTACT_B = "contacts:\n  - {link: b, point: [0, 0, 0], normal: [1, 0, 0]}\n"
@@ -403,13 +401,9 @@ def test_too_many_joints_is_refused_before_pinocchio(tmp_path):
     u = write(tmp_path, chain(MAX_URDF_JOINTS * 5))
     y = tmp_path / "c.yaml"
     y.write_text("contacts:\n  - {link: l1, point: [0, 0, 0], normal: [1, 0, 0]}\n")
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "src"), str(ROOT / "cli"), env.get("PYTHONPATH", "")])
-    env.setdefault("POWERGRASP_BACKEND", "numpy")
-    p = subprocess.run([sys.executable, "-m", "powergrasp_cli", "analyze", str(u), str(y)], capture_output=True,
-                       text=True, env=env, timeout=300)
-    assert p.returncode == 2, (p.returncode, p.stderr[-500:])
-    assert len(p.stderr.strip().splitlines()) == 1 and "joints" in p.stderr and str(MAX_URDF_JOINTS) in p.stderr
+    p = run_cli("analyze", u, y, timeout=300)
+    assert p.code == 2, (p.code, p.err[-500:])
+    assert len(p.err.strip().splitlines()) == 1 and "joints" in p.err and str(MAX_URDF_JOINTS) in p.err
 
 
 def test_link_cycle_does_not_hang_models_scan(tmp_path):

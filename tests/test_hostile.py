@@ -23,7 +23,6 @@ import importlib
 import json
 import os
 import re
-import resource
 import signal
 import subprocess
 import sys
@@ -39,13 +38,10 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conftest import ROOT
+from conftest import CONTACTS, FIG1, FIG6, FIG6_SIM, ROOT, CliResult, child_setup, cli_env, run_cli, run_python
 
-FIG6_URDF = ROOT / "urdf" / "fig6_two_fingers.urdf"
-FIG1_URDF = ROOT / "urdf" / "fig1_gripper.urdf"
-FIG6_YAML = ROOT / "contacts" / "fig6.yaml"
-FIG6_SIM = ROOT / "contacts" / "fig6_simulate.yaml"
-FIG1_YAML = ROOT / "contacts" / "fig1.yaml"
+FIG1_URDF, FIG1_YAML = FIG1
+FIG6_URDF, FIG6_YAML = FIG6
 FIG6_TEXT = FIG6_YAML.read_text()
 FIG6_SIM_TEXT = FIG6_SIM.read_text()
 FIG6_URDF_TEXT = FIG6_URDF.read_text()
@@ -57,22 +53,15 @@ BOX = ["--object", "box", "--size", "2 4 1.2", "--pose", "1 1.5 1"]  # touches t
 # ----------------------------------------------------------------------------------------------- runners
 
 
-@dataclass
-class Result:
-    code: int
-    out: str
-    err: str
-
-
 class Hang(BaseException):
     """Raised by the time limit (a BaseException: the CLI's ``except Exception`` must not turn it into exit 1)."""
 
 
 @pytest.fixture
-def pg(cli: Callable[..., Any]) -> Callable[..., Result]:
+def pg(cli: Callable[..., Any]) -> Callable[..., CliResult]:
     """In-process ``powergrasp ARGS`` with a time limit (seconds)."""
 
-    def run(*args: object, limit: float = 90.0) -> Result:
+    def run(*args: object, limit: float = 90.0) -> CliResult:
         def alarm(signum: int, frame: object) -> None:
             raise Hang
 
@@ -85,58 +74,25 @@ def pg(cli: Callable[..., Any]) -> Callable[..., Result]:
         finally:
             signal.setitimer(signal.ITIMER_REAL, 0)
             signal.signal(signal.SIGALRM, old)
-        return Result(r.code, r.out, r.err)
+        return r
 
     return run
 
 
-def _limit_memory(mb: int) -> Callable[[], None]:
-    def pre() -> None:
-        resource.setrlimit(resource.RLIMIT_AS, (mb << 20, mb << 20))
-        os.setsid()
-
-    return pre
-
-
-def sub_env(**changes: str | None) -> dict[str, str]:
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "src"), str(ROOT / "cli"), env.get("PYTHONPATH", "")])
-    env["POWERGRASP_BACKEND"] = "numpy"
-    env["OPENBLAS_NUM_THREADS"] = "1"
-    env["MPLBACKEND"] = "Agg"
-    env.pop("POWERGRASP_DEBUG", None)
-    for k, v in changes.items():
-        if v is None:
-            env.pop(k, None)
-        else:
-            env[k] = v
-    return env
-
-
 def run_sub(*args: object, timeout: float = 120.0, env: dict[str, str] | None = None, cwd: Path | None = None,
-            memory_mb: int = 4096) -> Result:
-    """``python -m powergrasp_cli ARGS`` with a timeout and an address-space limit."""
-    p = subprocess.Popen([sys.executable, "-m", "powergrasp_cli", *map(str, args)], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True, env=env or sub_env(), cwd=cwd,
-                         preexec_fn=_limit_memory(memory_mb))
-    try:
-        out, err = p.communicate(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        os.killpg(p.pid, signal.SIGKILL)
-        p.communicate()
-        pytest.fail(f"powergrasp {' '.join(map(str, args))} did not finish within {timeout:g} s")
-    assert "Traceback" not in err, err[-3000:]
-    return Result(p.returncode, out, err)
+            memory_mb: int = 4096) -> CliResult:
+    """``python -m powergrasp_cli ARGS`` (:func:`conftest.run_cli`) with this file's limits: 2 minutes, 4 GB."""
+    return run_cli(*args, timeout=timeout, env=env, cwd=cwd, memory_mb=memory_mb)
 
 
 # ----------------------------------------------------------------------------------------------- checks
 
 
-def stderr_lines(r: Result) -> list[str]:
+def stderr_lines(r: CliResult) -> list[str]:
     return [line for line in r.err.splitlines() if line.strip()]
 
 
-def check_terminal(r: Result) -> None:
+def check_terminal(r: CliResult) -> None:
     """Nothing the input says reaches the terminal raw; no forged line; no traceback."""
     assert "Traceback" not in r.err
     for stream in (r.out, r.err):
@@ -145,7 +101,7 @@ def check_terminal(r: Result) -> None:
             assert not line.lstrip().startswith("FORGED"), f"a forged line: {line!r}"
 
 
-def assert_error(r: Result, code: int, *needles: str) -> str:
+def assert_error(r: CliResult, code: int, *needles: str) -> str:
     """Exit ``code`` with exactly one error line containing every needle; returns it."""
     check_terminal(r)
     assert r.code == code, f"exit {r.code}, expected {code}: {r.err[-1500:]}"
@@ -162,13 +118,13 @@ def assert_error(r: Result, code: int, *needles: str) -> str:
     return line
 
 
-def assert_ok(r: Result) -> None:
+def assert_ok(r: CliResult) -> None:
     check_terminal(r)
     assert r.code == 0, r.err[-1500:]
     assert "error" not in r.err, r.err[-1500:]
 
 
-def assert_valid_exit(r: Result, allowed: tuple[int, ...] = (0, 2, 3), *needles: str) -> None:
+def assert_valid_exit(r: CliResult, allowed: tuple[int, ...] = (0, 2, 3), *needles: str) -> None:
     """One of the allowed codes; an error (2, 3) is one line naming what it is about."""
     check_terminal(r)
     assert r.code in allowed, f"exit {r.code}: {r.err[-1500:]}"
@@ -280,7 +236,7 @@ def test_alias_bomb_in_configuration_file_of_contacts(tmp_path: Path) -> None:
     assert not (tmp_path / "c.yaml").exists()
 
 
-def test_moderate_alias_fanout_message_is_bounded(pg: Callable[..., Result], inp: Path) -> None:
+def test_moderate_alias_fanout_message_is_bounded(pg: Callable[..., CliResult], inp: Path) -> None:
     """Small enough to expand (9**5 values) but an error message must still quote a short excerpt."""
     f = write(inp, "c.yaml", edit(FIG6_TEXT, "link: f1_proximal,", f"link: {bomb(levels=5)},"))
     line = assert_error(pg("analyze", FIG6_URDF, f, limit=60), 2, "contacts[0].link")
@@ -318,7 +274,7 @@ DUP_CASES = {
 
 
 @pytest.mark.parametrize("case", sorted(DUP_CASES))
-def test_duplicate_key_is_an_error_naming_the_key_and_both_lines(pg: Callable[..., Result], tmp_path: Path,
+def test_duplicate_key_is_an_error_naming_the_key_and_both_lines(pg: Callable[..., CliResult], tmp_path: Path,
                                                                   case: str) -> None:
     args, text, key, pattern = DUP_CASES[case]
     (tmp_path / "OUT").mkdir()
@@ -332,7 +288,7 @@ def test_duplicate_key_is_an_error_naming_the_key_and_both_lines(pg: Callable[..
     assert not list((tmp_path / "OUT").iterdir())
 
 
-def test_duplicate_joint_in_configuration_file_of_contacts(pg: Callable[..., Result], inp: Path,
+def test_duplicate_joint_in_configuration_file_of_contacts(pg: Callable[..., CliResult], inp: Path,
                                                            outdir: Path) -> None:
     q = write(inp, "q.yaml", "joint1: 0.0\njoint1: 0.3\n")
     line = assert_error(pg("contacts", FIG6_URDF, *BOX, "--configuration", q, "-o", outdir / "c.yaml"), 2,
@@ -362,7 +318,7 @@ CTRL_FILE_CASES = {
 
 @pytest.mark.parametrize("command", ["analyze", "optimize"])
 @pytest.mark.parametrize("case", sorted(CTRL_FILE_CASES))
-def test_control_characters_in_files_are_escaped(pg: Callable[..., Result], inp: Path, case: str,
+def test_control_characters_in_files_are_escaped(pg: Callable[..., CliResult], inp: Path, case: str,
                                                  command: str) -> None:
     text, code = CTRL_FILE_CASES[case]
     f = write(inp, "ctrl.yaml", text)
@@ -378,7 +334,7 @@ def test_control_characters_in_files_are_escaped(pg: Callable[..., Result], inp:
         assert_error(r, code, "ctrl.yaml")
 
 
-def test_control_characters_in_names_never_reach_stdout_raw(pg: Callable[..., Result], inp: Path) -> None:
+def test_control_characters_in_names_never_reach_stdout_raw(pg: Callable[..., CliResult], inp: Path) -> None:
     """A contact name is free text; tables and JSON show it escaped, not as terminal commands."""
     text = FIG6_TEXT.replace("name: c1,", 'name: "c1\\x1b[2J\\nFORGED",')
     f = write(inp, "names.yaml", text)
@@ -388,7 +344,7 @@ def test_control_characters_in_names_never_reach_stdout_raw(pg: Callable[..., Re
         assert r.code == 0, r.err
 
 
-def test_control_characters_in_urdf_names_are_escaped(pg: Callable[..., Result], inp: Path) -> None:
+def test_control_characters_in_urdf_names_are_escaped(pg: Callable[..., CliResult], inp: Path) -> None:
     urdf = write(inp, "ctrl.urdf", FIG6_URDF_TEXT.replace('"f1_proximal"', '"f1_proximal&#10;FORGED"'))
     f = write(inp, "c.yaml", FIG6_TEXT)
     assert_error(pg("analyze", urdf, f), 2, "contacts[0].link")
@@ -411,14 +367,14 @@ CTRL_OPTION_CASES: dict[str, list[object]] = {
 
 
 @pytest.mark.parametrize("case", sorted(CTRL_OPTION_CASES))
-def test_control_characters_in_options_are_escaped(pg: Callable[..., Result], outdir: Path,
+def test_control_characters_in_options_are_escaped(pg: Callable[..., CliResult], outdir: Path,
                                                    monkeypatch: pytest.MonkeyPatch, case: str) -> None:
     monkeypatch.chdir(outdir)
     assert_error(pg(*CTRL_OPTION_CASES[case]), 2)
     assert not list(outdir.iterdir())
 
 
-def test_control_characters_in_the_backend_variable(pg: Callable[..., Result], monkeypatch: pytest.MonkeyPatch) -> None:
+def test_control_characters_in_the_backend_variable(pg: Callable[..., CliResult], monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("POWERGRASP_BACKEND", "numpy\nFORGED\x1b[2J")
     assert_error(pg("optimize", FIG6_URDF, FIG6_YAML), 2, "POWERGRASP_BACKEND")
 
@@ -474,7 +430,7 @@ NUMBER_CASES = {
 
 
 @pytest.mark.parametrize("case", sorted(NUMBER_CASES))
-def test_unusable_numbers_are_refused_naming_the_field(pg: Callable[..., Result], inp: Path, case: str) -> None:
+def test_unusable_numbers_are_refused_naming_the_field(pg: Callable[..., CliResult], inp: Path, case: str) -> None:
     command, text, field = NUMBER_CASES[case]
     f = write(inp, "num.yaml", text)
     assert_error(pg(command, FIG6_URDF, f), 2, "num.yaml", field)
@@ -482,13 +438,13 @@ def test_unusable_numbers_are_refused_naming_the_field(pg: Callable[..., Result]
 
 @pytest.mark.parametrize("normal", ["[1e200, 1e200, 0]", "[1e-200, 1e-200, 0]", "[1e-320, 0, 0]", "[1e15, -1e15, 1]"])
 @pytest.mark.parametrize("command", ["analyze", "optimize"])
-def test_extreme_but_finite_normals_are_scaled_or_refused(pg: Callable[..., Result], inp: Path, normal: str,
+def test_extreme_but_finite_normals_are_scaled_or_refused(pg: Callable[..., CliResult], inp: Path, normal: str,
                                                            command: str) -> None:
     f = write(inp, "n.yaml", edit(FIG6_TEXT, C1_POINT, f"point: [0, 0, 1], normal: {normal}}}"))
     assert_valid_exit(pg(command, FIG6_URDF, f), (0, 2, 3), "contacts[0].normal")
 
 
-def test_exponent_numbers_are_numbers_in_every_section(pg: Callable[..., Result], inp: Path) -> None:
+def test_exponent_numbers_are_numbers_in_every_section(pg: Callable[..., CliResult], inp: Path) -> None:
     """One YAML reader: ``2e1`` is 20 in controller: as in defaults: (it was refused as 'not a number')."""
     text = edit(FIG6_SIM_TEXT, "zeta: 20 ", "zeta: 2e1 ")
     text = edit(text, "period: 1.0", "period: 1e0")
@@ -499,7 +455,7 @@ def test_exponent_numbers_are_numbers_in_every_section(pg: Callable[..., Result]
     assert doc["controller"]["zeta"] == 20
 
 
-def test_too_many_contacts_are_refused_up_front(pg: Callable[..., Result], inp: Path) -> None:
+def test_too_many_contacts_are_refused_up_front(pg: Callable[..., CliResult], inp: Path) -> None:
     """5000 aliased contacts (a short file): refused (or analysed) in bounded time, never exit 1."""
     text = ("base: &c {link: f1_proximal, frame: world, point: [0, 0, 1], normal: [1, 0, 0]}\n"
             "contacts: [" + ", ".join(["*c"] * 5000) + "]\n")
@@ -548,7 +504,7 @@ URDF_CASES = {
 
 
 @pytest.mark.parametrize("case", sorted(URDF_CASES))
-def test_broken_urdf_is_refused_naming_the_joint(pg: Callable[..., Result], inp: Path, case: str) -> None:
+def test_broken_urdf_is_refused_naming_the_joint(pg: Callable[..., CliResult], inp: Path, case: str) -> None:
     text, code, word = URDF_CASES[case]
     u = write(inp, "hand.urdf", text)
     r = pg("analyze", u, write(inp, "c.yaml", CHAIN_YAML))
@@ -557,7 +513,7 @@ def test_broken_urdf_is_refused_naming_the_joint(pg: Callable[..., Result], inp:
 
 
 @pytest.mark.parametrize("command", ["analyze", "optimize", "simulate", "view", "contacts"])
-def test_every_command_refuses_a_broken_urdf(pg: Callable[..., Result], inp: Path, outdir: Path, command: str) -> None:
+def test_every_command_refuses_a_broken_urdf(pg: Callable[..., CliResult], inp: Path, outdir: Path, command: str) -> None:
     u = write(inp, "hand.urdf", chain_urdf(j2='<mimic joint="j2" multiplier="1"/>'))
     c = write(inp, "c.yaml", CHAIN_YAML)
     extra = {
@@ -569,7 +525,7 @@ def test_every_command_refuses_a_broken_urdf(pg: Callable[..., Result], inp: Pat
     assert not list(outdir.iterdir())
 
 
-def test_mimic_of_an_unknown_joint_is_warned_or_refused(pg: Callable[..., Result], inp: Path) -> None:
+def test_mimic_of_an_unknown_joint_is_warned_or_refused(pg: Callable[..., CliResult], inp: Path) -> None:
     u = write(inp, "hand.urdf", chain_urdf(j2='<mimic joint="nope" multiplier="1"/>'))
     r = pg("analyze", u, write(inp, "c.yaml", CHAIN_YAML))
     check_terminal(r)
@@ -580,7 +536,7 @@ def test_mimic_of_an_unknown_joint_is_warned_or_refused(pg: Callable[..., Result
         assert_error(r, 2, "nope")
 
 
-def test_inverted_limits_warn(pg: Callable[..., Result], inp: Path) -> None:
+def test_inverted_limits_warn(pg: Callable[..., CliResult], inp: Path) -> None:
     u = write(inp, "hand.urdf", chain_urdf(limits2='lower="1" upper="-1"'))
     r = pg("analyze", u, write(inp, "c.yaml", CHAIN_YAML))
     check_terminal(r)
@@ -592,13 +548,13 @@ def test_inverted_limits_warn(pg: Callable[..., Result], inp: Path) -> None:
         assert_error(r, 2, "j2")
 
 
-def _D(r: Result) -> np.ndarray:
+def _D(r: CliResult) -> np.ndarray:
     assert r.code == 0, r.err
     return np.array(json.loads(r.out)["D"], dtype=float)
 
 
 @pytest.mark.parametrize("reverse", [False, True], ids=["leader_first", "follower_first"])
-def test_chained_mimic_is_resolved_fully_or_refused(pg: Callable[..., Result], inp: Path, reverse: bool) -> None:
+def test_chained_mimic_is_resolved_fully_or_refused(pg: Callable[..., CliResult], inp: Path, reverse: bool) -> None:
     """j3 follows j2 (x 2), j2 follows j1 (x 0.5): D_j1 must carry 0.5 D_j2 + 1.0 D_j3, positions 0.3, 0.15, 0.3."""
     m2, m3, q1 = 0.5, 2.0, 0.3
     chained = chain_urdf(j2=f'<mimic joint="j1" multiplier="{m2}"/>', j3=f'<mimic joint="j2" multiplier="{m3}"/>',
@@ -645,7 +601,7 @@ def test_huge_step_count_from_options_is_refused(tmp_path: Path) -> None:
     assert "--dt" in line or "--duration" in line or "--max-steps" in line, line
 
 
-def test_max_steps_sets_the_cap(pg: Callable[..., Result]) -> None:
+def test_max_steps_sets_the_cap(pg: Callable[..., CliResult]) -> None:
     """fig6_simulate.yaml has 200 steps: a cap of 100 refuses it, 500 runs it, nonsense is exit 2."""
     assert_error(pg("simulate", FIG6_URDF, FIG6_SIM, "--max-steps", "100"), 2, "--max-steps")
     assert_ok(pg("simulate", FIG6_URDF, FIG6_SIM, "--max-steps", "500"))
@@ -731,7 +687,7 @@ OPTION_CASES: dict[str, tuple[list[object], str]] = {
 
 
 @pytest.mark.parametrize("case", sorted(OPTION_CASES))
-def test_bad_option_is_exit_2_naming_it(pg: Callable[..., Result], outdir: Path, monkeypatch: pytest.MonkeyPatch,
+def test_bad_option_is_exit_2_naming_it(pg: Callable[..., CliResult], outdir: Path, monkeypatch: pytest.MonkeyPatch,
                                         case: str) -> None:
     argv, option = OPTION_CASES[case]
     monkeypatch.chdir(outdir)
@@ -740,7 +696,7 @@ def test_bad_option_is_exit_2_naming_it(pg: Callable[..., Result], outdir: Path,
     assert not list(outdir.iterdir()), "a refused command wrote a file"
 
 
-def test_no_arguments_prints_the_help(pg: Callable[..., Result]) -> None:
+def test_no_arguments_prints_the_help(pg: Callable[..., CliResult]) -> None:
     r = pg()
     check_terminal(r)
     assert r.code in (0, 2), r.err
@@ -748,7 +704,7 @@ def test_no_arguments_prints_the_help(pg: Callable[..., Result]) -> None:
     assert "error" not in r.err
 
 
-def test_backend_variable(pg: Callable[..., Result], monkeypatch: pytest.MonkeyPatch) -> None:
+def test_backend_variable(pg: Callable[..., CliResult], monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("POWERGRASP_BACKEND", "cuda")
     assert_error(pg("optimize", FIG6_URDF, FIG6_YAML), 2, "POWERGRASP_BACKEND")
     for value in ("NumPy", " numpy "):
@@ -769,28 +725,27 @@ def test_empty_backend_variable_means_unset(tmp_path: Path) -> None:
         "    print('EXIT', exc.code, file=sys.stderr)\n"
         "print('NUMBA', 'numba' in sys.modules, file=sys.stderr)\n"
     )
-    env = sub_env(POWERGRASP_BACKEND="", HOME=str(tmp_path), NUMBA_CACHE_DIR=None, XDG_CACHE_HOME=None)
-    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=60)
-    assert "EXIT 0" in p.stderr, p.stderr[-2000:]
-    assert "NUMBA False" in p.stderr, p.stderr[-2000:]
+    env = cli_env(POWERGRASP_BACKEND="", HOME=str(tmp_path), NUMBA_CACHE_DIR=None, XDG_CACHE_HOME=None)
+    p = run_python(code, env=env, timeout=60)
+    assert "EXIT 0" in p.err, p.err[-2000:]
+    assert "NUMBA False" in p.err, p.err[-2000:]
     after = {p for p in package.rglob("*") if p.suffix in (".nbi", ".nbc")}
     assert after <= before, sorted(map(str, after - before))
 
 
 def test_numba_cache_goes_to_the_user_cache_folder(tmp_path: Path) -> None:
     """README: the compiled kernels are cached in ~/.cache/powergrasp/numba unless NUMBA_CACHE_DIR is set."""
-    pytest.importorskip("numba")
     code = ("from powergrasp.backend import numba_available\n"
             "assert numba_available()\n"
             "import numba.core.config as c\n"
             "print(c.CACHE_DIR)\n")
-    env = sub_env(HOME=str(tmp_path), NUMBA_CACHE_DIR=None, XDG_CACHE_HOME=None, POWERGRASP_BACKEND="numba")
-    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
-    assert p.returncode == 0, p.stderr[-2000:]
-    assert Path(p.stdout.strip()) == tmp_path / ".cache" / "powergrasp" / "numba"
+    env = cli_env(HOME=str(tmp_path), NUMBA_CACHE_DIR=None, XDG_CACHE_HOME=None, POWERGRASP_BACKEND="numba")
+    p = run_python(code, env=env, timeout=120)
+    assert p.code == 0, p.err[-2000:]
+    assert Path(p.out.strip()) == tmp_path / ".cache" / "powergrasp" / "numba"
     env["NUMBA_CACHE_DIR"] = str(tmp_path / "mine")
-    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
-    assert Path(p.stdout.strip()) == tmp_path / "mine", p.stderr[-2000:]
+    p = run_python(code, env=env, timeout=120)
+    assert Path(p.out.strip()) == tmp_path / "mine", p.err[-2000:]
 
 
 @pytest.mark.parametrize("argv", [
@@ -803,7 +758,7 @@ def test_closed_pipe_is_not_an_error(argv: list[object]) -> None:
     os.close(r)
     try:
         p = subprocess.run([sys.executable, "-m", "powergrasp_cli", *map(str, argv)], stdout=w,
-                           stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True, env=sub_env(), timeout=120)
+                           stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True, env=cli_env(), timeout=120)
     finally:
         os.close(w)
     assert p.returncode == 0, p.stderr[-2000:]
@@ -861,7 +816,7 @@ def track_work(monkeypatch: pytest.MonkeyPatch, command: str) -> list[str]:
 
 
 @pytest.mark.parametrize("out", OUTPUTS, ids=OUT_IDS)
-def test_existing_output_is_never_replaced(pg: Callable[..., Result], outdir: Path, monkeypatch: pytest.MonkeyPatch,
+def test_existing_output_is_never_replaced(pg: Callable[..., CliResult], outdir: Path, monkeypatch: pytest.MonkeyPatch,
                                            out: Out) -> None:
     target = outdir / out.name
     target.write_bytes(b"precious")
@@ -873,7 +828,7 @@ def test_existing_output_is_never_replaced(pg: Callable[..., Result], outdir: Pa
 
 
 @pytest.mark.parametrize("out", OUTPUTS, ids=OUT_IDS)
-def test_overwrite_replaces_and_leaves_nothing_else(pg: Callable[..., Result], outdir: Path, out: Out) -> None:
+def test_overwrite_replaces_and_leaves_nothing_else(pg: Callable[..., CliResult], outdir: Path, out: Out) -> None:
     target = outdir / out.name
     target.write_bytes(b"old")
     assert_ok(pg(*out.argv(target, "--overwrite")))
@@ -917,7 +872,7 @@ FORMAT_KINDS = {"wrong_extension", "no_extension"}
 
 @pytest.mark.parametrize("kind", BAD_KINDS)
 @pytest.mark.parametrize("out", OUTPUTS, ids=OUT_IDS)
-def test_unusable_output_path_is_exit_2_before_any_work(pg: Callable[..., Result], outdir: Path,
+def test_unusable_output_path_is_exit_2_before_any_work(pg: Callable[..., CliResult], outdir: Path,
                                                         monkeypatch: pytest.MonkeyPatch, out: Out, kind: str) -> None:
     if kind in FORMAT_KINDS and out.option == "--csv":
         pytest.skip("any file name is a valid CSV output")
@@ -930,7 +885,7 @@ def test_unusable_output_path_is_exit_2_before_any_work(pg: Callable[..., Result
 
 
 @pytest.mark.parametrize("out", OUTPUTS, ids=OUT_IDS)
-def test_file_appearing_during_the_run_is_not_replaced(pg: Callable[..., Result], outdir: Path,
+def test_file_appearing_during_the_run_is_not_replaced(pg: Callable[..., CliResult], outdir: Path,
                                                        monkeypatch: pytest.MonkeyPatch, out: Out) -> None:
     """Another program creates the output file while the command computes: it is kept, the command says so."""
     target = outdir / out.name
@@ -961,7 +916,7 @@ SAME_FILE = {
 
 
 @pytest.mark.parametrize("case", sorted(SAME_FILE))
-def test_one_file_for_two_options_is_refused_up_front(pg: Callable[..., Result], outdir: Path,
+def test_one_file_for_two_options_is_refused_up_front(pg: Callable[..., CliResult], outdir: Path,
                                                       monkeypatch: pytest.MonkeyPatch, case: str) -> None:
     (outdir / "sub").mkdir()
     argv = [a.format(d=outdir) if isinstance(a, str) else a for a in SAME_FILE[case]]
@@ -1022,7 +977,7 @@ def _interrupt_while_writing(monkeypatch: pytest.MonkeyPatch, out: Out) -> None:
 
 
 @pytest.mark.parametrize("out", OUTPUTS, ids=OUT_IDS)
-def test_ctrl_c_leaves_no_partial_file(pg: Callable[..., Result], outdir: Path, monkeypatch: pytest.MonkeyPatch,
+def test_ctrl_c_leaves_no_partial_file(pg: Callable[..., CliResult], outdir: Path, monkeypatch: pytest.MonkeyPatch,
                                        out: Out) -> None:
     _interrupt_while_writing(monkeypatch, out)
     assert_error(pg(*out.argv(outdir / out.name)), 130, "interrupted")
@@ -1033,8 +988,8 @@ def test_ctrl_c_end_to_end(tmp_path: Path) -> None:
     """SIGINT to a long simulate: exit 130, one line, no CSV (nor temporary file) in the folder."""
     p = subprocess.Popen([sys.executable, "-m", "powergrasp_cli", "simulate", str(FIG6_URDF), str(FIG6_SIM),
                           "--duration", "3000", "--csv", str(tmp_path / "run.csv")], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True, env=sub_env(),
-                         preexec_fn=_limit_memory(4096))
+                         stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True, env=cli_env(),
+                         preexec_fn=child_setup(4096))
     try:
         time.sleep(6.0)
         assert p.poll() is None, "the run ended before it could be interrupted"
@@ -1044,11 +999,11 @@ def test_ctrl_c_end_to_end(tmp_path: Path) -> None:
         if p.poll() is None:
             os.killpg(p.pid, signal.SIGKILL)
             p.communicate()
-    assert_error(Result(p.returncode, out, err), 130, "interrupted")
+    assert_error(CliResult(p.returncode, out, err), 130, "interrupted")
     assert list(tmp_path.iterdir()) == []
 
 
-def test_dollar_signs_in_names_do_not_break_pictures(pg: Callable[..., Result], inp: Path, outdir: Path) -> None:
+def test_dollar_signs_in_names_do_not_break_pictures(pg: Callable[..., CliResult], inp: Path, outdir: Path) -> None:
     """Names are free text: matplotlib must not read them as mathtext."""
     names = {"c1": "c$$1", "c2": "$x^2$", "c3": "a_{b}$", "c4": "\\$100"}
     text = FIG6_TEXT
@@ -1064,7 +1019,7 @@ def test_dollar_signs_in_names_do_not_break_pictures(pg: Callable[..., Result], 
 
 @pytest.mark.skipif(hasattr(os, "geteuid") and os.geteuid() == 0, reason="root writes into read-only folders")
 @pytest.mark.parametrize("out", OUTPUTS, ids=OUT_IDS)
-def test_read_only_folder(pg: Callable[..., Result], outdir: Path, out: Out) -> None:
+def test_read_only_folder(pg: Callable[..., CliResult], outdir: Path, out: Out) -> None:
     ro = outdir / "ro"
     ro.mkdir()
     ro.chmod(0o500)
@@ -1078,7 +1033,7 @@ def test_read_only_folder(pg: Callable[..., Result], outdir: Path, out: Out) -> 
 # ------------------------------------------------------------------ property: mutate any value of a bundled file
 
 
-BUNDLED = {p.name: p.read_text() for p in sorted((ROOT / "contacts").glob("*.yaml"))}
+BUNDLED = {p.name: p.read_text() for p in sorted(CONTACTS.glob("*.yaml"))}
 WITH_CONTROLLER = sorted(n for n, t in BUNDLED.items() if "\ncontroller:" in t)
 SENTINEL = "__powergrasp_mutant__"
 MUTATIONS = ["huge_int", "huge_int_text", "inf", "-inf", "nan", "1e308", "string", "list", "mapping", "deep",
@@ -1142,7 +1097,7 @@ PROPERTY = settings(max_examples=60, deadline=None,
                     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 
 
-def _check_mutant(pg: Callable[..., Result], folder: Path, command: str, name: str, at: int, kind: str,
+def _check_mutant(pg: Callable[..., CliResult], folder: Path, command: str, name: str, at: int, kind: str,
                   other: int) -> None:
     f = folder / "mutant.yaml"
     f.write_text(mutated(BUNDLED[name], at, kind, other), encoding="utf-8")
@@ -1155,14 +1110,14 @@ def _check_mutant(pg: Callable[..., Result], folder: Path, command: str, name: s
 
 @PROPERTY
 @given(st.sampled_from(sorted(BUNDLED)), st.integers(0, 10**6), st.sampled_from(MUTATIONS), st.integers(0, 10**6))
-def test_mutated_bundled_file_analyze(pg: Callable[..., Result], tmp_path: Path, name: str, at: int, kind: str,
+def test_mutated_bundled_file_analyze(pg: Callable[..., CliResult], tmp_path: Path, name: str, at: int, kind: str,
                                       other: int) -> None:
     _check_mutant(pg, tmp_path, "analyze", name, at, kind, other)
 
 
 @PROPERTY
 @given(st.sampled_from(sorted(BUNDLED)), st.integers(0, 10**6), st.sampled_from(MUTATIONS), st.integers(0, 10**6))
-def test_mutated_bundled_file_optimize(pg: Callable[..., Result], tmp_path: Path, name: str, at: int, kind: str,
+def test_mutated_bundled_file_optimize(pg: Callable[..., CliResult], tmp_path: Path, name: str, at: int, kind: str,
                                        other: int) -> None:
     _check_mutant(pg, tmp_path, "optimize", name, at, kind, other)
 
@@ -1170,7 +1125,7 @@ def test_mutated_bundled_file_optimize(pg: Callable[..., Result], tmp_path: Path
 @settings(max_examples=30, deadline=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(st.sampled_from(WITH_CONTROLLER), st.integers(0, 10**6), st.sampled_from(MUTATIONS), st.integers(0, 10**6))
-def test_mutated_bundled_file_simulate(pg: Callable[..., Result], tmp_path: Path, name: str, at: int, kind: str,
+def test_mutated_bundled_file_simulate(pg: Callable[..., CliResult], tmp_path: Path, name: str, at: int, kind: str,
                                        other: int) -> None:
     _check_mutant(pg, tmp_path, "simulate", name, at, kind, other)
 
@@ -1184,7 +1139,7 @@ def test_mutations_produce_what_they_say() -> None:
     assert ".inf" in mutated(text, 3, "inf", 0) and ".nan" in mutated(text, 3, "nan", 0)
 
 
-def test_rich_markup_in_names_is_plain_text(pg: Callable[..., Result], inp: Path) -> None:
+def test_rich_markup_in_names_is_plain_text(pg: Callable[..., CliResult], inp: Path) -> None:
     """A name that looks like rich markup (``[/bold]``, ``[red]``) prints as itself: no markup error, no styling."""
     text = FIG6_TEXT.replace("name: c1,", 'name: "[/bold]c1[red]",')
     f = write(inp, "markup.yaml", text)

@@ -6,7 +6,6 @@ printed by ``numpy.testing.assert_allclose``.
 
 from __future__ import annotations
 
-import importlib.util
 import inspect
 
 import numpy as np
@@ -21,13 +20,11 @@ from powergrasp.cost import ForceCost, Weights, cost_for
 from powergrasp.errors import InfeasibleError
 from powergrasp.kernels import KERNELS, Method, Packed, Phase1Status, Status, StepReason
 from powergrasp.optimize import PHASE1_KAPPA, ROUNDOFF, barrier_start, feasible_start, minimize, optimize
-from powergrasp.scenario import Controller, LoadEvent, LoadHistory
+from powergrasp.controller import Controller, LoadEvent, LoadHistory
 
-from optimize_helpers import fig1, fig6, random_grasp  # noqa: F401  (fixtures)
+from conftest import random_grasp
 
-HAS_NUMBA = importlib.util.find_spec("numba") is not None
-BACKENDS = ["numpy", pytest.param("numba", marks=pytest.mark.skipif(not HAS_NUMBA, reason="numba not installed"))]
-needs_numba = pytest.mark.skipif(not HAS_NUMBA, reason="numba not installed")
+BACKENDS = ["numpy", "numba"]  # numba is a dependency (pyproject): a missing numba is a failure, not a skip
 RTOL = 1e-10
 WEIGHTS = Weights(1.3, 0.7, 2.0)
 
@@ -193,7 +190,6 @@ def test_value_values_state_and_forces_state_agree(grasps, backend):
     assert kernels(backend).min_margin(np.zeros((0, 3)), np.zeros(0)) == np.inf
 
 
-@needs_numba
 def test_backends_same_V_gradient_hessian(grasps):
     rng = np.random.default_rng(0)
     for name, g in grasps:
@@ -259,7 +255,6 @@ def test_minimize_status_codes(fig6, backend):
     assert out[4] == Status.NOT_FEASIBLE and not out[0] > 0 and out[1].shape == (0, c.h), backend
 
 
-@needs_numba
 @pytest.mark.parametrize("method", ["newton", "gradient"])
 def test_backends_same_newton_iterates(grasps, method):
     for name, g in grasps:
@@ -308,7 +303,6 @@ def test_phase1_status_on_an_unresistible_load(fig6, backend):
     assert barrier_start(c, 1e3 * np.asarray(fig6.load)) is None
 
 
-@needs_numba
 def test_backends_same_phase1_and_optimum(grasps):
     for name, g in grasps:
         w = np.asarray(g.load)
@@ -345,7 +339,6 @@ def test_controller_step_reasons(fig6, backend):
     assert big[3] in (StepReason.LEAVES_FEASIBLE, StepReason.V_GROWS) and 0 < big[2] < 1, f"{backend}: {big}"
 
 
-@needs_numba
 def test_backends_same_controller_steps_and_simulation(fig6):
     w = np.asarray(fig6.load)
     y = optimize(fig6).y

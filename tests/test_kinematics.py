@@ -7,7 +7,7 @@ import pytest
 
 from powergrasp import Hand, build_grasp, parse_spec
 
-from conftest import FIG1, FIG6
+from conftest import DATA, FIG1, FIG6
 
 CONTACTS_LINK_FRAME = """
 configuration: {joint1: 0.31, joint2: -0.42, joint3: 0.77, joint4: -0.2, joint5: 0.5, joint6: -0.9}
@@ -82,9 +82,7 @@ def test_actuated_order_sets_columns():
 
 
 def test_continuous_prismatic_fixed_joints():
-    from conftest import ROOT
-
-    hand = Hand.from_urdf(ROOT / "tests" / "data" / "core_chain.urdf")
+    hand = Hand.from_urdf(DATA / "core_chain.urdf")
     assert hand.joint_names == ("spin", "slide", "bend")
     assert [j.kind for j in hand.joints] == ["continuous", "prismatic", "revolute"]
     spec = parse_spec(

@@ -7,9 +7,7 @@ import pytest
 from powergrasp.errors import InputError
 from powergrasp.loading import load_hand
 from powergrasp.models import hand_models, resolve_hand
-from powergrasp.resources import example_robot_data_dir
 
-pytestmark = pytest.mark.skipif(example_robot_data_dir() is None, reason="example-robot-data not installed")
 
 
 def test_name_resolves_to_the_allegro_urdf():

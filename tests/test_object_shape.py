@@ -12,14 +12,12 @@ import yaml
 from powergrasp.analysis import analyze
 from powergrasp.contact_search import FoundContact, Primitive, contacts_document, find_contacts, pose_matrix, pose_vector
 from powergrasp.loading import load_grasp
-from powergrasp.resources import example_robot_data_dir
 from powergrasp.scene import OBJECT_COLOR, ROOT, SceneOptions, build_scene
 from powergrasp.spec import parse_spec
 from powergrasp.urdf_xml import origin_matrix
 
-from conftest import FIG1, FIG6
-from conftest import ROOT as REPO
-from view_helpers import ARTIFACTS, standin_solution
+from conftest import ARTIFACTS, CONTACTS, DATA, FIG1, FIG6
+from view_helpers import standin_solution
 
 FIG6_TEXT = FIG6[1].read_text()
 FIG6_OBJECT_LINE = next(ln for ln in FIG6_TEXT.splitlines() if ln.startswith("object:"))
@@ -78,7 +76,8 @@ def test_spec_stores_shape_size_pose_and_defaults_the_pose_to_the_origin():
     s = parse_spec("object: {origin: [1, 2, 3], shape: cylinder, size: [0.5, 2]}\ncontacts: [{link: a, point: [0,0,0], normal: [1,0,0]}]")
     assert s.object.shape == "cylinder" and s.object.size == (0.5, 2.0)
     assert s.object.pose == (1.0, 2.0, 3.0, 0.0, 0.0, 0.0)  # centred at object.origin, world axes
-    assert np.allclose(s.object.matrix, origin_matrix((1, 2, 3)))
+    np.testing.assert_allclose(s.object.matrix, origin_matrix((1, 2, 3)), rtol=1e-5, atol=1e-8,
+                               err_msg="object matrix from origin (1, 2, 3)")
     s = parse_spec("object: {shape: sphere, size: 0.25, pose: [1, 0, 0]}\ncontacts: [{link: a, point: [0,0,0], normal: [1,0,0]}]")
     assert s.object.size == (0.25,) and s.object.pose == (1.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     assert s.origin == (0.0, 0.0, 0.0)  # the pose does not move the moment origin
@@ -92,14 +91,15 @@ def test_rpy_follows_the_urdf_convention():
     Rx = lambda a: np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])  # noqa: E731
     Ry = lambda a: np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])  # noqa: E731
     Rz = lambda a: np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])  # noqa: E731
-    assert np.allclose(s.object.matrix[:3, :3], Rz(1.1) @ Ry(-0.4) @ Rx(0.3))
+    np.testing.assert_allclose(s.object.matrix[:3, :3], Rz(1.1) @ Ry(-0.4) @ Rx(0.3), rtol=1e-5, atol=1e-8,
+                               err_msg="object rotation from rpy")
 
 
 @pytest.mark.parametrize("pose", [[0.1, -0.2, 0.3, 0.3, -0.4, 1.1], [0, 0, 0, -1.57079633, 0, 0], [1, 2, 3, 2.9, 1.2, -3.0],
                                   [0, 0, 0, 0.5, np.pi / 2, 0]])
 def test_pose_vector_inverts_pose_matrix(pose):
     T = pose_matrix(pose)
-    assert np.allclose(pose_matrix(pose_vector(T)), T, atol=1e-12)
+    np.testing.assert_allclose(pose_matrix(pose_vector(T)), T, atol=1e-12, rtol=1e-5, err_msg="pose_matrix(pose_vector(T))")
 
 
 # ----------------------------------------------------------------------------- the files that describe their object
@@ -119,18 +119,17 @@ def _on_cylinder(obj, points, normals):
     return out
 
 
-@pytest.mark.skipif(example_robot_data_dir() is None, reason="example-robot-data not installed")
 @pytest.mark.parametrize("name", ["allegro_power", "allegro_fingertip"])
 def test_allegro_contacts_lie_on_the_described_cylinder(name):
-    path = REPO / "contacts" / f"{name}.yaml"
+    path = CONTACTS / f"{name}.yaml"
     lg = load_grasp("allegro_right_hand", path)
     obj = lg.spec.object
     assert obj.shape == "cylinder" and obj.size == (0.04, 0.2)
     # the same cylinder as the header's `powergrasp contacts` command, centred at object.origin
     head = path.read_text().splitlines()[0]
     pose = [float(x) for x in head.split("--pose '")[1].split("'")[0].split()]
-    assert np.allclose(obj.matrix, pose_matrix(pose), atol=1e-12)
-    assert np.allclose(obj.pose[:3], lg.spec.origin)
+    np.testing.assert_allclose(obj.matrix, pose_matrix(pose), atol=1e-12, rtol=1e-5, err_msg="object matrix vs its pose")
+    np.testing.assert_allclose(obj.pose[:3], lg.spec.origin, rtol=1e-5, atol=1e-8, err_msg="object position vs the grasp origin")
     for radial_err, normal_err, within in _on_cylinder(obj, lg.grasp.points, lg.grasp.normals):
         assert radial_err < 2e-6 and normal_err < 1e-4 and within
 
@@ -143,11 +142,15 @@ def test_fig6_contacts_lie_on_the_described_box_and_no_link_enters_it():
     h = np.asarray(obj.size) / 2
     for p, n in zip(lg.grasp.points, lg.grasp.normals):
         local = M[:3, :3].T @ (p - M[:3, 3])
-        assert np.all(np.abs(local) <= h + 1e-12)  # inside or on the box
+        # inside or on the box
+        assert np.all(np.abs(local) <= h + 1e-12), f"contact at {p} outside the box by {np.max(np.abs(local) - h):.3g}"
         face = int(np.argmax(np.abs(local) - h))
-        assert abs(abs(local[face]) - h[face]) < 1e-12  # on a face ...
+        # on a face ...
+        np.testing.assert_allclose(abs(local[face]), h[face], rtol=0, atol=1e-12,
+                                   err_msg=f"contact at {p}: distance from the face")
         inward = -np.sign(local[face]) * M[:3, face]
-        assert np.allclose(n, inward)  # ... and n_i is that face's inward normal
+        # ... and n_i is that face's inward normal
+        np.testing.assert_allclose(n, inward, rtol=1e-5, atol=1e-8, err_msg="normal vs the face's inward normal")
     # the URDF's links touch the box (gap 0) but none penetrates it; exactly the four contact links touch it
     prim = Primitive("box", obj.size, M)
     found, _, nearest = find_contacts(lg.hand, lg.q, prim, 1e-9)
@@ -162,9 +165,11 @@ def test_fig1_has_no_object_because_no_cylinder_fits_its_normals():
     assert lg.spec.object is None
     centre, r = np.array([1.25, 2.0]), 1.25
     P = lg.grasp.points[:, 1:]
-    assert np.allclose(np.linalg.norm(P - centre, axis=1), r)
+    np.testing.assert_allclose(np.linalg.norm(P - centre, axis=1), r, rtol=1e-5, atol=1e-8,
+                               err_msg="distance of the contacts from the cylinder axis")
     inward = (centre - P) / r
-    assert np.allclose(lg.grasp.normals[0, 1:], inward[0])
+    np.testing.assert_allclose(lg.grasp.normals[0, 1:], inward[0], rtol=1e-5, atol=1e-8,
+                               err_msg="normal of contact 0 vs the inward radial")
     assert not np.allclose(lg.grasp.normals[1:, 1:], inward[1:], atol=0.1)
 
 
@@ -175,13 +180,12 @@ def test_contacts_document_records_the_primitive_and_reads_back():
     text = contacts_document(found, prim, {})
     s = parse_spec(text)
     assert s.object.shape == "cylinder" and s.object.size == (0.04, 0.2)
-    assert np.allclose(s.object.matrix, prim.pose, atol=1e-8)
-    assert np.allclose(s.origin, prim.center)
+    np.testing.assert_allclose(s.object.matrix, prim.pose, atol=1e-8, rtol=1e-5,
+                               err_msg="scene object matrix vs the primitive's pose")
+    np.testing.assert_allclose(s.origin, prim.center, rtol=1e-5, atol=1e-8, err_msg="scene origin vs the primitive's centre")
 
 
 def test_contacts_cli_writes_an_object_that_view_draws(cli, tmp_path):
-    from conftest import DATA
-
     out = tmp_path / "c.yaml"
     r = cli("contacts", DATA / "pushers.urdf", "--object", "box", "--size", "2 1.5 0.1", "--pose", "0 0.5 0",
             "--tol", "1e-6", "-o", out)
@@ -215,10 +219,11 @@ def test_scene_draws_the_fig6_box_in_place():
     lg = load_grasp(*FIG6)
     sc = build_scene(lg)
     T, obj = _object_world(sc)
-    assert np.allclose(T, origin_matrix((1, 1.5, 1)))
+    np.testing.assert_allclose(T, origin_matrix((1, 1.5, 1)), rtol=1e-5, atol=1e-8, err_msg="object transform in the scene")
     geo = obj["geometries"][0]
     assert geo["type"] == "BoxGeometry" and (geo["width"], geo["height"], geo["depth"]) == (2, 4, 1.2)
-    assert np.allclose(_M(obj["object"]["matrix"]), np.eye(4))
+    np.testing.assert_allclose(_M(obj["object"]["matrix"]), np.eye(4), rtol=1e-5, atol=1e-8,
+                               err_msg="object matrix inside its node")
     mat = obj["materials"][0]
     assert mat["color"] == OBJECT_COLOR and mat["transparent"] and 0 < mat["opacity"] < 1 and mat["depthWrite"] is False
     assert obj["object"]["renderOrder"] < 0  # drawn first in three.js' transparent pass ...
@@ -229,7 +234,9 @@ def test_scene_draws_the_fig6_box_in_place():
     (edges,) = _cmds(sc, "set_object", f"{ROOT}/object/edges")
     ext = edges["object"]["geometries"][0]["data"]["attributes"]["position"]
     E = np.frombuffer(ext["array"].data, dtype=np.float32).reshape(-1, 3)
-    assert len(E) == 24 and np.allclose(np.abs(E), [1, 2, 0.6])
+    assert len(E) == 24
+    np.testing.assert_allclose(np.abs(E), np.broadcast_to([1, 2, 0.6], E.shape), rtol=1e-5, atol=1e-8,
+                               err_msg="box outline corners")
     assert sc.legend["object"]["shape"] == "box"
     assert any("box size 2 x 4 x 1.2, centre (1, 1.5, 1)" in n for n in sc.legend["notes"])
     assert "object: box size 2 x 4 x 1.2" in sc.to_html()
@@ -245,9 +252,12 @@ def test_scene_draws_a_rotated_cylinder_along_its_z_axis(tmp_path):
     assert geo["radiusTop"] == geo["radiusBottom"] == 0.7 and geo["height"] == 2.5
     W = T @ _M(obj["object"]["matrix"])  # world matrix of the three.js cylinder (its axis is its local y)
     M = pose_matrix(pose)
-    assert np.allclose(W[:3, 3], M[:3, 3])
-    assert np.allclose(W[:3, 1], M[:3, 2])  # three.js y axis = the object's z axis
-    assert np.allclose(W[:3, :3] @ W[:3, :3].T, np.eye(3))  # no scaling
+    np.testing.assert_allclose(W[:3, 3], M[:3, 3], rtol=1e-5, atol=1e-8, err_msg="three.js position vs the object's")
+    # three.js y axis = the object's z axis
+    np.testing.assert_allclose(W[:3, 1], M[:3, 2], rtol=1e-5, atol=1e-8, err_msg="three.js y axis vs the object's z axis")
+    # no scaling
+    np.testing.assert_allclose(W[:3, :3] @ W[:3, :3].T, np.eye(3), rtol=1e-5, atol=1e-8,
+                               err_msg="three.js rotation is orthonormal (no scaling)")
 
 
 def test_scene_draws_a_sphere_and_can_leave_the_object_out(tmp_path):
@@ -255,7 +265,7 @@ def test_scene_draws_a_sphere_and_can_leave_the_object_out(tmp_path):
     sc = build_scene(lg)
     T, obj = _object_world(sc)
     assert obj["geometries"][0]["type"] == "SphereGeometry" and obj["geometries"][0]["radius"] == 0.8
-    assert np.allclose(T, origin_matrix((1, 1.5, 1)))
+    np.testing.assert_allclose(T, origin_matrix((1, 1.5, 1)), rtol=1e-5, atol=1e-8, err_msg="object transform in the scene")
     sc2 = build_scene(lg, options=SceneOptions(object=False))
     assert not [c for c in sc2.commands if c["path"].startswith(f"{ROOT}/object")]
     assert sc2.info["object"] is None and sc2.legend["object"] is None

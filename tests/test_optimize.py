@@ -13,7 +13,7 @@ from powergrasp.errors import InfeasibleError, InputError
 from powergrasp.grasp import Grasp
 from powergrasp.optimize import optimize, robustness
 
-from optimize_helpers import fig1, fig6, random_grasp  # noqa: F401  (fig1, fig6: fixtures)
+from conftest import assert_norm_close, random_grasp
 
 
 def _rel_eq_residual(grasp, sol):
@@ -31,13 +31,13 @@ def _check_optimum(grasp, sol, weights=None):
     V, g, H = cost.derivatives(sol.y, sol.load)
     assert V == pytest.approx(sol.V, rel=1e-12)
     F = grasp.f_max.max()
-    assert np.linalg.norm(g) * F <= 1e-8 * V
+    assert_norm_close(g * F, 0, atol=1e-8 * V, err_msg="gradient at the optimum (times f_max)")
     assert sol.min_hess_eig > 0
     # independent minimiser from the same start, on V alone (no derivatives of ours)
     ref = sp_minimize(lambda y: cost.value(y, sol.load), sol.start, method="Nelder-Mead",
                       options={"xatol": 1e-10, "fatol": 1e-14, "maxiter": 20000, "maxfev": 40000})
     assert sol.V <= ref.fun * (1 + 1e-9)
-    assert np.allclose(sol.y, ref.x, atol=1e-4 * max(1.0, np.linalg.norm(sol.y)))
+    np.testing.assert_allclose(sol.y, ref.x, rtol=1e-5, atol=1e-4 * max(1.0, np.linalg.norm(sol.y)), err_msg="y vs Nelder-Mead")
 
 
 def test_fig1_optimum(fig1):
@@ -53,7 +53,7 @@ def test_fig6_optimum_and_symmetry(fig6):
     _check_optimum(fig6, sol)
     assert sol.y.shape == (4,)
     # torques of joints 1 and 4 (prismatic, contacts c1/c3 on them only push along x) are zero
-    assert np.all(np.abs(sol.torques[[0, 3]]) < 1e-8)
+    np.testing.assert_allclose(sol.torques[[0, 3]], 0, atol=1e-8, err_msg="torques of the prismatic joints 1 and 4")
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -77,7 +77,7 @@ def test_gradient_method_reaches_same_optimum(fig6):
     grad = optimize(fig6, method="gradient", max_iter=20000, tol=1e-6)
     assert grad.converged, grad.message
     assert grad.V == pytest.approx(newton.V, rel=1e-8)
-    assert np.allclose(grad.y, newton.y, atol=1e-3)
+    np.testing.assert_allclose(grad.y, newton.y, rtol=1e-5, atol=1e-3, err_msg="y: gradient vs Newton")
 
 
 def test_not_converged_is_reported(fig6):
@@ -90,7 +90,7 @@ def test_invariant_under_contact_reordering(fig6):
     order = [2, 0, 3, 1]
     sol_p = optimize(fig6.permuted(order))
     assert sol_p.V == pytest.approx(sol.V, rel=1e-9)
-    assert np.allclose(sol_p.forces, sol.forces[order], atol=1e-7)
+    np.testing.assert_allclose(sol_p.forces, sol.forces[order], rtol=1e-5, atol=1e-7, err_msg="forces of the permuted grasp")
 
 
 def test_unit_scaling(fig6):
@@ -100,12 +100,13 @@ def test_unit_scaling(fig6):
     gm = Grasp.from_arrays(g.points * s, g.normals, g.D * s, g.K / s, mu=g.mu, f_min=g.f_min, f_max=g.f_max,
                            load=np.r_[g.load[:3], g.load[3:] * s])
     a, b = optimize(g), optimize(gm)
-    assert np.allclose(a.forces, b.forces, atol=1e-7)
+    np.testing.assert_allclose(a.forces, b.forces, rtol=1e-5, atol=1e-7, err_msg="forces in metres vs centimetres")
     assert b.V == pytest.approx(a.V, rel=1e-9)
 
 
 def test_phase1_against_cvxpy(fig1, fig6):
-    cp = pytest.importorskip("cvxpy")
+    import cvxpy as cp
+
     for g in (fig1, fig6):
         cost = ForceCost(g)
         w = np.asarray(g.load)
@@ -175,7 +176,8 @@ def test_h_zero_path():
     assert a.h == 0
     sol = optimize(g, a)
     assert sol.converged and sol.iterations == 0 and sol.y.shape == (0,) and not sol.events
-    assert np.allclose(sol.forces[:, 2], 1.0) and np.all(sol.margins < 0)
+    np.testing.assert_allclose(sol.forces[:, 2], 1.0, rtol=1e-5, atol=1e-8, err_msg="normal forces of the palm contacts")
+    assert np.all(sol.margins < 0)
     with pytest.raises(InfeasibleError):  # squeezing is impossible, so a load that needs it is not resistible
         optimize(g, a, load=[0, 0, -3, 1, -1, 0])
 
@@ -194,8 +196,8 @@ def test_rigid_motion_invariance(fig6):
                            f_max=g.f_max, origin=R @ g.origin + p, load=wm)
     a, b = optimize(g), optimize(gm)
     assert b.V == pytest.approx(a.V, rel=1e-9)
-    assert np.allclose(b.forces, a.forces @ R.T, atol=1e-7)
-    assert np.allclose(b.torques, a.torques, atol=1e-7)
+    np.testing.assert_allclose(b.forces, a.forces @ R.T, rtol=1e-5, atol=1e-7, err_msg="forces of the moved grasp")
+    np.testing.assert_allclose(b.torques, a.torques, rtol=1e-5, atol=1e-7, err_msg="torques of the moved grasp")
 
 
 @pytest.mark.parametrize("method", ["newton", "gradient"])

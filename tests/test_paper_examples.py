@@ -9,7 +9,7 @@ from powergrasp import analyze
 from powergrasp.linalg import subspace_sin
 
 from conftest import FIG1_DT, FIG1_G, FIG1_K, FIG1_LOAD, FIG6_D, FIG6_LOAD, FIG6_NORMALS, FIG6_POINTS
-from conftest import FIG1_NORMALS, FIG1_POINTS
+from conftest import FIG1_NORMALS, FIG1_POINTS, assert_norm_close
 
 
 def test_fig1_files_give_printed_D_G_K(fig1_loaded):
@@ -71,7 +71,7 @@ def test_fig6_structure(which, request):
     for col in ([1, 0, 0, -1, 0, 0, 1, 0, 0, -1, 0, 0], [0, 0, 1, 0, 0, -1, 0, 0, -1, 0, 0, 1]):
         v = np.array(col, dtype=float)
         np.testing.assert_allclose(a.G @ v, 0, atol=1e-12)
-        assert np.linalg.norm(v - a.E @ (a.E.T @ v)) < 1e-10 * np.linalg.norm(v)
+        assert_norm_close(a.E @ (a.E.T @ v), v, rtol=1e-10, err_msg=f"printed E column {col} projected on R(E)")
     # Squeezing finger 1 against finger 2 along y is controllable (the prismatic joints), but how
     # that squeeze splits between the first links (c1-c3) and the last links (c2-c4) is not: no
     # joint distributes a y force between a finger's first and last link.
@@ -79,9 +79,10 @@ def test_fig6_structure(which, request):
     split = np.array([0, 1, 0, 0, -1, 0, 0, -1, 0, 0, 1, 0], dtype=float)
     for v in (whole, split):
         np.testing.assert_allclose(a.G @ v, 0, atol=1e-12)
-    assert np.linalg.norm(whole - a.E @ (a.E.T @ whole)) < 1e-10
-    assert np.linalg.norm(a.E.T @ split) < 1e-10
-    assert np.linalg.norm(split - a.uncontrollable @ (a.uncontrollable.T @ split)) < 1e-10
+    assert_norm_close(a.E @ (a.E.T @ whole), whole, atol=1e-10, err_msg="the whole squeeze projected on R(E)")
+    assert_norm_close(a.E.T @ split, 0, atol=1e-10, err_msg="E^T (the split squeeze)")
+    assert_norm_close(a.uncontrollable @ (a.uncontrollable.T @ split), split, atol=1e-10,
+                      err_msg="the split squeeze projected on the uncontrollable space")
 
 
 def test_fig1_particular_solution(fig1_arrays):
@@ -136,8 +137,9 @@ def test_fig1_uncontrollable_is_the_palm_squeeze(fig1_arrays):
     d = np.array([0, 0, 1.0])
     v[3:6], v[6:9] = -d, d
     np.testing.assert_allclose(fig1_arrays.G @ v, 0, atol=1e-12)
-    assert np.linalg.norm(a.E.T @ v) < 1e-12
-    assert np.linalg.norm(v - a.uncontrollable @ (a.uncontrollable.T @ v)) < 1e-12
+    assert_norm_close(a.E.T @ v, 0, atol=1e-12, err_msg="E^T (palm squeeze)")
+    assert_norm_close(a.uncontrollable @ (a.uncontrollable.T @ v), v, atol=1e-12,
+                      err_msg="palm squeeze projected on the uncontrollable space")
 
 
 def test_tolerance_is_reported_and_used(fig6_arrays):

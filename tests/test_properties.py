@@ -3,11 +3,10 @@
 Random arrays (D, K, points, normals) for the analysis, random small URDF chains for the whole
 pipeline. Checked: rigid-motion and unit invariance of g, q, h (and of E as a subspace); G E = 0;
 E inside R(K D) + R(K G^T); contact reordering permutes the results and changes nothing else; the
-optimum (powergrasp.optimize, from the `optimize` helper) strictly feasible and in equilibrium.
+optimum (powergrasp.optimize) strictly feasible and in equilibrium.
 """
 
 import numpy as np
-import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
@@ -18,6 +17,8 @@ from powergrasp.hand import Hand
 from powergrasp.linalg import subspace_sin
 from powergrasp.loading import build_grasp
 from powergrasp.spec import parse_spec
+
+from conftest import FIG6, assert_norm_close
 
 SETTINGS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -108,7 +109,7 @@ def test_E_is_internal_and_realisable(gr):
     U, s, _ = np.linalg.svd(M, full_matrices=False)
     U = U[:, s > 1e-10 * s[0]] if s.size and s[0] > 0 else U[:, :0]
     if a.h:
-        assert np.linalg.norm(a.E - U @ (U.T @ a.E)) < 1e-7
+        assert_norm_close(U @ (U.T @ a.E), a.E, atol=1e-7, err_msg="E projected on R(K D) + R(K G^T)")
     assert a.E_agrees
 
 
@@ -157,7 +158,7 @@ def chains(draw):
     n = draw(st.integers(2, 5))
     links = ["palm"] + [f"l{j}" for j in range(k)]
     contacts = ["contacts:"]
-    for i in range(n):
+    for _ in range(n):
         p, nn = rng.normal(size=3), rng.normal(size=3)
         contacts.append(f"  - {{link: {links[rng.integers(len(links))]}, point: {p.tolist()}, normal: {nn.tolist()}}}")
     conf = {f"j{j}": float(rng.uniform(-1, 1)) for j in range(k)}
@@ -180,30 +181,28 @@ def test_random_chains_world_placement_invariance(tmp_path_factory, chain):
     assert (a0.rank_G, a0.g, a0.q, a0.h) == (a1.rank_G, a1.g, a1.q, a1.h)
     R = Rotation.from_euler("xyz", rpy).as_matrix()  # URDF rpy: R = Rz Ry Rx (extrinsic x, y, z)
     assert same_space(blockdiag(R, a0.n) @ a0.E, a1.E)
-    assert np.allclose(a1.grasp.points, a0.grasp.points @ R.T + xyz, atol=1e-9)
+    np.testing.assert_allclose(a1.grasp.points, a0.grasp.points @ R.T + xyz, rtol=1e-5, atol=1e-9,
+                               err_msg="contact points of the moved hand")
 
 
-# ---- the optimum (needs powergrasp.optimize from the `optimize` helper; the lead runs it after the merge) ----
+# ---- the optimum ----
 
-@pytest.mark.needs_optimize
 @settings(max_examples=15, deadline=None)
 @given(st.floats(-0.5, 0.5), st.floats(-0.5, 0.5), st.floats(-0.5, 0.5))
 def test_optimum_strictly_feasible_and_in_equilibrium(fx, fy, fz):
-    opt = pytest.importorskip("powergrasp.optimize")
     from powergrasp.errors import InfeasibleError
     from powergrasp.loading import load_grasp
+    from powergrasp.optimize import optimize
 
-    from conftest import ROOT
-
-    lg = load_grasp(ROOT / "urdf" / "fig6_two_fingers.urdf", ROOT / "contacts" / "fig6.yaml")
+    lg = load_grasp(*FIG6)
     gr = lg.grasp
     w = np.array([fx, fy, fz, 0, 0, 0])
     try:
-        sol = opt.optimize(gr, load=w)
+        sol = optimize(gr, load=w)
     except InfeasibleError:
         assume(False)
     assert sol.feasible
     assert np.all(sol.margins < 0)  # every sigma_ij < 0: strictly feasible
     t = sol.forces.reshape(-1)
-    assert np.abs(gr.G @ t + w).max() < 1e-8 * (1 + np.abs(t).max())  # equilibrium G t + w = 0
+    np.testing.assert_allclose(gr.G @ t, -w, rtol=0, atol=1e-8 * (1 + np.abs(t).max()), err_msg="equilibrium G t + w = 0")
     np.testing.assert_allclose(sol.torques, gr.D.T @ t, atol=1e-8 * (1 + np.abs(t).max()))

@@ -35,7 +35,7 @@ from typing import Any
 import pytest
 import yaml
 
-from conftest import ROOT
+from conftest import FIG6, ROOT
 
 README = ROOT / "README.md"
 SHELL = ("bash", "sh", "console")
@@ -268,7 +268,7 @@ def test_readme_history_example_runs_within_duration(cli: Any, tmp_path: Path) -
             if key in ev:
                 assert float(ev[key]) < duration, (ev, duration)
     f = tmp_path / "fig6_history.yaml"
-    f.write_text((ROOT / "contacts" / "fig6.yaml").read_text() + example.text + "\n")
-    r = cli("simulate", ROOT / "urdf" / "fig6_two_fingers.urdf", f)
+    f.write_text(FIG6[1].read_text() + example.text + "\n")
+    r = cli("simulate", FIG6[0], f)
     assert r.code == 0, r.err
     assert "warning" not in r.err.lower(), r.err

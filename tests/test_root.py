@@ -7,6 +7,7 @@ from powergrasp.analysis import analyze
 from powergrasp.errors import InputError
 from powergrasp.hand import Hand
 from powergrasp.loading import build_grasp
+from powergrasp.models import resolve_hand
 from powergrasp.spec import parse_spec
 
 from conftest import DATA
@@ -33,7 +34,8 @@ def test_root_fixes_the_arm(shoulder, elbow):
         i = g.contact_names.index(name[:2])
         axis = R @ (np.array([1.0, 0, 0]) if name.startswith("a") else np.array([-1.0, 0, 0]))
         np.testing.assert_allclose(col[i], axis, atol=1e-12)
-        assert np.allclose(np.delete(col, i, axis=0), 0)
+        np.testing.assert_allclose(np.delete(col, i, axis=0), 0, rtol=1e-5, atol=1e-8,
+                                   err_msg=f"column {name} at the other contacts")
 
 
 def test_without_root_the_arm_joints_are_columns():
@@ -64,14 +66,12 @@ def test_unknown_root_suggests():
     assert e.value.field == "root" and "palm" in str(e.value)
 
 
-@pytest.mark.skipif(__import__("powergrasp.resources", fromlist=["x"]).example_robot_data_dir() is None,
-                    reason="example-robot-data not installed")
 def test_panda_gripper_on_its_arm(cli, tmp_path):
     """panda: root panda_hand fixes the 7 arm joints; the URDF <mimic> couples the two fingers into one actuator."""
     import json
 
     conf = "panda_joint4=-1.5,panda_joint6=1.5,panda_finger_joint1=0.02"
-    hand = Hand.from_urdf(__import__("powergrasp.models", fromlist=["x"]).resolve_hand("panda"))
+    hand = Hand.from_urdf(resolve_hand("panda"))
     q, _ = hand.configuration({"panda_joint4": -1.5, "panda_joint6": 1.5, "panda_finger_joint1": 0.02,
                                "panda_finger_joint2": 0.02})
     tcp = hand.link_placement(q, "panda_hand_tcp")[1]

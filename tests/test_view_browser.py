@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 from powergrasp.analysis import analyze
-from powergrasp.html_export import static_html
+from powergrasp.view.html import static_html
 from powergrasp.loading import load_grasp
-from powergrasp.scene import SceneOptions, build_scene
+from powergrasp.view import SceneOptions, build_scene
 
 from view_helpers import ALLEGRO_CONTACTS, ARTIFACTS, FIG1, FIG6, allegro_urdf, standin_history, standin_solution
 

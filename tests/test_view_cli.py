@@ -66,7 +66,7 @@ def test_solve_draws_the_optimal_forces(tmp_path):
     from powergrasp.analysis import analyze
     from powergrasp.loading import load_grasp
     from powergrasp.optimize import optimize
-    from powergrasp.scene import build_scene
+    from powergrasp.view import build_scene
 
     lg = load_grasp(*FIG6)
     a = analyze(lg.grasp)
@@ -88,7 +88,7 @@ def test_simulate_adds_an_animation(tmp_path):
     from powergrasp.analysis import analyze
     from powergrasp.control import simulate
     from powergrasp.loading import load_grasp
-    from powergrasp.scene import build_scene
+    from powergrasp.view import build_scene
 
     lg = load_grasp(*FIG6)
     a = analyze(lg.grasp)

@@ -12,7 +12,7 @@ import pytest
 
 from powergrasp.analysis import analyze
 from powergrasp.loading import load_grasp
-from powergrasp.scene import ROOT, SceneOptions, build_scene, margin_color, slip_margin
+from powergrasp.view import ROOT, SceneOptions, build_scene, margin_color, slip_margin
 
 from view_helpers import ALLEGRO_CONTACTS, FIG1, FIG6, allegro_urdf, standin_history, standin_solution
 
@@ -232,7 +232,7 @@ def test_html_sizes_and_mesh_sharing(tmp_path):
 def test_packed_arrays_match_meshcat_wire_format():
     from meshcat.geometry import pack_numpy_array
 
-    from powergrasp.scene import _pack
+    from powergrasp.view.three import pack as _pack
 
     V = np.random.default_rng(0).normal(size=(3, 7)).astype(np.float32)
     F = np.arange(12, dtype=np.uint32).reshape(3, 4)

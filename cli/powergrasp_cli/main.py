@@ -37,8 +37,19 @@ app = typer.Typer(
 )
 
 
+def _print_version(value: bool) -> None:
+    if value:
+        from powergrasp import __version__
+
+        print(f"powergrasp {__version__}")
+        raise typer.Exit(0)
+
+
 @app.callback()
-def _root() -> None:
+def _root(
+    version: bool = typer.Option(False, "--version", help="Print the version and exit.", is_eager=True,
+                                 callback=_print_version),
+) -> None:
     """Analysis and control of power grasps (Bicchi): controllable internal forces, optimal forces, torques.
 
     Exit codes: 0 success, 2 invalid input, 3 infeasible grasp problem, 1 internal error.

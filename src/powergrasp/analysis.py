@@ -22,7 +22,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .grasp import Grasp, grasp_matrix
-from .linalg import RankDecision, readable_basis, normalize_columns, null_basis, range_basis, rank_split, subspace_sin
+from .linalg import (
+    RankDecision, normalize_columns, null_basis, range_basis, rank_split, readable_basis, skew, subspace_sin,
+)
 
 __all__ = [
     "Analysis",
@@ -246,7 +248,7 @@ def stiffness_right_inverse(grasp: Grasp, tol: float = DEFAULT_TOL) -> np.ndarra
     inv = (Vt[: d.rank].T / s[: d.rank]) @ U[:, : d.rank].T
     # Map a wrench about o to the unit-free wrench about c: T_inv (6x6)
     T_inv = np.eye(6)
-    T_inv[3:, :3] = -_skew_of(c - grasp.origin)
+    T_inv[3:, :3] = -skew(c - grasp.origin)
     T_inv[3:] /= L
     return K @ Gc.T @ inv @ T_inv
 
@@ -259,7 +261,7 @@ def _equilibrium_map(grasp: Grasp, G_KR: np.ndarray) -> np.ndarray:
     """
     _, c, L = _unit_free_G(grasp)
     T = np.eye(6)
-    T[3:, :3] = -_skew_of(c - grasp.origin)
+    T[3:, :3] = -skew(c - grasp.origin)
     T[3:] /= L
     return np.vstack([T @ (np.eye(6) - grasp.G @ G_KR), T])
 
@@ -282,12 +284,6 @@ def equilibrium_tolerance(grasp: Grasp, tol: float = DEFAULT_TOL) -> float:
     _, _, L = _unit_free_G(grasp)
     C = max(float(np.abs(grasp.points).max()), float(np.abs(grasp.origin).max()))
     return float(max(tol, COORDINATE_PRECISION * max(1.0, C / L)))
-
-
-def _skew_of(v):
-    from .linalg import skew
-
-    return skew(v)
 
 
 def contact_shares(grasp: Grasp, basis: np.ndarray) -> list[ContactShare]:
@@ -314,8 +310,80 @@ def contact_shares(grasp: Grasp, basis: np.ndarray) -> list[ContactShare]:
     return out
 
 
+def _empty(n: int, tol: float) -> tuple[np.ndarray, RankDecision]:
+    """An empty basis of contact forces (3n x 0) and its rank decision."""
+    return np.zeros((3 * n, 0)), RankDecision(0, tol, np.zeros(0), float("inf"))
+
+
+def _internal_forces(grasp: Grasp, tol: float) -> tuple[np.ndarray, RankDecision, np.ndarray]:
+    """(A, the rank decision of G, N(G^T)): A is an orthonormal basis of N(G) (the internal forces, g columns),
+    from the unit-free G (same null space); N(G^T) (6 x (6 - rank G)) are the wrenches no contact force produces,
+    N(Gc^T) mapped back to wrenches about the grasp origin."""
+    Gc, c, L = _unit_free_G(grasp)
+    U_G, _, Vt_G, dG = rank_split(Gc, tol)
+    A = Vt_G[dG.rank:].T.copy()
+    Wn = U_G[:, dG.rank:]
+    T = np.eye(6)  # unit-free wrench about c -> wrench about o (force; moment)
+    T[3:, 3:] *= L
+    T[3:, :3] = skew(c - grasp.origin)
+    # Directions in wrench space orthogonal to R(G): N(G^T) = T^{-T} N(Gc^T)
+    Wn_o = np.linalg.solve(T.T, Wn) if Wn.size else Wn
+    if Wn_o.size:
+        Wn_o = range_basis(Wn_o, 1e-12)[0]
+    return A, dG, Wn_o
+
+
+def _null_Q(Q: np.ndarray, tol: float) -> tuple[np.ndarray, RankDecision]:
+    """(B, its rank decision): a basis of N(Q), the rank decided on unit-norm columns of Q."""
+    Qn, scale = normalize_columns(Q)
+    Bn, dQ = null_basis(Qn, tol)
+    # N(Q) = diag(1/scale) N(Qn) on columns with nonzero scale; zero columns are free.
+    with np.errstate(divide="ignore"):
+        inv_scale = np.where(scale > 0, 1.0 / np.where(scale > 0, scale, 1.0), 1.0)
+    return Bn * inv_scale[:, None], dQ
+
+
+def _controllable(A: np.ndarray, B1: np.ndarray, n: int, tol: float) -> tuple[np.ndarray, RankDecision]:
+    """(E, its rank decision): a basis of R(A B1), the controllable internal forces (h columns).
+
+    B1 = rows of the orthonormal N(Qn) basis (A's columns have unit norm, so no rescaling): its singular values
+    are at most 1 and are compared with 1, so that B1 = 0 up to round-off gives h = 0. A B1 has orthonormal A,
+    so its singular values are those of B1 (unit-free once Qn was).
+    """
+    if not (A.shape[1] and B1.shape[1]):
+        return _empty(n, tol)
+    return range_basis(A @ B1, tol, ref=1.0)
+
+
+def _E_check(A: np.ndarray, G_KR: np.ndarray, G: np.ndarray, KD: np.ndarray, tol: float) -> tuple[np.ndarray, RankDecision]:
+    """(E', its rank decision): a basis of R((I - G_K^R G) K D), the controllable internal forces by another route.
+
+    The unit columns of KD are projected and not renormalised after the projection (a column of KD inside
+    R(K G^T) projects to round-off, which must stay negligible against 1); only the component inside N(G) is
+    kept (removes round-off leaking out of R(A)).
+    """
+    n3 = G.shape[1]
+    Mcheck = (np.eye(n3) - G_KR @ G) @ normalize_columns(KD)[0]
+    Mcheck = A @ (A.T @ Mcheck) if A.shape[1] else Mcheck[:, :0]
+    return range_basis(Mcheck, tol, ref=1.0) if Mcheck.size else _empty(n3 // 3, tol)
+
+
+def _uncontrollable(A: np.ndarray, E: np.ndarray) -> np.ndarray:
+    """An orthonormal basis of R(A) minus R(E) (g - h columns): the internal forces the hand cannot control."""
+    g, h = A.shape[1], E.shape[1]
+    if g - h <= 0:
+        return np.zeros((A.shape[0], 0))
+    Uu, _, _ = np.linalg.svd(A - E @ (E.T @ A), full_matrices=False)
+    return Uu[:, : g - h].copy()
+
+
 def analyze(grasp: Grasp, tol: float = DEFAULT_TOL) -> Analysis:
     """Analyse the internal forces of a grasp (paper, Section 3).
+
+    The steps, each in the paper's symbols: A = N(G) (:func:`_internal_forces`), B = N(Q) with
+    ``Q = [A, -K D, K G^T]`` (:func:`_null_Q`), E = R(A B1) (:func:`_controllable`), its cross-check
+    E' (:func:`_E_check`), the uncontrollable rest (:func:`_uncontrollable`) and the particular solution
+    ``t_hat = -G_K^R w`` of the grasp's load.
 
     Args:
         grasp: The grasp.
@@ -330,72 +398,21 @@ def analyze(grasp: Grasp, tol: float = DEFAULT_TOL) -> Analysis:
     n = grasp.n
     K, D = grasp.K, grasp.D
     G = grasp.G
-    decisions: dict = {}
-
-    # A: basis of N(G), from the unit-free G (same null space).
-    Gc, c, L = _unit_free_G(grasp)
-    U_G, s_G, Vt_G, dG = rank_split(Gc, tol)
-    decisions["G"] = dG
-    rank_G = dG.rank
-    A = Vt_G[rank_G:].T.copy()
+    A, dG, Wn_o = _internal_forces(grasp, tol)
     g = A.shape[1]
-    # Wrenches no contact force produces: N(Gc^T) mapped back to wrenches about o.
-    Wn = U_G[:, rank_G:]
-    T = np.eye(6)  # unit-free wrench about c -> wrench about o (force; moment)
-    T[3:, 3:] *= L
-    T[3:, :3] = _skew_of(c - grasp.origin)
-    # Directions in wrench space orthogonal to R(G): N(G^T) = T^{-T} N(Gc^T)
-    Wn_o = np.linalg.solve(T.T, Wn) if Wn.size else Wn
-    if Wn_o.size:
-        Wn_o = range_basis(Wn_o, 1e-12)[0]
-    decisions["wrench_null"] = Wn_o
-
-    # Q = [A, -K D, K G^T] and B = basis of N(Q); rank decided on unit-norm columns.
     KD = K @ D
-    KGt = K @ G.T
-    Q = np.hstack([A, -KD, KGt])
-    Qn, scale = normalize_columns(Q)
-    Bn, dQ = null_basis(Qn, tol)
-    decisions["Q"] = dQ
-    # N(Q) = diag(1/scale) N(Qn) on columns with nonzero scale; zero columns are free.
-    with np.errstate(divide="ignore"):
-        inv_scale = np.where(scale > 0, 1.0 / np.where(scale > 0, scale, 1.0), 1.0)
-    B = Bn * inv_scale[:, None]
-    q = B.shape[1]
-    B1 = B[:g]
-    # B1 = rows of the orthonormal N(Qn) basis (A's columns have unit norm, so no rescaling): its singular
-    # values are at most 1 and are compared with 1, so that B1 = 0 up to round-off gives h = 0.
-    empty = (np.zeros((3 * n, 0)), RankDecision(0, tol, np.zeros(0), float("inf")))
-    E, dE = range_basis(A @ B1, tol, ref=1.0) if g and q else empty
-    # A B1 has orthonormal A, so its singular values are those of B1 (unit-free once Qn was).
-    decisions["E"] = dE
-    h = E.shape[1]
-
-    # Cross-check: E' = basis of R((I - G_K^R G) K D), columns normalised first.
+    Q = np.hstack([A, -KD, K @ G.T])
+    B, dQ = _null_Q(Q, tol)
+    E, dE = _controllable(A, B[:g], n, tol)
     G_KR = stiffness_right_inverse(grasp, tol)
-    P_int = np.eye(3 * n) - G_KR @ G
-    # Unit columns of KD, projected; not renormalised after the projection (a column of KD inside
-    # R(K G^T) projects to round-off, which must stay negligible against 1).
-    Mcheck = P_int @ normalize_columns(KD)[0]
-    # Keep only the component inside N(G) (removes round-off leaking out of R(A)).
-    Mcheck = A @ (A.T @ Mcheck) if g else Mcheck[:, :0]
-    E_check, dE2 = range_basis(Mcheck, tol, ref=1.0) if Mcheck.size else empty
-    decisions["E_check"] = dE2
+    E_check, dE2 = _E_check(A, G_KR, G, KD, tol)
     sin_angle = subspace_sin(E, E_check)
     agrees = E.shape[1] == E_check.shape[1] and sin_angle <= 1e-6
-
-    # Uncontrollable internal forces: R(A) minus R(E).
-    if g - h > 0:
-        R = A - E @ (E.T @ A)
-        Uu, su, _ = np.linalg.svd(R, full_matrices=False)
-        unc = Uu[:, : g - h].copy()
-    else:
-        unc = np.zeros((3 * n, 0))
+    unc = _uncontrollable(A, E)
 
     t_hat = tau_hat = None
     if grasp.load is not None:
-        w = np.asarray(grasp.load, dtype=float)
-        t_hat = -G_KR @ w
+        t_hat = -G_KR @ np.asarray(grasp.load, dtype=float)
         tau_hat = D.T @ t_hat
     eq_map = _equilibrium_map(grasp, G_KR)
     resid = None if grasp.load is None else _residual(eq_map, grasp.load)
@@ -403,26 +420,9 @@ def analyze(grasp: Grasp, tol: float = DEFAULT_TOL) -> Analysis:
     for M in (A, Q, B, E, E_check, unc, G_KR, eq_map):
         M.setflags(write=False)
     return Analysis(
-        grasp=grasp,
-        tol=tol,
-        G=G,
-        A=A,
-        Q=Q,
-        B=B,
-        E=E,
-        E_check=E_check,
-        uncontrollable=unc,
-        G_KR=G_KR,
-        rank_G=rank_G,
-        g=g,
-        q=q,
-        h=h,
-        E_agrees=bool(agrees),
-        E_angle_sin=float(sin_angle),
-        decisions=decisions,
-        particular_forces=t_hat,
-        particular_torques=tau_hat,
-        load_residual=resid,
-        equilibrium_tol=equilibrium_tolerance(grasp, tol),
-        _equilibrium_map=eq_map,
+        grasp=grasp, tol=tol, G=G, A=A, Q=Q, B=B, E=E, E_check=E_check, uncontrollable=unc, G_KR=G_KR,
+        rank_G=dG.rank, g=g, q=B.shape[1], h=E.shape[1], E_agrees=bool(agrees), E_angle_sin=float(sin_angle),
+        decisions={"G": dG, "wrench_null": Wn_o, "Q": dQ, "E": dE, "E_check": dE2},
+        particular_forces=t_hat, particular_torques=tau_hat, load_residual=resid,
+        equilibrium_tol=equilibrium_tolerance(grasp, tol), _equilibrium_map=eq_map,
     )

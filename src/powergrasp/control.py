@@ -42,8 +42,8 @@ from .cost import CONSTRAINTS, ForceCost, cost_for
 from .errors import InfeasibleError, InputError
 from .grasp import Grasp
 from .kernels import V_ROUNDOFF, Method, StepReason
-from .optimize import PHASE1_KAPPA, _eye, check_phase1, describe_constraints, feasible_start
-from .scenario import Controller, LoadHistory
+from .optimize import PHASE1_KAPPA, _eye, check_phase1, check_start, describe_constraints, feasible_start
+from .controller import Controller, LoadHistory
 
 __all__ = ["History", "simulate", "TorquePlant", "V_ROUNDOFF", "StepResult", "controller_step"]
 
@@ -113,6 +113,8 @@ class History:
         contact_names, joint_names: Labels.
         phase1: Which phase 1 found the start: ``"barrier"`` or ``"clarabel"``; ``""`` when
             ``controller.y0`` was given (see :func:`powergrasp.optimize.feasible_start`).
+        stop_error: Why the run stopped early: the :class:`~powergrasp.errors.InfeasibleError` of the load
+            no y could resist (its ``active`` constraints, ``best_margin``, ``load``), or ``None``.
     """
 
     times: np.ndarray
@@ -130,6 +132,7 @@ class History:
     contact_names: tuple[str, ...] = ()
     joint_names: tuple[str, ...] = ()
     phase1: str = ""
+    stop_error: InfeasibleError | None = None
 
     @property
     def min_margin(self) -> np.ndarray:
@@ -234,6 +237,157 @@ class _Log:
         return tuple(out)
 
 
+Event = tuple[int, int, str, float, str, bool]
+"""An event of a run: (step, order, kind, time, text, merge). Replayed into the log after the loop in the order
+the steps happened: order -1 the start, 0 a re-plan or the stop at step k, 1 the state of step k, 2 step k -> k+1."""
+
+
+class _Run:
+    """The state of one run of :func:`simulate`: the two loads w_d (true) and w_c (what the controller knows),
+    the phase-1 policy of the start and of re-plans, and y, w_d, w_c recorded step by step (row k: t = k dt)."""
+
+    def __init__(self, cost: ForceCost, ctrl: Controller, hist: LoadHistory, phase1: str, src: str | None):
+        self.cost, self.ctrl, self.hist, self.phase1, self.src = cost, ctrl, hist, phase1, src
+        self.measured = ctrl.compensation == "measured"
+        T = ctrl.steps + 1
+        self.times = np.zeros(T)
+        self.loads = np.zeros((T, 6))
+        self.mloads = np.zeros((T, 6))
+        self.Ys = np.zeros((T, cost.h))
+        self.events: list[Event] = []
+        self.stopped = False
+        self.message = ""
+        self.stop_error: InfeasibleError | None = None
+        self.k_last = 0
+
+    def w_true(self, t: float) -> np.ndarray:
+        """The load w_d(t) on the object."""
+        return self.hist.wrench(t)
+
+    def w_ctrl(self, t: float) -> np.ndarray:
+        """The load w_c(t) the controller knows: w_d(t - delay) with measured compensation."""
+        return self.hist.wrench(t - self.ctrl.delay) if self.measured else self.hist.wrench(t)
+
+    def replan(self, w) -> tuple[np.ndarray | None, str, InfeasibleError | None]:
+        """(y, phase 1 used, None) if a strictly feasible y exists for w, else (None, "", the error)."""
+        try:
+            y_new, res = feasible_start(self.cost, w, phase1=self.phase1)
+        except InfeasibleError as exc:
+            return None, "", exc
+        return y_new, res.method, None
+
+    def start(self) -> tuple[np.ndarray, str]:
+        """(y0, which phase 1 found it or ``""``): the phase-1 point for w_c(0), or ``controller.y0`` checked."""
+        w0 = self.w_ctrl(0.0)
+        if self.ctrl.y0 is not None:
+            given, _ = check_start(self.cost, self.ctrl.y0, w0, field="controller.y0", file=self.src, when=" at t = 0",
+                                   hint="use y0: auto, or a y with every constraint satisfied")
+            return given, ""
+        y, how, exc = self.replan(w0)
+        if exc is not None:
+            raise InfeasibleError(
+                exc.message + " at t = 0", file=exc.file or self.src, field=exc.field, hint=exc.hint, load=exc.load,
+                active=exc.active, best_margin=exc.best_margin, residual=exc.residual, tolerance=exc.tolerance,
+            ) from None
+        assert y is not None
+        text = (f"y0 = phase-1 point (barrier: smallest margin within a factor {1 + PHASE1_KAPPA:g} of its largest)"
+                if how == "barrier" else "y0 = phase-1 point (clarabel: largest smallest margin)")
+        self.events.append((0, -1, "start", 0.0, text, False))
+        return y, how
+
+    def store(self, k: int, y: np.ndarray, wt: np.ndarray, wc: np.ndarray) -> None:
+        """Record step k: t = k dt, y, w_d, w_c."""
+        self.times[k], self.loads[k], self.mloads[k], self.Ys[k] = k * self.ctrl.dt, wt, wc, y
+        self.k_last = k
+
+    def advance(self, k: int, y: np.ndarray, Z: np.ndarray) -> np.ndarray | None:
+        """Step k-1 -> k: the controller's update with the load it knows at t_(k-1) (eq. 31/34), then the new
+        load; y re-planned by phase 1 if the new load makes it infeasible. ``None``: the run stops at step k."""
+        ctrl, dt = self.ctrl, self.ctrl.dt
+        t_prev, t = (k - 1) * dt, k * dt
+        st = controller_step(self.cost, y, self.w_ctrl(t_prev), method=ctrl.method, zeta=ctrl.zeta, dt=dt, Z=Z,
+                             max_reductions=ctrl.max_reductions)
+        if st.hess_fallback:
+            self.events.append((k - 1, 2, "hess", t_prev, "Hessian not positive definite: gradient step", True))
+        if st.frac < 1.0 and st.reason not in ("rest", "not moved"):
+            self.events.append((k - 1, 2, "reduce", t_prev, f"step reduced ({st.reason})" if st.frac > 0
+                                else f"step rejected ({st.reason}); y kept", True))
+        y = st.y
+        wt, wc = self.w_true(t), self.w_ctrl(t)
+        why_stop: InfeasibleError | None = None
+        if not np.isfinite(self.cost.value(y, wc)):
+            y_new, used, exc = self.replan(wc)
+            if exc is not None:
+                why_stop = exc
+            else:
+                assert y_new is not None
+                self.events.append((k, 0, "replan", t, f"the new load makes y infeasible "
+                                    f"({_violated(self.cost, self.cost.sigma(y, wc))}): y re-planned by phase 1 ({used})",
+                                    False))
+                y = y_new
+        # with measured compensation the true load must stay resistible, whatever the controller believes
+        if why_stop is None and self.measured and not np.isfinite(self.cost.value(y, wt)):
+            why_stop = self.replan(wt)[2]
+        if why_stop is not None:
+            self.stopped, self.stop_error = True, why_stop
+            self.message = f"stopped at t = {t:.4g} s: {why_stop.message}"
+            self.events.append((k, 0, "stop", t, why_stop.message + "; simulation stopped", False))
+            return None
+        self.store(k, y, wt, wc)
+        return y
+
+
+def _record(grasp: Grasp, analysis: Analysis, run: _Run) -> tuple[np.ndarray, ...]:
+    """(torques, actual contact forces, their sigma, their V) of the recorded steps, all at once.
+
+    Torques (eq. 29): ``tau = D^T E y - D^T G_K^R w_c``. Actual forces: ``t = -G_K^R w_d + E y`` (servo), or the
+    torque-controlled elastic hand's ``t = K M x`` (measured: :class:`TorquePlant`).
+    """
+    cost, K = run.cost, run.k_last + 1
+    DtE = grasp.D.T @ cost.E
+    DtG = grasp.D.T @ cost.G_KR
+    taus = run.Ys[:K] @ DtE.T - run.mloads[:K] @ DtG.T
+    if run.measured:
+        tt = TorquePlant(grasp, analysis).forces_many(taus, run.loads[:K])
+    else:
+        tt = run.Ys[:K] @ cost.E.T - run.loads[:K] @ cost.G_KR.T
+    forces = tt.reshape(K, grasp.n, 3)
+    margins, Vs = cost.forces_state(forces)  # the kernels' sigma and V of the actual forces
+    return taus, forces, margins, Vs
+
+
+def _violations(run: _Run, margins: np.ndarray) -> list[Event]:
+    """The steps where the actual contact forces start or stop violating a constraint."""
+    K = len(margins)
+    bad: np.ndarray = np.asarray((margins >= 0).reshape(K, -1).any(axis=1))
+    out: list[Event] = []
+    for kb in np.flatnonzero(bad != np.r_[False, bad[:-1]]).tolist():
+        t = float(run.times[kb])
+        if bad[kb]:
+            out.append((kb, 1, "violate", t, f"the actual contact forces violate {_violated(run.cost, margins[kb])}"
+                        + (" (the measured load is late)" if run.measured else ""), False))
+        else:
+            out.append((kb, 1, "recover", t, "the actual contact forces are feasible again", False))
+    return out
+
+
+def _log_lines(events: list[Event], dt: float) -> tuple[str, ...]:
+    """The run's log: the events in the order the steps happened (stable within a step), repeats merged."""
+    log = _Log(dt)
+    for _, _, kind, t_ev, text, merge in sorted(events, key=lambda e: (e[0], e[1])):
+        log.add(kind, t_ev, text, merge=merge)
+    return log.lines()
+
+
+def _summary(margins: np.ndarray, times: np.ndarray) -> str:
+    """``ran K steps to t = ...; smallest margin over the run ... (at t = ...)``."""
+    K = len(margins)
+    per_step = -margins.reshape(K, -1).max(axis=1)  # the smallest margin of each step (History.min_margin)
+    kw = int(np.argmin(per_step))
+    return (f"ran {K - 1} steps to t = {times[K - 1]:.4g} s; smallest margin over the run "
+            f"{per_step[kw]:.4g} (at t = {times[kw]:.4g} s)")
+
+
 def simulate(
     grasp: Grasp,
     analysis: Analysis | None = None,
@@ -246,11 +400,14 @@ def simulate(
 ) -> History:
     """Simulate the controller of Section 5 under the load history.
 
+    The start (:meth:`_Run.start`), the loop of controller steps and re-plans (:meth:`_Run.advance`), then the
+    record of the whole run at once (:func:`_record`, :func:`_violations`).
+
     Args:
         grasp: The grasp.
         analysis: Its analysis (computed when ``None``).
         history: Load history w_d(t); default: the grasp's constant load.
-        controller: Settings; default :class:`Controller`.
+        controller: Settings; default :class:`~powergrasp.controller.Controller`.
         progress: Called as ``progress(k, steps)`` after each step.
         backend: Kernel backend ``"auto"``, ``"numba"`` or ``"numpy"`` (``None``: ``POWERGRASP_BACKEND``).
         phase1: Phase 1 of the start and of re-plans (see :func:`powergrasp.optimize.feasible_start`).
@@ -263,156 +420,39 @@ def simulate(
     if analysis is None:
         analysis = analyze(grasp)
     ctrl = controller or Controller()
-    hist = history or LoadHistory.constant(grasp.load)
     cost = cost_for(grasp, analysis, ctrl.weights, backend)
-    h, n = cost.h, grasp.n
+    h = cost.h
     Z = np.ascontiguousarray(ctrl.metric(h), dtype=float)
     if Z.shape != (h, h):
         raise InputError(f"must be (h, h) = ({h}, {h}), got {Z.shape}", field="controller.Z")
-    measured = ctrl.compensation == "measured"
-    plant = TorquePlant(grasp, analysis) if measured else None
-    DtE = grasp.D.T @ cost.E
-    DtG = grasp.D.T @ cost.G_KR
-    src = grasp.meta.get("contacts") if grasp.meta else None
-
-    def w_true(t):
-        return hist.wrench(t)
-
-    def w_ctrl(t):
-        return hist.wrench(t - ctrl.delay) if measured else hist.wrench(t)
-
-    def replan(w) -> tuple[np.ndarray | None, str, InfeasibleError | None]:
-        """(y, phase 1 used, None) if a strictly feasible y exists for w, else (None, "", the error)."""
-        try:
-            y_new, res = feasible_start(cost, w, phase1=phase1)
-        except InfeasibleError as exc:
-            return None, "", exc
-        return y_new, res.method, None
-
-    log = _Log(ctrl.dt)
-    steps = ctrl.steps
-    dt = ctrl.dt
-    t0 = 0.0
-    wc0 = w_ctrl(t0)
-    how = ""
-    if ctrl.y0 is None:
-        y, how, exc = replan(wc0)
-        if exc is not None:
-            raise InfeasibleError(
-                exc.message + " at t = 0", file=exc.file or src, field=exc.field, hint=exc.hint, load=exc.load,
-                active=exc.active, best_margin=exc.best_margin, residual=exc.residual, tolerance=exc.tolerance,
-            ) from None
-        assert y is not None
-        log.add("start", t0, f"y0 = phase-1 point (barrier: smallest margin within a factor {1 + PHASE1_KAPPA:g} of "
-                "its largest)" if how == "barrier" else "y0 = phase-1 point (clarabel: largest smallest margin)")
-    else:
-        y = np.asarray(ctrl.y0, dtype=float).ravel()
-        if y.shape != (h,):
-            raise InputError(f"must have h = {h} components, got {y.size}", file=src, field="controller.y0")
-        sig = cost.sigma(y, wc0)
-        if np.any(sig >= 0):
-            raise InputError(
-                f"y0 is not strictly feasible at t = 0: {_violated(cost, sig)}",
-                file=src,
-                field="controller.y0",
-                hint="use y0: auto, or a y with every constraint satisfied",
-            )
-
-    T = steps + 1
-    times = np.zeros(T)
-    loads = np.zeros((T, 6))
-    mloads = np.zeros((T, 6))
-    Ys = np.zeros((T, h))
-    stopped = False
-    message = ""
-    k_last = 0
-    # events of the loop as (step, order, kind, time, text, merge): replayed into the log after the loop in
-    # the order the steps happened (order 0: re-plan/stop at step k, 1: state of step k, 2: step k -> k+1)
-    ev: list[tuple] = []
-    for it in log.items:  # the start event
-        ev.append((0, -1, it[0], it[1], it[4], False))
-    log.items.clear()
-
-    def store(k, t, y, wt, wc):
-        times[k], loads[k], mloads[k], Ys[k] = t, wt, wc, y
-
-    store(0, t0, y, w_true(t0), wc0)
-    for k in range(1, T):
-        t_prev, t = (k - 1) * dt, k * dt
-        wc = w_ctrl(t_prev)
-        # controller update at t_prev with the load it knows
-        st = controller_step(cost, y, wc, method=ctrl.method, zeta=ctrl.zeta, dt=dt, Z=Z,
-                             max_reductions=ctrl.max_reductions)
-        if st.hess_fallback:
-            ev.append((k - 1, 2, "hess", t_prev, "Hessian not positive definite: gradient step", True))
-        if st.frac < 1.0 and st.reason not in ("rest", "not moved"):
-            ev.append((k - 1, 2, "reduce", t_prev,
-                       f"step reduced ({st.reason})" if st.frac > 0 else f"step rejected ({st.reason}); y kept", True))
-        y = st.y
-        # time advances: new load
-        wt, wc_new = w_true(t), w_ctrl(t)
-        why_stop = None
-        if not np.isfinite(cost.value(y, wc_new)):
-            y_new, used, exc = replan(wc_new)
-            if exc is not None:
-                why_stop = exc.message
-            else:
-                sig = cost.sigma(y, wc_new)
-                ev.append((k, 0, "replan", t, f"the new load makes y infeasible ({_violated(cost, sig)}): "
-                           f"y re-planned by phase 1 ({used})", False))
-                y = y_new
-        # with measured compensation the true load must stay resistible, whatever the controller believes
-        if why_stop is None and measured and not np.isfinite(cost.value(y, wt)):
-            exc = replan(wt)[2]
-            if exc is not None:
-                why_stop = exc.message
-        if why_stop is not None:
-            stopped = True
-            message = f"stopped at t = {t:.4g} s: {why_stop}"
-            ev.append((k, 0, "stop", t, why_stop + "; simulation stopped", False))
+    run = _Run(cost, ctrl, history or LoadHistory.constant(grasp.load), phase1,
+               grasp.meta.get("contacts") if grasp.meta else None)
+    y, how = run.start()
+    run.store(0, y, run.w_true(0.0), run.w_ctrl(0.0))
+    for k in range(1, ctrl.steps + 1):
+        y_next = run.advance(k, y, Z)
+        if y_next is None:
             break
-        store(k, t, y, wt, wc_new)
-        k_last = k
+        y = y_next
         if progress is not None:
-            progress(k, steps)
-    K = k_last + 1
-    # record the run at once: torques, actual contact forces, their margins and V
-    taus = Ys[:K] @ DtE.T - mloads[:K] @ DtG.T
-    if plant is not None:  # measured compensation
-        tt = plant.forces_many(taus, loads[:K])
-    else:
-        tt = Ys[:K] @ cost.E.T - loads[:K] @ cost.G_KR.T
-    forces = tt.reshape(K, n, 3)
-    margins, Vs = cost.forces_state(forces)  # the kernels' sigma and V of the actual forces
-    bad: np.ndarray = np.asarray((margins >= 0).reshape(K, -1).any(axis=1))
-    for kb in np.flatnonzero(bad != np.r_[False, bad[:-1]]).tolist():
-        if bad[kb]:
-            ev.append((kb, 1, "violate", times[kb], f"the actual contact forces violate {_violated(cost, margins[kb])}"
-                       + (" (the measured load is late)" if measured else ""), False))
-        else:
-            ev.append((kb, 1, "recover", times[kb], "the actual contact forces are feasible again", False))
-    ev.sort(key=lambda e: (e[0], e[1]))  # stable: within a step, the order of the loop
-    for _, _, kind, t_ev, text, merge in ev:
-        log.add(kind, t_ev, text, merge=merge)
-    if not message:
-        per_step = -margins[:K].reshape(K, -1).max(axis=1)  # the smallest margin of each step (History.min_margin)
-        kw = int(np.argmin(per_step))
-        message = (f"ran {K - 1} steps to t = {times[K - 1]:.4g} s; smallest margin over the run "
-                   f"{per_step[kw]:.4g} (at t = {times[kw]:.4g} s)")
+            progress(k, ctrl.steps)
+    K = run.k_last + 1
+    taus, forces, margins, Vs = _record(grasp, analysis, run)
     return History(
-        times=times[:K],
-        loads=loads[:K],
-        y=Ys[:K],
-        torques=taus[:K],
-        forces=forces[:K],
-        V=Vs[:K],
-        margins=margins[:K],
-        events=log.lines(),
-        stopped=stopped,
-        message=message,
-        measured_loads=mloads[:K],
+        times=run.times[:K],
+        loads=run.loads[:K],
+        y=run.Ys[:K],
+        torques=taus,
+        forces=forces,
+        V=Vs,
+        margins=margins,
+        events=_log_lines(run.events + _violations(run, margins), ctrl.dt),
+        stopped=run.stopped,
+        message=run.message or _summary(margins, run.times),
+        measured_loads=run.mloads[:K],
         controller=ctrl,
         contact_names=grasp.contact_names,
         joint_names=grasp.joint_names,
         phase1=how,
+        stop_error=run.stop_error,
     )

@@ -15,7 +15,10 @@ import difflib
 import re
 from typing import Any, Iterable
 
-__all__ = ["PowerGraspError", "InputError", "InfeasibleError", "excerpt", "escape", "key_text", "suggest", "EXCERPT_CHARS"]
+__all__ = [
+    "PowerGraspError", "InputError", "InfeasibleError", "excerpt", "escape", "key_text", "suggest", "got", "value_kind",
+    "one_of", "EXCERPT_CHARS",
+]
 
 EXCERPT_CHARS = 60
 """The most characters of a user's value that a message quotes (:func:`excerpt`)."""
@@ -104,6 +107,39 @@ def suggest(name: object, choices: Iterable[object]) -> str | None:
     if options and len(options) <= 12:
         return "valid: " + ", ".join(options)
     return None
+
+
+def value_kind(value: Any) -> str:
+    """A user-facing type name: ``a list``, ``a mapping``, ``a string``, ``nothing`` ..."""
+    if value is None:
+        return "nothing"
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, dict):
+        return "a mapping"
+    if isinstance(value, (list, tuple)):
+        return "a list"
+    if isinstance(value, str):
+        return "a string"
+    if isinstance(value, (int, float)):
+        return "a number"
+    return f"a {type(value).__name__}"
+
+
+def one_of(choices: tuple[str, ...]) -> str:
+    """``a or b`` / ``one of a, b, c``."""
+    if len(choices) == 2:
+        return f"{choices[0]} or {choices[1]}"
+    return "one of " + ", ".join(choices)
+
+
+def got(value: Any) -> str:
+    """What the user wrote, for ``..., got <this>``: short, bounded, with its kind when not obvious."""
+    if value is None:
+        return "nothing (an empty value)"
+    if isinstance(value, (list, tuple, dict)):
+        return f"{value_kind(value)} {excerpt(value)}"
+    return excerpt(value)
 
 
 class PowerGraspError(Exception):

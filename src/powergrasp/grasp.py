@@ -56,6 +56,50 @@ def _per_contact(value, n: int, name: str) -> np.ndarray:
     return a
 
 
+def _points_normals(points, normals) -> tuple[np.ndarray, np.ndarray]:
+    """The contact points c_i (n, 3) and the unit normals n_i (n, 3) (normalised; a zero normal is refused)."""
+    P = np.asarray(points, dtype=float)
+    if P.ndim != 2 or P.shape[1] != 3:
+        raise ValueError(f"points must have shape (n, 3), got {P.shape}")
+    n = P.shape[0]
+    N = np.asarray(normals, dtype=float)
+    if N.shape != (n, 3):
+        raise ValueError(f"normals must have shape ({n}, 3), got {N.shape}")
+    norms = np.linalg.norm(N, axis=1)
+    if np.any(norms < 1e-12):
+        raise ValueError("a normal is (nearly) zero")
+    return P, N / norms[:, None]
+
+
+def _jacobian(D, n: int) -> np.ndarray:
+    """The hand Jacobian D (3n, m) (a (3n,) vector is one column)."""
+    D = np.asarray(D, dtype=float)
+    if D.ndim == 1 and D.size == 3 * n:
+        D = D.reshape(3 * n, 1)
+    if D.ndim != 2 or D.shape[0] != 3 * n:
+        raise ValueError(f"D must have 3n = {3 * n} rows, got shape {D.shape}")
+    return D
+
+
+def _stiffness(K, n: int) -> np.ndarray:
+    """The contact stiffness K (3n, 3n), symmetric positive definite, from ``None`` (identity), a scalar, a (3n,)
+    diagonal or a matrix."""
+    if K is None:
+        K = np.eye(3 * n)
+    K = np.asarray(K, dtype=float)
+    if K.ndim == 0:
+        K = float(K) * np.eye(3 * n)
+    elif K.ndim == 1:
+        K = np.diag(K)
+    if K.shape != (3 * n, 3 * n):
+        raise ValueError(f"K must have shape ({3 * n}, {3 * n}), got {K.shape}")
+    if not np.allclose(K, K.T, rtol=1e-10, atol=1e-12 * max(1.0, np.abs(K).max())):
+        raise ValueError("K must be symmetric")
+    if n and np.linalg.eigvalsh(0.5 * (K + K.T)).min() <= 0:
+        raise ValueError("K must be positive definite")
+    return K
+
+
 @dataclass(frozen=True, eq=False)
 class Grasp:
     """A grasp: n point contacts with friction on a hand with m actuated joints.
@@ -115,36 +159,11 @@ class Grasp:
         ``K`` may be ``None`` (identity), a scalar, a (3n,) diagonal, or (3n, 3n).
         Normals are normalised. Raises ``ValueError`` on inconsistent shapes.
         """
-        P = np.asarray(points, dtype=float)
-        if P.ndim != 2 or P.shape[1] != 3:
-            raise ValueError(f"points must have shape (n, 3), got {P.shape}")
+        P, N = _points_normals(points, normals)
         n = P.shape[0]
-        N = np.asarray(normals, dtype=float)
-        if N.shape != (n, 3):
-            raise ValueError(f"normals must have shape ({n}, 3), got {N.shape}")
-        norms = np.linalg.norm(N, axis=1)
-        if np.any(norms < 1e-12):
-            raise ValueError("a normal is (nearly) zero")
-        N = N / norms[:, None]
-        D = np.asarray(D, dtype=float)
-        if D.ndim == 1 and D.size == 3 * n:
-            D = D.reshape(3 * n, 1)
-        if D.ndim != 2 or D.shape[0] != 3 * n:
-            raise ValueError(f"D must have 3n = {3 * n} rows, got shape {D.shape}")
+        D = _jacobian(D, n)
         m = D.shape[1]
-        if K is None:
-            K = np.eye(3 * n)
-        K = np.asarray(K, dtype=float)
-        if K.ndim == 0:
-            K = float(K) * np.eye(3 * n)
-        elif K.ndim == 1:
-            K = np.diag(K)
-        if K.shape != (3 * n, 3 * n):
-            raise ValueError(f"K must have shape ({3 * n}, {3 * n}), got {K.shape}")
-        if not np.allclose(K, K.T, rtol=1e-10, atol=1e-12 * max(1.0, np.abs(K).max())):
-            raise ValueError("K must be symmetric")
-        if n and np.linalg.eigvalsh(0.5 * (K + K.T)).min() <= 0:
-            raise ValueError("K must be positive definite")
+        K = _stiffness(K, n)
         mu_a = _per_contact(mu, n, "mu")
         fmin = _per_contact(f_min, n, "f_min")
         fmax = _per_contact(f_max, n, "f_max")
@@ -158,7 +177,6 @@ class Grasp:
             raise ValueError("one contact name per contact")
         if len(set(names)) != n:
             raise ValueError("contact names must be unique")
-        lk = tuple(links) if links is not None else ("",) * n
         jn = tuple(joint_names) if joint_names is not None else tuple(f"q{j + 1}" for j in range(m))
         if len(jn) != m:
             raise ValueError("one joint name per column of D")
@@ -173,7 +191,7 @@ class Grasp:
             origin=_frozen(origin, (3,)),
             load=w,
             contact_names=names,
-            links=lk,
+            links=tuple(links) if links is not None else ("",) * n,
             joint_names=jn,
             meta=dict(meta or {}),
         )

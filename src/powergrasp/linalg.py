@@ -96,7 +96,12 @@ def normalize_columns(M: np.ndarray, tiny: float = 1e-300) -> tuple[np.ndarray, 
         ``(M_scaled, scale)`` with ``M = M_scaled * scale``.
     """
     M = np.asarray(M, dtype=float)
-    scale = np.linalg.norm(M, axis=0)
+    with np.errstate(over="ignore", under="ignore"):
+        scale = np.linalg.norm(M, axis=0)
+    big = np.abs(M).max(axis=0) if M.shape[0] else np.zeros(M.shape[1])
+    extreme = (big > 0) & ((scale < 1e-150) | ~np.isfinite(scale))  # the plain norm under- or overflows there
+    if extreme.any():
+        scale[extreme] = big[extreme] * np.linalg.norm(M[:, extreme] / big[extreme], axis=0)
     safe = np.where(scale > tiny, scale, 1.0)
     return M / safe, np.where(scale > tiny, scale, 0.0)
 

@@ -68,22 +68,58 @@ def _joint(hand: Hand, spec: GraspSpec, name: str, fieldname: str) -> JointInfo:
 
 
 def build_grasp(hand: Hand, spec: GraspSpec) -> LoadedGrasp:
-    """Evaluate a contacts spec on a hand: world points and normals, D, K."""
+    """Evaluate a contacts spec on a hand: world points and normals, D, K.
+
+    In named steps: the configuration, the hand proper below ``root:`` (:func:`_hand_part`), the
+    actuated joints (:func:`_actuated_joints`), the contact points and normals (:func:`_contact_points`),
+    the columns of D with mimic followers folded in (:func:`_joint_columns`) and the transmission
+    (:func:`_transmission`).
+    """
     q, warnings = _configuration(hand, spec)
     warnings = list(hand.warnings) + list(spec.warnings) + warnings
-
-    # The hand proper: joints and links below `root`.
-    if spec.root is not None:
-        try:
-            below = set(hand.joints_below(spec.root))
-            links_ok = set(hand.links_below(spec.root))
-        except InputError as exc:
-            raise spec.error("root", exc.message, exc.hint) from None
-    else:
-        below, links_ok = {j.name for j in hand.joints}, set(hand.links)
+    below, links_ok = _hand_part(hand, spec)
     mimic = {f: v for f, v in hand.mimic.items() if f in below}
+    actuated = _actuated_joints(hand, spec, below, mimic)
+    points, normals = _contact_points(hand, spec, q, links_ok, warnings)
+    links = [c.link for c in spec.contacts]
+    J = hand.point_jacobians(q, links, points)
+    D = _joint_columns(hand, J, actuated, mimic)
+    D, S, joint_names = _transmission(spec, D, [j.name for j in actuated])
+    K = _block_diag([c.stiffness for c in spec.contacts])
+    grasp = Grasp.from_arrays(
+        points,
+        normals,
+        D,
+        K,
+        mu=[c.mu for c in spec.contacts],
+        f_min=[c.f_min for c in spec.contacts],
+        f_max=[c.f_max for c in spec.contacts],
+        origin=spec.origin,
+        load=spec.load,
+        contact_names=[c.name for c in spec.contacts],
+        links=links,
+        joint_names=joint_names,
+        meta={"urdf": hand.source, "contacts": spec.source, "root": spec.root},
+    )
+    return LoadedGrasp(grasp, hand, spec, q, tuple(warnings), S, tuple(j.name for j in actuated))
 
+
+def _hand_part(hand: Hand, spec: GraspSpec) -> tuple[set[str], set[str]]:
+    """The joints and the links of the hand proper: below ``root:``, or the whole model."""
+    if spec.root is None:
+        return {j.name for j in hand.joints}, set(hand.links)
+    try:
+        return set(hand.joints_below(spec.root)), set(hand.links_below(spec.root))
+    except InputError as exc:
+        raise spec.error("root", exc.message, exc.hint) from None
+
+
+def _actuated_joints(
+    hand: Hand, spec: GraspSpec, below: set[str], mimic: dict[str, tuple[str, float, float]]
+) -> list[JointInfo]:
+    """The joints that are columns of D: ``actuated:``, ``transmission.joints`` or every leader below root."""
     tr = spec.transmission
+    src: str | None
     if spec.actuated is not None:
         names, src = list(spec.actuated), "actuated"
     elif tr is not None and tr.joints is not None:
@@ -102,10 +138,19 @@ def build_grasp(hand: Hand, spec: GraspSpec) -> LoadedGrasp:
             lead = excerpt(mimic[name][0])
             raise spec.error(f"{src}[{i}]", f"joint {excerpt(name)} mimics {lead} (URDF <mimic>): list {lead} instead")
         actuated.append(j)
+    return actuated
 
-    links = [c.link for c in spec.contacts]
-    points = np.zeros((len(links), 3))
-    normals = np.zeros((len(links), 3))
+
+def _contact_points(
+    hand: Hand, spec: GraspSpec, q: np.ndarray, links_ok: set[str], warnings: list[str]
+) -> tuple[np.ndarray, np.ndarray]:
+    """World points and normals of the contacts (``frame: link`` moved with the link, ``snap:`` applied).
+
+    Warnings met while snapping (a mesh that cannot be read) are appended to ``warnings``.
+    """
+    n = len(spec.contacts)
+    points = np.zeros((n, 3))
+    normals = np.zeros((n, 3))
     shapes_cache: dict[str, list] = {}
     for i, c in enumerate(spec.contacts):
         try:
@@ -124,46 +169,40 @@ def build_grasp(hand: Hand, spec: GraspSpec) -> LoadedGrasp:
             points[i] = c.point
             normals[i] = c.normal
         if c.snap:
-            points[i], normals[i], moved, w = _snap(hand, spec, i, (R, p), points[i], shapes_cache)
+            points[i], normals[i], _moved, w = _snap(hand, spec, i, (R, p), points[i], shapes_cache)
             warnings.extend(w)
-    J = hand.point_jacobians(q, links, points)
+    return points, normals
 
-    # Joint columns, mimic followers folded into their leaders (hand.mimic: chains resolved to the leading joint).
+
+def _joint_columns(
+    hand: Hand, J: np.ndarray, actuated: list[JointInfo], mimic: dict[str, tuple[str, float, float]]
+) -> np.ndarray:
+    """The actuated joints' columns of the point Jacobians, each mimic follower folded into its leader
+    (``hand.mimic``: chains resolved to the leading joint, ``D_leader += multiplier * J_follower``)."""
     D = J[:, [j.idx_v for j in actuated]].copy()
     col = {j.name: k for k, j in enumerate(actuated)}
     for follower, (leader, mult, _off) in mimic.items():
         if leader in col:
             D[:, col[leader]] += mult * J[:, hand.joint(follower).idx_v]
-    joint_names = [j.name for j in actuated]
-    S = None
-    if tr is not None:
-        if tr.matrix.shape[0] != len(actuated):
-            raise spec.error(
-                "transmission.matrix",
-                f"has {tr.matrix.shape[0]} rows but there are {len(actuated)} joints ({', '.join(joint_names) or 'none'});"
-                " it must be joints x actuators",
-                "list the joints with 'actuated:' or 'transmission.joints' to choose the rows",
-            )
-        S = np.asarray(tr.matrix, dtype=float)
-        D = D @ S
-        joint_names = list(tr.actuators)
-    K = _block_diag([c.stiffness for c in spec.contacts])
-    grasp = Grasp.from_arrays(
-        points,
-        normals,
-        D,
-        K,
-        mu=[c.mu for c in spec.contacts],
-        f_min=[c.f_min for c in spec.contacts],
-        f_max=[c.f_max for c in spec.contacts],
-        origin=spec.origin,
-        load=spec.load,
-        contact_names=[c.name for c in spec.contacts],
-        links=links,
-        joint_names=joint_names,
-        meta={"urdf": hand.source, "contacts": spec.source, "root": spec.root},
-    )
-    return LoadedGrasp(grasp, hand, spec, q, tuple(warnings), S, tuple(j.name for j in actuated))
+    return D
+
+
+def _transmission(
+    spec: GraspSpec, D: np.ndarray, joint_names: list[str]
+) -> tuple[np.ndarray, np.ndarray | None, list[str]]:
+    """``(D S, S, actuator names)`` with the ``transmission:`` matrix S, or D and its joints unchanged."""
+    tr = spec.transmission
+    if tr is None:
+        return D, None, joint_names
+    if tr.matrix.shape[0] != len(joint_names):
+        raise spec.error(
+            "transmission.matrix",
+            f"has {tr.matrix.shape[0]} rows but there are {len(joint_names)} joints ({', '.join(joint_names) or 'none'});"
+            " it must be joints x actuators",
+            "list the joints with 'actuated:' or 'transmission.joints' to choose the rows",
+        )
+    S = np.asarray(tr.matrix, dtype=float)
+    return D @ S, S, list(tr.actuators)
 
 
 def _snap(hand: Hand, spec: GraspSpec, i: int, pose, point, cache):

@@ -21,15 +21,13 @@ from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
-from .errors import InputError
+from .errors import InputError, suggest
 from .resources import example_robot_data_dir
-from .spec import suggest
-from .urdf_xml import UrdfInfo, read_urdf_xml
+from .urdf_xml import MOVING_JOINT_TYPES, UrdfInfo, read_urdf_xml
 
 __all__ = ["ModelInfo", "available_models", "hand_models", "resolve_hand", "describe_model"]
 
 _HAND_WORDS = re.compile(r"hand|gripper|palm", re.IGNORECASE)
-_MOVABLE = ("revolute", "continuous", "prismatic")
 
 
 @dataclass(frozen=True)
@@ -83,18 +81,19 @@ def available_models() -> dict[str, Path]:
 def describe_model(name: str, path: Path, package: str = "") -> ModelInfo:
     """Scan a URDF (XML only, fast) and decide whether it is a hand."""
     info = read_urdf_xml(path)
-    dof = sum(1 for j in info.joints if j.kind in _MOVABLE)
-    roots = _hand_roots(info, path)
+    dof = sum(1 for j in info.joints if j.kind in MOVING_JOINT_TYPES)
+    roots = _hand_roots(info)
     standalone = bool(roots) and roots[0][0] == info.root
     return ModelInfo(name, Path(path), package, dof, tuple(roots), standalone)
 
 
-def _hand_roots(info: UrdfInfo, path: Path) -> list[tuple[str, int]]:
+def _hand_roots(info: UrdfInfo) -> list[tuple[str, int]]:
+    """The hand roots of a checked tree with the movable joints below each, the URDF's root first."""
     # Movable joints below each link in one pass, children before parents (the reader checked the tree).
     parent_of = {j.child: j.parent for j in info.joints}
     below = {lk: 0 for lk in info.links}
     for j in info.joints:
-        if j.kind in _MOVABLE:
+        if j.kind in MOVING_JOINT_TYPES:
             below[j.parent] += 1
     for lk in reversed(info.subtree_links(info.root)):  # depth-first preorder: every parent before its children
         up = parent_of.get(lk)

@@ -36,10 +36,14 @@ __all__ = [
     "optimize",
     "minimize",
     "feasible_start",
+    "check_start",
     "robustness",
     "describe_constraints",
     "use_barrier",
     "PHASE1_KAPPA",
+    "PHASE1_MU",
+    "PHASE1_CENTERED",
+    "PHASE1_MAX_NEWTON",
     "STRICT_MARGIN",
     "PHASE1_CHOICES",
 ]
@@ -47,8 +51,15 @@ __all__ = [
 PHASE1_KAPPA = 0.25
 """Barrier phase 1 stops once its bound shows s >= s_max / (1 + PHASE1_KAPPA) (s_max: the largest smallest margin)."""
 STRICT_MARGIN = 1e-9
-"""A phase-1 point counts as strictly feasible when its smallest normalised margin exceeds this [x f_max]."""
-_PHASE1 = dict(mu=64.0, lam_center=0.5, max_newton=200, s_floor=STRICT_MARGIN)
+"""A phase-1 point counts as strictly feasible when its phase-1 value s (its smallest normalised margin, or the
+barrier's lower bound of it) exceeds this [x f_max] and every sigma < 0 (:func:`_strict`, both phase 1s). The
+barrier also gives up once its bound shows no margin above it."""
+PHASE1_MU = 64.0
+"""Barrier phase 1: the barrier weight t grows by this factor each time a point is centred."""
+PHASE1_CENTERED = 0.5
+"""Barrier phase 1: a point counts as centred when its Newton decrement is at most this."""
+PHASE1_MAX_NEWTON = 200
+"""Barrier phase 1: the most Newton steps before it gives up (Clarabel then decides)."""
 _DEFAULT_WEIGHTS = Weights()
 ROUNDOFF = 1e-12
 """A failed line search counts as converged when the predicted decrease ``-alpha g.d`` is <= ROUNDOFF * V."""
@@ -148,17 +159,21 @@ def barrier_start(cost: ForceCost, w) -> ConicResult | None:
     if cost.n == 0:  # no constraint to keep away from: the SOCP path handles this degenerate case
         return None
     P0, pn0 = cost.load_terms(w)
-    y, s, status, steps, bound = cost.kernels.phase1(P0, pn0, cost.K, cost.force_scale, PHASE1_KAPPA,
-                                                     _PHASE1["mu"], _PHASE1["lam_center"], _PHASE1["max_newton"],
-                                                     _PHASE1["s_floor"])
+    y, s, status, steps, bound = cost.kernels.phase1(P0, pn0, cost.K, cost.force_scale, PHASE1_KAPPA, PHASE1_MU,
+                                                     PHASE1_CENTERED, PHASE1_MAX_NEWTON, STRICT_MARGIN)
     if status != Phase1Status.FOUND:
         return None
     sig = cost.kernels.state(y, P0, pn0, cost.K)[1]
-    margin = cost.kernels.min_margin(sig, cost.force_scale)  # >= s (s is a lower bound of the margins)
-    if not margin > 0:
+    if not _strict(s, sig):
         return None
+    margin = cost.kernels.min_margin(sig, cost.force_scale)  # >= s (s is a lower bound of the margins)
     return ConicResult(True, f"barrier phase 1: {steps} Newton steps, s_max <= {s + bound:.4g}", margin, y,
                        np.zeros((cost.n, 3)), (), s_upper=float(s + bound), method="barrier")
+
+
+def _strict(s: float, sig: np.ndarray) -> bool:
+    """The acceptance test of a phase-1 point (barrier or Clarabel): ``s >`` :data:`STRICT_MARGIN`, every sigma < 0."""
+    return bool(s > STRICT_MARGIN and np.all(sig < 0))
 
 
 def use_barrier(cost: ForceCost, phase1: str = "auto") -> bool:
@@ -217,8 +232,7 @@ def feasible_start(cost: ForceCost, w, *, phase1: str = "auto") -> tuple[np.ndar
             file=_source(grasp), field=field, load=w if loaded else None,
         )
     y = res.y
-    strict = res.s > STRICT_MARGIN and np.all(cost.sigma(y, w) < 0)
-    if not strict:
+    if not _strict(res.s, cost.sigma(y, w)):
         active = tuple(f"{grasp.contact_names[i]}.{c}" for i, c in res.active)
         names = ", ".join(active[:8]) or "(none identified)"
         what = f"{load_text} cannot be resisted" if loaded else "no strictly feasible grasp forces"
@@ -236,27 +250,33 @@ def feasible_start(cost: ForceCost, w, *, phase1: str = "auto") -> tuple[np.ndar
     return y, res
 
 
-def _check_y0(cost: ForceCost, y0, w) -> tuple[np.ndarray, float]:
-    """(y0, its smallest normalised margin) if y0 is strictly feasible, else InputError naming the violations."""
+def start_vector(cost: ForceCost, y0, *, field: str = "y0", file: str | None = None) -> np.ndarray:
+    """A given start y0 as a contiguous (h,) array, or InputError naming ``field``."""
     y0 = np.ascontiguousarray(y0, dtype=float).ravel()
     if y0.shape != (cost.h,):
-        raise InputError(f"must have h = {cost.h} components, got {y0.size}", field="y0")
+        raise InputError(f"must have h = {cost.h} components, got {y0.size}", file=file, field=field)
+    return y0
+
+
+def check_start(cost: ForceCost, y0, w, *, field: str = "y0", file: str | None = None, when: str = "",
+                hint: str = "omit y0 to let powergrasp find a strictly feasible start") -> tuple[np.ndarray, float]:
+    """(y0, its smallest normalised margin) if the given start y0 is strictly feasible for load w (every
+    sigma < 0), else InputError naming ``field`` and the violated constraints. The one test of a start given
+    by the user (:func:`optimize`'s ``y0``, :func:`powergrasp.control.simulate`'s ``controller.y0``); ``when``
+    is added to the message (`` at t = 0``). A phase-1 start must do more: :data:`STRICT_MARGIN`."""
+    y0 = start_vector(cost, y0, field=field, file=file)
     P0, pn0 = cost.load_terms(w)
     sig = cost.kernels.state(y0, P0, pn0, cost.K)[1]
     margin = cost.kernels.min_margin(sig, cost.force_scale)
     if margin > 0:  # every sigma < 0 (and no nan)
         return y0, margin
     if not np.all(np.isfinite(y0)):
-        raise InputError("must be finite", field="y0")
+        raise InputError("must be finite", file=file, field=field)
     bad = np.argwhere(sig >= 0)
     names = ", ".join(
         f"{cost.grasp.contact_names[i]}.{CONSTRAINTS[j]} (sigma = {sig[i, j]:.4g})" for i, j in bad[:8]
     )
-    raise InputError(
-        f"the given y0 is not strictly feasible: {names}",
-        field="y0",
-        hint="omit y0 to let powergrasp find a strictly feasible start",
-    )
+    raise InputError(f"the given y0 is not strictly feasible{when}: {names}", file=file, field=field, hint=hint)
 
 
 _EYES: dict = {}
@@ -279,6 +299,12 @@ _STATUS = {
 _METHODS = {"newton": Method.NEWTON, "gradient": Method.GRADIENT}
 
 
+def _check_method(method: str) -> None:
+    """InputError unless ``method`` is ``"newton"`` (eq. 34) or ``"gradient"`` (eq. 31)."""
+    if not isinstance(method, str) or method not in _METHODS:
+        raise InputError(f"unknown method {excerpt(method)}", field="method", hint="newton or gradient")
+
+
 def minimize(cost: ForceCost, w, y0, *, method="newton", Z=None, tol=1e-8, max_iter=200, callback=None):
     """Minimise V(.; w) from the strictly feasible y0 (kernel ``minimize`` of the cost's backend).
 
@@ -287,8 +313,7 @@ def minimize(cost: ForceCost, w, y0, *, method="newton", Z=None, tol=1e-8, max_i
     and every iterate stays strictly feasible. ``callback(y, V)`` is called for
     the start and every accepted iterate (after the run: the kernel records them).
     """
-    if method not in ("newton", "gradient"):
-        raise InputError(f"unknown method {method!r}", field="method", hint="newton or gradient")
+    _check_method(method)
     w = np.asarray(w, dtype=float)
     y0 = np.ascontiguousarray(y0, dtype=float)
     h = cost.h
@@ -360,16 +385,13 @@ def optimize(
         InfeasibleError: No strictly feasible y exists for this load.
     """
     cost, w = _resolve(grasp, analysis, load, weights, backend)
-    if method not in ("newton", "gradient"):
-        raise InputError(f"unknown method {method!r}", field="method", hint="newton or gradient")
+    _check_method(method)
     if y0 is None:
         start, res = feasible_start(cost, w, phase1=phase1)
         how = res.method
     else:
         how = ""
-        start = np.ascontiguousarray(y0, dtype=float).ravel()
-        if start.shape != (cost.h,):
-            raise InputError(f"must have h = {cost.h} components, got {start.size}", field="y0")
+        start = start_vector(cost, y0)
     P0, pn0 = cost.load_terms(w)
     Zm = _eye(cost.h) if Z is None else np.ascontiguousarray(Z, dtype=float)
     # one kernel call: check the start, minimise, evaluate forces, margins and the smallest Hessian eigenvalue
@@ -377,7 +399,7 @@ def optimize(
         start, P0, pn0, cost.K, cost.force_scale, cost.F, float(tol), int(max_iter), _METHODS[method],
         Zm, ROUNDOFF)
     if status == Status.NOT_FEASIBLE:
-        _check_y0(cost, start, w)  # raises, naming the violated constraints
+        check_start(cost, start, w)  # raises, naming the violated constraints
         raise InputError("the start is not strictly feasible", field="y0")  # pragma: no cover (nan margins)
     y, V, g, H, it, conv, msg, events = _report(cost, Y, Vs, fb, status, it, g, H, slope, tol, max_iter)
     if not cost.analysis.E_agrees:

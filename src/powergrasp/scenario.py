@@ -1,4 +1,8 @@
-"""Load histories w_d(t) and controller settings: the ``history:`` and ``controller:`` sections of a contacts file.
+"""Reading the ``history:`` and ``controller:`` sections of a contacts file into the controller's inputs.
+
+The types they are read into, :class:`~powergrasp.controller.LoadHistory` and
+:class:`~powergrasp.controller.Controller`, live with the controller (:mod:`powergrasp.controller`);
+this module only reads the file.
 
 YAML (all times in seconds, forces and moments in the file's units)::
 
@@ -22,201 +26,32 @@ same number rule (YAML 1.2 floats such as ``2e1``, finite, magnitude at most 1e1
 did-you-mean hints, the same message format. Every problem raises
 :class:`~powergrasp.errors.InputError` naming the file and field.
 
-Bounds: a run has at most :data:`MAX_STEPS` time steps (``duration / dt``; refused naming
-``controller.dt`` unless the cap is raised: ``max_steps=`` here, ``--max-steps N`` on the command
-line) and a history at most :data:`MAX_EVENTS` events. :func:`scenario_warnings` names the events
-that start after the end of the run (they would never act).
+Bounds: a run has at most :data:`~powergrasp.controller.MAX_STEPS` time steps (``duration / dt``;
+refused naming ``controller.dt`` unless the cap is raised: ``max_steps=`` here, ``--max-steps N`` on
+the command line) and a history at most :data:`~powergrasp.controller.MAX_EVENTS` events.
+:func:`scenario_warnings` names the events that start after the end of the run (they would never act).
 """
 
 from __future__ import annotations
 
 import math
-import numbers
-from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from .controller import COMPENSATIONS, EVENT_KINDS, MAX_EVENTS, MAX_STEPS, METHODS, Controller, LoadEvent, LoadHistory
 from .cost import CONSTRAINTS, Weights
-from .errors import InputError, escape
-from .spec import GraspSpec, _got, _Reader
+from .errors import InputError, escape, got
+from .spec import GraspSpec, _Reader
 
-__all__ = [
-    "LoadEvent",
-    "LoadHistory",
-    "Controller",
-    "parse_history",
-    "parse_controller",
-    "scenario_from_spec",
-    "scenario_warnings",
-    "EVENT_KINDS",
-    "METHODS",
-    "COMPENSATIONS",
-    "MAX_STEPS",
-    "MAX_EVENTS",
-]
+__all__ = ["parse_history", "parse_controller", "scenario_from_spec", "scenario_warnings"]
 
-EVENT_KINDS = ("step", "ramp", "sine")
-METHODS = ("newton", "gradient")
-COMPENSATIONS = ("servo", "measured")
 _EVENT_KEYS = ("kind", "time", "start", "end", "period", "phase", "force", "at", "moment", "wrench")
 _CONTROLLER_KEYS = ("method", "zeta", "Z", "dt", "duration", "y0", "compensation", "delay", "weights")
 
-MAX_STEPS = 1_000_000
-"""The most time steps (``duration / dt``) of a run unless the caller raises the cap (``max_steps``)."""
 
-MAX_EVENTS = 1000
-"""The most events of a ``history:`` list."""
-
-
-@dataclass(frozen=True)
-class LoadEvent:
-    """One term of the load history (wrench (6,), force; moment about the grasp origin).
-
-    * ``step``: ``wrench`` for ``t >= start``.
-    * ``ramp``: ``wrench * clip((t - start) / (end - start), 0, 1)``.
-    * ``sine``: ``wrench * sin(2 pi (t - start) / period + phase)`` for ``start <= t < end``.
-    """
-
-    kind: str
-    wrench: np.ndarray
-    start: float = 0.0
-    end: float = math.inf
-    period: float = 1.0
-    phase: float = 0.0
-
-    def value(self, t: float) -> np.ndarray:
-        """Contribution at time t (6,)."""
-        if self.kind == "step":
-            return self.wrench if t >= self.start else np.zeros(6)
-        if self.kind == "ramp":
-            if t <= self.start:
-                return np.zeros(6)
-            span = self.end - self.start
-            return self.wrench * (1.0 if t >= self.end else (t - self.start) / span)
-        if self.start <= t < self.end:
-            return self.wrench * math.sin(2 * math.pi * (t - self.start) / self.period + self.phase)
-        return np.zeros(6)
-
-
-@dataclass(frozen=True)
-class LoadHistory:
-    """w_d(t) = base + sum of the events [force; force*length]."""
-
-    base: np.ndarray = field(default_factory=lambda: np.zeros(6))
-    events: tuple[LoadEvent, ...] = ()
-
-    def wrench(self, t: float) -> np.ndarray:
-        """The load at time t (6,)."""
-        w = np.array(self.base, dtype=float)
-        for e in self.events:
-            w = w + e.value(t)
-        return w
-
-    @classmethod
-    def constant(cls, load: Any) -> "LoadHistory":
-        return cls(np.zeros(6) if load is None else np.asarray(load, dtype=float).reshape(6))
-
-
-@dataclass(frozen=True)
-class Controller:
-    """Settings of the grasp-force controller (Section 5), discrete time.
-
-    Attributes:
-        method: ``"newton"`` (eq. 34) or ``"gradient"`` (eq. 31).
-        zeta: Gain zeta [1/s].
-        Z: Metric of the gradient law: ``None`` (identity), a scalar, (h,) diagonal or (h, h).
-        dt: Time step [s].
-        duration: Simulated time [s].
-        y0: Start (h,), or ``None`` for the phase-1 point (largest smallest margin).
-        compensation: ``"servo"`` (hybrid, fig. 3: the position servo supplies the particular
-            solution -G_K^R w_d instantly) or ``"measured"`` (fig. 2: the load is measured and fed
-            forward in the torques after ``delay``).
-        delay: Sensor delay of the measured load [s].
-        weights: Constraint weights of V.
-        max_reductions: How often a step may be halved before it is given up (y kept).
-        max_steps: The most time steps ``round(duration / dt)`` accepted (default :data:`MAX_STEPS`);
-            more is refused with an :class:`~powergrasp.errors.InputError` naming ``controller.dt``.
-
-    Raises:
-        InputError: a setting out of range (a subclass of ``ValueError``).
-    """
-
-    method: str = "newton"
-    zeta: float = 20.0
-    Z: Any = None
-    dt: float = 0.01
-    duration: float = 1.0
-    y0: np.ndarray | None = None
-    compensation: str = "servo"
-    delay: float = 0.0
-    weights: Weights = Weights()
-    max_reductions: int = 40
-    max_steps: int = MAX_STEPS
-
-    def __post_init__(self) -> None:
-        if self.method not in METHODS:
-            raise InputError(f"must be one of {', '.join(METHODS)}, got {_got(self.method)}", field="controller.method")
-        if self.compensation not in COMPENSATIONS:
-            raise InputError(
-                f"must be one of {', '.join(COMPENSATIONS)}, got {_got(self.compensation)}", field="controller.compensation"
-            )
-        for k in ("zeta", "dt", "duration"):
-            v = getattr(self, k)
-            if not (_real(v) and math.isfinite(v) and v > 0):
-                raise InputError(f"must be a finite number > 0, got {_got(v)}", field=f"controller.{k}")
-        if not (_real(self.delay) and math.isfinite(self.delay) and self.delay >= 0):
-            raise InputError(f"must be a finite number >= 0, got {_got(self.delay)}", field="controller.delay")
-        if isinstance(self.max_steps, bool) or not isinstance(self.max_steps, numbers.Integral) or self.max_steps < 1:
-            raise InputError(f"must be a whole number >= 1, got {_got(self.max_steps)}", field="max_steps")
-        problem = _too_many_steps(self.dt, self.duration, self.max_steps)
-        if problem:
-            raise InputError(problem, field="controller.dt", hint=_STEPS_HINT)
-
-    @property
-    def steps(self) -> int:
-        """Number of time steps."""
-        return max(1, int(round(self.duration / self.dt)))
-
-    def metric(self, h: int) -> np.ndarray:
-        """Z as an (h, h) matrix."""
-        if self.Z is None:
-            return np.eye(h)
-        Z = np.asarray(self.Z, dtype=float)
-        if Z.ndim == 0:
-            return float(Z) * np.eye(h)
-        if Z.ndim == 1:
-            return np.diag(Z)
-        return Z
-
-
-def _real(v: object) -> bool:
-    return isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_))
-
-
-_STEPS_HINT = "use a larger dt or a shorter duration, or raise the cap: --max-steps N; library: max_steps=N"
-
-
-def _too_many_steps(dt: float, duration: float, max_steps: int) -> str | None:
-    """Why ``duration / dt`` steps exceed ``max_steps``, or ``None``."""
-    ratio = duration / dt
-    if ratio <= max_steps + 0.5:  # steps = round(duration / dt)
-        return None
-    count = f"{ratio:,.0f}" if ratio < 1e18 else f"{ratio:.3g}"
-    return f"duration {duration:g} s / dt {dt:g} s = {count} time steps, more than the cap of {max_steps:,}"
-
-
-def _wrench(rd: _Reader, ev: dict, f: str, origin: np.ndarray) -> np.ndarray:
-    if "wrench" in ev:
-        if any(k in ev for k in ("force", "at", "moment")):
-            raise rd.err(f, "give either 'wrench' or 'force' (+ 'at', 'moment'), not both")
-        return rd.vector(ev["wrench"], f"{f}.wrench", 6)
-    if not any(k in ev for k in ("force", "moment")):
-        raise rd.err(f, "missing the load: give 'force' (+ 'at'), 'moment' or 'wrench'")
-    force = rd.vector(ev["force"], f"{f}.force", 3) if "force" in ev else np.zeros(3)
-    at = rd.vector(ev["at"], f"{f}.at", 3) if "at" in ev else origin
-    moment = rd.vector(ev["moment"], f"{f}.moment", 3) if "moment" in ev else np.zeros(3)
-    return np.concatenate([force, np.cross(at - origin, force) + moment])
+_TIMES = {"step": ("time",), "ramp": ("start", "end"), "sine": ("start", "end", "period", "phase")}
+"""The time fields of each event kind."""
 
 
 def parse_history(raw: Any, source: str, origin: Sequence[float] = (0.0, 0.0, 0.0), base: Any = None) -> LoadHistory:
@@ -227,52 +62,46 @@ def parse_history(raw: Any, source: str, origin: Sequence[float] = (0.0, 0.0, 0.
     if raw is None:
         return LoadHistory(base_v)
     if not isinstance(raw, list):
-        raise rd.err("history", f"must be a list of load events (step, ramp, sine), got {_got(raw)}")
+        raise rd.err("history", f"must be a list of load events (step, ramp, sine), got {got(raw)}")
     if len(raw) > MAX_EVENTS:
         raise rd.err("history", f"lists {len(raw)} events; at most {MAX_EVENTS} are supported")
-    events = []
-    for i, item in enumerate(raw):
-        f = f"history[{i}]"
-        ev = rd.mapping(item, f, _EVENT_KEYS, required=True)
-        if "kind" not in ev:
-            raise rd.err(f"{f}.kind", "missing: step, ramp or sine")
-        kind = rd.choice(ev["kind"], f"{f}.kind", EVENT_KINDS)
-        w = _wrench(rd, ev, f, origin_v)
-        allowed = {"step": ("time",), "ramp": ("start", "end"), "sine": ("start", "end", "period", "phase")}[kind]
-        for k in ("time", "start", "end", "period", "phase"):
-            if k in ev and k not in allowed:
-                raise rd.err(f"{f}.{k}", f"not a field of a {kind}", "valid: " + ", ".join(allowed))
-        if kind == "step":
-            if "time" not in ev:
-                raise rd.err(f"{f}.time", "missing: the time of the step [s]")
-            events.append(LoadEvent("step", w, start=rd.number(ev["time"], f"{f}.time")))
-        elif kind == "ramp":
-            for k in ("start", "end"):
-                if k not in ev:
-                    raise rd.err(f"{f}.{k}", "missing")
-            s = rd.number(ev["start"], f"{f}.start")
-            e = rd.number(ev["end"], f"{f}.end")
-            if not e > s:
-                raise rd.err(f"{f}.end", f"must be after start ({s:g}), got {e:g}")
-            events.append(LoadEvent("ramp", w, start=s, end=e))
-        else:
-            if "period" not in ev:
-                raise rd.err(f"{f}.period", "missing: the period of the sinusoid [s]")
-            s = rd.number(ev.get("start", 0.0), f"{f}.start")
-            e = rd.number(ev["end"], f"{f}.end") if "end" in ev else math.inf
-            if not e > s:
-                raise rd.err(f"{f}.end", f"must be after start ({s:g}), got {e:g}")
-            events.append(
-                LoadEvent(
-                    "sine",
-                    w,
-                    start=s,
-                    end=e,
-                    period=rd.number(ev["period"], f"{f}.period", positive=True),
-                    phase=rd.number(ev.get("phase", 0.0), f"{f}.phase"),
-                )
-            )
-    return LoadHistory(base_v, tuple(events))
+    return LoadHistory(base_v, tuple(_event(rd, item, f"history[{i}]", origin_v) for i, item in enumerate(raw)))
+
+
+def _event(rd: _Reader, item: Any, f: str, origin: np.ndarray) -> LoadEvent:
+    """One event ``history[i]``: its kind, its wrench (the ``load:`` rule) and the time fields of its kind."""
+    ev = rd.mapping(item, f, _EVENT_KEYS, required=True)
+    if "kind" not in ev:
+        raise rd.err(f"{f}.kind", "missing: step, ramp or sine")
+    kind = rd.choice(ev["kind"], f"{f}.kind", EVENT_KINDS)
+    w = rd.wrench(ev, f, origin, required=True)
+    allowed = _TIMES[kind]
+    for k in ("time", "start", "end", "period", "phase"):
+        if k in ev and k not in allowed:
+            raise rd.err(f"{f}.{k}", f"not a field of a {kind}", "valid: " + ", ".join(allowed))
+    if kind == "step":
+        if "time" not in ev:
+            raise rd.err(f"{f}.time", "missing: the time of the step [s]")
+        return LoadEvent("step", w, start=rd.number(ev["time"], f"{f}.time"))
+    if kind == "ramp":
+        for k in ("start", "end"):
+            if k not in ev:
+                raise rd.err(f"{f}.{k}", "missing")
+        s, e = _span(rd, ev, f, rd.number(ev["start"], f"{f}.start"))
+        return LoadEvent("ramp", w, start=s, end=e)
+    if "period" not in ev:
+        raise rd.err(f"{f}.period", "missing: the period of the sinusoid [s]")
+    s, e = _span(rd, ev, f, rd.number(ev.get("start", 0.0), f"{f}.start"))
+    return LoadEvent("sine", w, start=s, end=e, period=rd.number(ev["period"], f"{f}.period", positive=True),
+                     phase=rd.number(ev.get("phase", 0.0), f"{f}.phase"))
+
+
+def _span(rd: _Reader, ev: dict, f: str, start: float) -> tuple[float, float]:
+    """(start, end) of a ramp or a sine: ``end`` (default +inf) after ``start``."""
+    end = rd.number(ev["end"], f"{f}.end") if "end" in ev else math.inf
+    if not end > start:
+        raise rd.err(f"{f}.end", f"must be after start ({start:g}), got {end:g}")
+    return start, end
 
 
 def parse_controller(raw: Any, source: str, h: int | None = None, *, max_steps: int = MAX_STEPS) -> Controller:
@@ -306,7 +135,7 @@ def parse_controller(raw: Any, source: str, h: int | None = None, *, max_steps: 
             kw["y0"] = rd.vector(raw["y0"], "controller.y0", h)
         else:
             if not isinstance(raw["y0"], list):
-                raise rd.err("controller.y0", f"must be 'auto' or a list of numbers, got {_got(raw['y0'])}")
+                raise rd.err("controller.y0", f"must be 'auto' or a list of numbers, got {got(raw['y0'])}")
             kw["y0"] = np.array([rd.number(v, f"controller.y0[{i}]") for i, v in enumerate(raw["y0"])])
     if "Z" in raw:
         kw["Z"] = _metric(rd, raw["Z"], h)
@@ -322,7 +151,7 @@ def _metric(rd: _Reader, Zr: Any, h: int | None) -> np.ndarray:
     elif isinstance(Zr, list):
         Z = np.array([rd.number(v, f"controller.Z[{i}]", positive=True) for i, v in enumerate(Zr)])
     else:
-        raise rd.err("controller.Z", f"must be a number, a list or a matrix, got {_got(Zr)}")
+        raise rd.err("controller.Z", f"must be a number, a list or a matrix, got {got(Zr)}")
     if h is not None and Z.ndim and Z.shape[0] != h:
         raise rd.err("controller.Z", f"must have h = {h} rows, got {Z.shape[0]}")
     if Z.ndim == 2:

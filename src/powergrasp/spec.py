@@ -33,7 +33,7 @@ from typing import Any, Iterable, Mapping
 
 import numpy as np
 
-from .errors import InputError, escape, excerpt, key_text, suggest
+from .errors import InputError, escape, excerpt, got, key_text, one_of, suggest, value_kind
 from .yamlio import load_yaml, read_text, read_yaml
 
 __all__ = [
@@ -169,7 +169,7 @@ class _Reader:
         if value is None and not required:
             return {}
         if not isinstance(value, dict):
-            raise self.err(fieldname, f"must be a mapping, got {_kind(value)}")
+            raise self.err(fieldname, f"must be a mapping, got {value_kind(value)}")
         for k in value:
             if not isinstance(k, str) or k not in allowed:
                 key = key_text(k)
@@ -179,9 +179,9 @@ class _Reader:
     def number(self, value: Any, fieldname: str, *, positive: bool = False, nonneg: bool = False) -> float:
         """The one number rule of the file: a finite int or float, ``|x| <=`` :data:`MAX_NUMBER`."""
         if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
-            raise self.err(fieldname, f"must be a number, got {_got(value)}")
+            raise self.err(fieldname, f"must be a number, got {got(value)}")
         if isinstance(value, (int, np.integer)) and abs(int(value)) > MAX_NUMBER:
-            raise self.err(fieldname, f"must be a number of magnitude at most {_MAX_TEXT}, got {_got(int(value))}")
+            raise self.err(fieldname, f"must be a number of magnitude at most {_MAX_TEXT}, got {got(int(value))}")
         x = float(value)
         if not math.isfinite(x):
             raise self.err(fieldname, f"must be finite, got {x}")
@@ -195,7 +195,7 @@ class _Reader:
 
     def vector(self, value: Any, fieldname: str, length: int) -> np.ndarray:
         if not isinstance(value, (list, tuple)):
-            raise self.err(fieldname, f"must be a list of {length} numbers, got {_got(value)}")
+            raise self.err(fieldname, f"must be a list of {length} numbers, got {got(value)}")
         if len(value) != length:
             raise self.err(fieldname, f"must have {length} components, got {len(value)}")
         return np.array([self.number(v, f"{fieldname}[{i}]") for i, v in enumerate(value)])
@@ -215,8 +215,25 @@ class _Reader:
     def choice(self, value: Any, fieldname: str, choices: tuple[str, ...]) -> str:
         """One of the strings ``choices`` (a did-you-mean hint otherwise)."""
         if not isinstance(value, str) or value not in choices:
-            raise self.err(fieldname, f"must be {_one_of(choices)}, got {_got(value)}", suggest(value, choices))
+            raise self.err(fieldname, f"must be {one_of(choices)}, got {got(value)}", suggest(value, choices))
         return value
+
+    def wrench(self, m: dict, fieldname: str, origin: np.ndarray, *, required: bool = False) -> np.ndarray:
+        """The wrench (6,) of a load mapping ``m`` (``load:``, a ``history:`` event): ``wrench: [6]``, or
+        ``force`` applied ``at`` (default: the object's origin) plus ``moment``, moments about ``origin``.
+
+        ``required``: one of ``force``, ``moment``, ``wrench`` must be given (else the zero wrench).
+        """
+        if "wrench" in m:
+            if any(k in m for k in ("force", "at", "moment")):
+                raise self.err(fieldname, "give either 'wrench' or 'force' (+ 'at', 'moment'), not both")
+            return self.vector(m["wrench"], f"{fieldname}.wrench", 6)
+        if required and not any(k in m for k in ("force", "moment")):
+            raise self.err(fieldname, "missing the load: give 'force' (+ 'at'), 'moment' or 'wrench'")
+        force = self.vector(m["force"], f"{fieldname}.force", 3) if "force" in m else np.zeros(3)
+        at = self.vector(m["at"], f"{fieldname}.at", 3) if "at" in m else origin
+        moment = self.vector(m["moment"], f"{fieldname}.moment", 3) if "moment" in m else np.zeros(3)
+        return np.concatenate([force, np.cross(at - origin, force) + moment])
 
     def stiffness(self, value: Any, fieldname: str) -> np.ndarray:
         if isinstance(value, (int, float)) and not isinstance(value, bool):
@@ -234,7 +251,7 @@ class _Reader:
             if np.linalg.eigvalsh(M / scale).min() <= 1e-12:
                 raise self.err(fieldname, "3x3 stiffness must be positive definite")
             return 0.5 * (M + M.T)
-        raise self.err(fieldname, f"must be a number, a 3-vector or a 3x3 matrix, got {_got(value)}")
+        raise self.err(fieldname, f"must be a number, a 3-vector or a 3x3 matrix, got {got(value)}")
 
     def names(self, value: Any, fieldname: str, length: int | None = None, what: str = "name") -> tuple[str, ...]:
         if not isinstance(value, list) or not all(isinstance(v, str) and v for v in value):
@@ -293,14 +310,14 @@ class _Reader:
         if isinstance(size, (int, float, str)) and not isinstance(size, bool) and len(parts) == 1:
             size = [size]  # sphere: size: 0.04
         if not isinstance(size, (list, tuple)) or len(size) != len(parts):
-            got = f"{len(size)}" if isinstance(size, (list, tuple)) else excerpt(size)
-            raise self.err("object.size", f"{need}, got {got}")
+            given = f"{len(size)}" if isinstance(size, (list, tuple)) else excerpt(size)
+            raise self.err("object.size", f"{need}, got {given}")
         size = tuple(self.number(v, f"object.size[{i}]", positive=True) for i, v in enumerate(size))
         if "pose" in obj:
             pose = obj["pose"]
             if not isinstance(pose, (list, tuple)) or len(pose) not in (3, 6):
-                got = f"{len(pose)}" if isinstance(pose, (list, tuple)) else excerpt(pose)
-                raise self.err("object.pose", f"needs 3 (x, y, z) or 6 (x, y, z, roll, pitch, yaw) numbers, got {got}")
+                given = f"{len(pose)}" if isinstance(pose, (list, tuple)) else excerpt(pose)
+                raise self.err("object.pose", f"needs 3 (x, y, z) or 6 (x, y, z, roll, pitch, yaw) numbers, got {given}")
             pose = [self.number(v, f"object.pose[{i}]") for i, v in enumerate(pose)] + [0.0] * (6 - len(pose))
         else:
             pose = [float(x) for x in origin] + [0.0, 0.0, 0.0]
@@ -331,104 +348,24 @@ def read_configuration(path: str | os.PathLike[str]) -> dict[str, float]:
 
 
 def parse_spec(text: str, source: str = "<contacts>") -> GraspSpec:
-    """Parse and validate the YAML text of a contacts file."""
+    """Parse and validate the YAML text of a contacts file (each section by its own step, one reader)."""
     rd = _Reader(source)
-    if text.lstrip().startswith("<"):
-        raise InputError(
-            "looks like XML (a URDF?), not a contacts YAML file",
-            file=source,
-            hint="the arguments are HAND CONTACTS, in this order",
-        )
-    doc = load_yaml(text, source)
-    if not isinstance(doc, dict):
-        raise InputError("top level must be a mapping with a 'contacts' list", file=source)
+    doc = _document(text, source)
     rd.mapping(doc, "", TOP_KEYS)
-
     conf_raw = rd.mapping(doc.get("configuration"), "configuration", _AnyKey())
     configuration = {str(k): rd.number(v, f"configuration.{key_text(k)}") for k, v in conf_raw.items()}
-
-    actuated = doc.get("actuated")
-    if actuated is not None:
-        actuated = rd.names(actuated, "actuated", what="joint name")
-
-    root = doc.get("root")
-    if root is not None and (not isinstance(root, str) or not root):
-        raise rd.err("root", f"must be a link name, got {_got(root)}")
-    transmission = rd.transmission(doc["transmission"]) if doc.get("transmission") is not None else None
-    if transmission is not None and transmission.joints is not None and actuated is not None:
-        if tuple(transmission.joints) != tuple(actuated):
-            raise rd.err("transmission.joints", "must equal 'actuated' when both are given (or drop one of them)")
-
+    actuated, root, transmission = _joints(rd, doc)
     obj = rd.mapping(doc.get("object"), "object", OBJECT_KEYS)
     origin = rd.vector(obj["origin"], "object.origin", 3) if "origin" in obj else np.zeros(3)
     object_spec = rd.object_shape(obj, origin)
-
-    dflt_raw = rd.mapping(doc.get("defaults"), "defaults", DEFAULT_KEYS)
-    dflt = dict(DEFAULTS)
-    for key in ("mu", "f_min", "f_max"):
-        if key in dflt_raw:
-            dflt[key] = rd.number(dflt_raw[key], f"defaults.{key}", nonneg=True)
-    k_default = rd.stiffness(dflt_raw.get("stiffness", DEFAULTS["stiffness"]), "defaults.stiffness")
-    if dflt["f_min"] > dflt["f_max"]:
-        raise rd.err("defaults.f_min", f"f_min ({dflt['f_min']:g}) exceeds f_max ({dflt['f_max']:g})")
-
-    raw_contacts = doc.get("contacts")
-    if raw_contacts is None:
-        raise rd.err("contacts", "missing: the file must list at least one contact")
-    if not isinstance(raw_contacts, list) or not raw_contacts:
-        raise rd.err("contacts", "must be a non-empty list of contacts")
-    if len(raw_contacts) > MAX_CONTACTS:
-        raise rd.err("contacts", f"lists {len(raw_contacts)} contacts; at most {MAX_CONTACTS} are supported")
-    contacts = []
-    seen: dict[str, int] = {}
-    for i, c in enumerate(raw_contacts):
-        f = f"contacts[{i}]"
-        c = rd.mapping(c, f, CONTACT_KEYS)
-        name = c.get("name", f"c{i + 1}")
-        if not isinstance(name, (str, int)) or isinstance(name, bool):
-            raise rd.err(f"{f}.name", f"must be a string, got {_got(name)}")
-        name = str(name)
-        if name in seen:
-            raise rd.err(f"{f}.name", f"duplicate contact name {excerpt(name)} (also contacts[{seen[name]}])")
-        seen[name] = i
-        for key in ("link", "point", "normal"):
-            if key not in c:
-                raise rd.err(f"{f}.{key}", "missing")
-        link = c["link"]
-        if not isinstance(link, str) or not link:
-            raise rd.err(f"{f}.link", f"must be a link name, got {_got(link)}")
-        point = rd.vector(c["point"], f"{f}.point", 3)
-        normal = rd.direction(c["normal"], f"{f}.normal")
-        frame = rd.choice(c.get("frame", "link"), f"{f}.frame", ("link", "world"))
-        mu = rd.number(c["mu"], f"{f}.mu", nonneg=True) if "mu" in c else dflt["mu"]
-        fmin = rd.number(c["f_min"], f"{f}.f_min", nonneg=True) if "f_min" in c else dflt["f_min"]
-        fmax = rd.number(c["f_max"], f"{f}.f_max", nonneg=True) if "f_max" in c else dflt["f_max"]
-        if fmin > fmax:
-            raise rd.err(f"{f}.f_min", f"f_min ({fmin:g}) exceeds f_max ({fmax:g})")
-        K = rd.stiffness(c["stiffness"], f"{f}.stiffness") if "stiffness" in c else k_default
-        snap = c.get("snap", False)
-        if not isinstance(snap, bool):
-            raise rd.err(f"{f}.snap", f"must be true or false, got {_got(snap)}")
-        contacts.append(
-            ContactSpec(name, link, tuple(point), tuple(normal), frame, mu, fmin, fmax, K, index=i, snap=snap)
-        )
-
+    dflt, k_default = _defaults(rd, doc.get("defaults"))
+    contacts = _contacts(rd, doc.get("contacts"), dflt, k_default)
     load = None
     if doc.get("load") is not None:
-        ld = rd.mapping(doc["load"], "load", LOAD_KEYS)
-        if "wrench" in ld:
-            if any(k in ld for k in ("force", "at", "moment")):
-                raise rd.err("load", "give either 'wrench' or 'force' (+ 'at', 'moment'), not both")
-            load = rd.vector(ld["wrench"], "load.wrench", 6)
-        else:
-            force = rd.vector(ld["force"], "load.force", 3) if "force" in ld else np.zeros(3)
-            at = rd.vector(ld["at"], "load.at", 3) if "at" in ld else origin
-            moment = rd.vector(ld["moment"], "load.moment", 3) if "moment" in ld else np.zeros(3)
-            load = np.concatenate([force, np.cross(at - origin, force) + moment])
-
+        load = rd.wrench(rd.mapping(doc["load"], "load", LOAD_KEYS), "load", origin)
     return GraspSpec(
         source=source,
-        contacts=tuple(contacts),
+        contacts=contacts,
         configuration=configuration,
         actuated=actuated,
         origin=(float(origin[0]), float(origin[1]), float(origin[2])),
@@ -441,6 +378,93 @@ def parse_spec(text: str, source: str = "<contacts>") -> GraspSpec:
     )
 
 
+def _document(text: str, source: str) -> dict:
+    """The file's top-level mapping (:func:`~powergrasp.yamlio.load_yaml`); a URDF given in its place is named."""
+    if text.lstrip().startswith("<"):
+        raise InputError(
+            "looks like XML (a URDF?), not a contacts YAML file",
+            file=source,
+            hint="the arguments are HAND CONTACTS, in this order",
+        )
+    doc = load_yaml(text, source)
+    if not isinstance(doc, dict):
+        raise InputError("top level must be a mapping with a 'contacts' list", file=source)
+    return doc
+
+
+def _joints(rd: _Reader, doc: dict) -> tuple[tuple[str, ...] | None, str | None, TransmissionSpec | None]:
+    """(``actuated``, ``root``, ``transmission``): which joints are the columns of D, and how they are driven."""
+    actuated = doc.get("actuated")
+    if actuated is not None:
+        actuated = rd.names(actuated, "actuated", what="joint name")
+    root = doc.get("root")
+    if root is not None and (not isinstance(root, str) or not root):
+        raise rd.err("root", f"must be a link name, got {got(root)}")
+    transmission = rd.transmission(doc["transmission"]) if doc.get("transmission") is not None else None
+    if transmission is not None and transmission.joints is not None and actuated is not None:
+        if tuple(transmission.joints) != tuple(actuated):
+            raise rd.err("transmission.joints", "must equal 'actuated' when both are given (or drop one of them)")
+    return actuated, root, transmission
+
+
+def _defaults(rd: _Reader, raw: Any) -> tuple[dict[str, float], np.ndarray]:
+    """(mu, f_min, f_max of ``defaults:`` over :data:`DEFAULTS`, the default stiffness 3 x 3)."""
+    dflt_raw = rd.mapping(raw, "defaults", DEFAULT_KEYS)
+    dflt = dict(DEFAULTS)
+    for key in ("mu", "f_min", "f_max"):
+        if key in dflt_raw:
+            dflt[key] = rd.number(dflt_raw[key], f"defaults.{key}", nonneg=True)
+    k_default = rd.stiffness(dflt_raw.get("stiffness", DEFAULTS["stiffness"]), "defaults.stiffness")
+    if dflt["f_min"] > dflt["f_max"]:
+        raise rd.err("defaults.f_min", f"f_min ({dflt['f_min']:g}) exceeds f_max ({dflt['f_max']:g})")
+    return dflt, k_default
+
+
+def _contacts(rd: _Reader, raw: Any, dflt: dict[str, float], k_default: np.ndarray) -> tuple[ContactSpec, ...]:
+    """The ``contacts:`` list (1 to :data:`MAX_CONTACTS`, unique names)."""
+    if raw is None:
+        raise rd.err("contacts", "missing: the file must list at least one contact")
+    if not isinstance(raw, list) or not raw:
+        raise rd.err("contacts", "must be a non-empty list of contacts")
+    if len(raw) > MAX_CONTACTS:
+        raise rd.err("contacts", f"lists {len(raw)} contacts; at most {MAX_CONTACTS} are supported")
+    seen: dict[str, int] = {}
+    return tuple(_contact(rd, c, i, seen, dflt, k_default) for i, c in enumerate(raw))
+
+
+def _contact(rd: _Reader, item: Any, i: int, seen: dict[str, int], dflt: dict[str, float],
+             k_default: np.ndarray) -> ContactSpec:
+    """``contacts[i]``; its name is recorded in ``seen`` (name -> index)."""
+    f = f"contacts[{i}]"
+    c = rd.mapping(item, f, CONTACT_KEYS)
+    name = c.get("name", f"c{i + 1}")
+    if not isinstance(name, (str, int)) or isinstance(name, bool):
+        raise rd.err(f"{f}.name", f"must be a string, got {got(name)}")
+    name = str(name)
+    if name in seen:
+        raise rd.err(f"{f}.name", f"duplicate contact name {excerpt(name)} (also contacts[{seen[name]}])")
+    seen[name] = i
+    for key in ("link", "point", "normal"):
+        if key not in c:
+            raise rd.err(f"{f}.{key}", "missing")
+    link = c["link"]
+    if not isinstance(link, str) or not link:
+        raise rd.err(f"{f}.link", f"must be a link name, got {got(link)}")
+    point = rd.vector(c["point"], f"{f}.point", 3)
+    normal = rd.direction(c["normal"], f"{f}.normal")
+    frame = rd.choice(c.get("frame", "link"), f"{f}.frame", ("link", "world"))
+    mu = rd.number(c["mu"], f"{f}.mu", nonneg=True) if "mu" in c else dflt["mu"]
+    fmin = rd.number(c["f_min"], f"{f}.f_min", nonneg=True) if "f_min" in c else dflt["f_min"]
+    fmax = rd.number(c["f_max"], f"{f}.f_max", nonneg=True) if "f_max" in c else dflt["f_max"]
+    if fmin > fmax:
+        raise rd.err(f"{f}.f_min", f"f_min ({fmin:g}) exceeds f_max ({fmax:g})")
+    K = rd.stiffness(c["stiffness"], f"{f}.stiffness") if "stiffness" in c else k_default
+    snap = c.get("snap", False)
+    if not isinstance(snap, bool):
+        raise rd.err(f"{f}.snap", f"must be true or false, got {got(snap)}")
+    return ContactSpec(name, link, tuple(point), tuple(normal), frame, mu, fmin, fmax, K, index=i, snap=snap)
+
+
 class _AnyKey:
     """'Allowed keys' that accepts any string key (joint names)."""
 
@@ -449,36 +473,3 @@ class _AnyKey:
 
     def __iter__(self) -> Any:
         return iter(())
-
-
-def _kind(value: Any) -> str:
-    """A user-facing type name: ``a list``, ``a mapping``, ``a string``, ``nothing`` ..."""
-    if value is None:
-        return "nothing"
-    if isinstance(value, bool):
-        return "a boolean"
-    if isinstance(value, dict):
-        return "a mapping"
-    if isinstance(value, (list, tuple)):
-        return "a list"
-    if isinstance(value, str):
-        return "a string"
-    if isinstance(value, (int, float)):
-        return "a number"
-    return f"a {type(value).__name__}"
-
-
-def _one_of(choices: tuple[str, ...]) -> str:
-    """``a or b`` / ``one of a, b, c``."""
-    if len(choices) == 2:
-        return f"{choices[0]} or {choices[1]}"
-    return "one of " + ", ".join(choices)
-
-
-def _got(value: Any) -> str:
-    """What the user wrote, for ``..., got <this>``: short, bounded, with its kind when not obvious."""
-    if value is None:
-        return "nothing (an empty value)"
-    if isinstance(value, (list, tuple, dict)):
-        return f"{_kind(value)} {excerpt(value)}"
-    return excerpt(value)

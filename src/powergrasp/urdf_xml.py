@@ -1,15 +1,42 @@
-"""A light reading of a URDF's XML: links, joints, mimic tags, geometry elements.
+"""The one reader of a URDF's XML besides Pinocchio: links, joints, mimic tags, geometry, materials.
 
-Pinocchio builds the kinematics (:mod:`powergrasp.hand`); this module reads
-what Pinocchio does not give back in a convenient form (``<mimic>`` tags, the
-tree of links for ``powergrasp models``, the ``<collision>``/``<visual>``
-geometry for contact search and snapping), without loading any mesh.
+Pinocchio builds the kinematics (:mod:`powergrasp.hand`) from the text this module has checked; this
+module reads everything else powergrasp needs from a URDF, without loading any mesh: the ``<mimic>``
+tags (resolved to chains), the tree of links (``powergrasp models``, ``root:``), the ``<collision>``
+geometry (contact search, ``snap:``) and the ``<visual>`` geometry with its colours (the viewer,
+:mod:`powergrasp.visual`).
 
-It is also the gate every URDF passes before Pinocchio sees it: a file that is
-not a tree of links, a number that is not finite, a moving joint without a
-direction, a ``<mimic>`` cycle, a DTD (entity expansion), a file or a tree too
-large for the kinematics library is refused with an :class:`InputError` naming
-the joint or link (exit code 2), never left to crash or hang later.
+It is also the gate every URDF passes before Pinocchio sees it: a file that is not a tree of links, a
+number that is not finite, a moving joint without a direction, a ``<mimic>`` cycle, a DTD (entity
+expansion), a file or a tree too large for the kinematics library is refused with an
+:class:`InputError` naming the joint or link (exit code 2), never left to crash or hang later. The
+tree and ``<mimic>`` rules are in :mod:`powergrasp.urdf_tree`; the file is read by the shared bounded
+reader :func:`powergrasp.files.read_text`.
+
+Why this reader and not yourdfpy (the design card's choice), measured on yourdfpy 0.0.60:
+
+* yourdfpy accepts what must be refused. Of the hostile cases of ``tests/test_hardening_urdf.py`` it
+  accepts an unclosed tag (its parser falls back to lxml's *recover* mode and repairs the XML
+  silently), a missing parent link, two roots, a link or joint defined twice, two parents, a cycle of
+  links, a link that is its own parent, no link at all, an unknown joint type, a latin-1 file (read
+  with a replacement character), a DTD with an external entity (``<!ENTITY s SYSTEM "file://...">``),
+  a zero, NaN or two-number axis, infinite origins, limits and box sizes, a NaN mimic multiplier and
+  a ``<mimic>`` cycle; ``URDF.validate()`` flags only the unknown type and the missing limit. Where it
+  refuses (``<robat/>``, an entity bomb, binary bytes, ``axis="0 0 x"``) the exception is a
+  ``KeyError``/``TypeError``/``ValueError`` without a line number, joint or link. Every check would
+  have to be written again on top of it, on a second walk of the XML, and lxml's error positions are
+  lost behind its recover fallback.
+* It is slower for the ``models`` scan: reading the 69 URDFs of example-robot-data takes about
+  0.6 s here against 1.3-1.5 s with yourdfpy (without its scene graph; 2.2 s with it), and
+  ``import yourdfpy`` takes 3-5 s here (it imports trimesh and lxml) against 0.2-0.9 s for this
+  module, most of it numpy.
+* Materials: this reader resolves colours as urdfdom (what Pinocchio and ROS read) does: a named
+  top-level ``<material>`` is used by every visual naming it, and a material defined with a colour
+  inside one visual is available by name to the visuals after it. yourdfpy leaves the latter
+  uncoloured (the black parts of the Allegro hand, which names ``black`` after defining it once).
+
+yourdfpy stays an independent check in the tests (visual geometry and forward kinematics of the
+bundled URDFs, the Allegro hand and example-robot-data), not a runtime dependency.
 """
 
 from __future__ import annotations
@@ -19,11 +46,12 @@ import os
 import xml.etree.ElementTree as ET
 import xml.parsers.expat as expat
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
 from .errors import InputError, excerpt
+from .files import read_text
+from .urdf_tree import JOINT_TYPES, MOVING_JOINT_TYPES, MimicChain, UrdfJoint, check_tree, resolve_mimic
 
 __all__ = [
     "UrdfJoint",
@@ -46,51 +74,7 @@ MAX_URDF_JOINTS = 1000
 """Most ``<joint>`` elements in a URDF (example-robot-data's largest has 129). Pinocchio's URDF reader
 recurses along the tree and crashes (stack overflow) on chains a few thousand joints deep."""
 
-JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
-"""The joint types of the URDF format."""
-
-MOVING_JOINT_TYPES = ("revolute", "continuous", "prismatic")
-"""The one-degree-of-freedom joint types powergrasp actuates (and that a ``<mimic>`` can couple)."""
-
-
-@dataclass(frozen=True)
-class UrdfJoint:
-    """A ``<joint>`` element.
-
-    Attributes:
-        name, kind: Joint name and type (``revolute``, ``fixed``, ...).
-        parent, child: Link names.
-        mimic: ``(leader joint, multiplier, offset)`` from a ``<mimic>`` tag, or ``None``
-            (the tag as written; :attr:`UrdfInfo.mimic` resolves chains of them).
-        axis: The ``<axis xyz>`` as written (``(1, 0, 0)`` when absent).
-        lower, upper: ``<limit>`` bounds, ``None`` without a ``<limit>`` element.
-    """
-
-    name: str
-    kind: str
-    parent: str
-    child: str
-    mimic: tuple[str, float, float] | None = None
-    axis: tuple[float, float, float] = (1.0, 0.0, 0.0)
-    lower: float | None = None
-    upper: float | None = None
-
-
-@dataclass(frozen=True)
-class MimicChain:
-    """A moving joint that follows another through URDF ``<mimic>`` tags, resolved to the joint that leads.
-
-    ``position(follower) = multiplier * position(leader) + offset``, where ``leader`` is the root of the
-    chain (a joint that follows nobody) and ``path`` the joints from the follower up to it: a follower of a
-    follower ``c -> b -> a`` (``q_c = m_c q_b + o_c``, ``q_b = m_b q_a + o_b``) has ``multiplier = m_c m_b``
-    and ``offset = m_c o_b + o_c``, whatever the order of the joints in the file.
-    """
-
-    follower: str
-    leader: str
-    multiplier: float
-    offset: float
-    path: tuple[str, ...]
+Rgba = tuple[float, float, float, float]
 
 
 @dataclass(frozen=True)
@@ -105,6 +89,9 @@ class UrdfGeometry:
         origin: 4x4 placement of the geometry in the link frame.
         filename: Mesh URI (``mesh`` only).
         role: ``collision`` or ``visual``.
+        rgba: The colour of a visual's material (its own ``<color>``, or the named material's as urdfdom
+            resolves it), ``None`` without one.
+        index: Position of the element among the link's elements of its role (0 for the first).
     """
 
     link: str
@@ -113,6 +100,8 @@ class UrdfGeometry:
     origin: np.ndarray = field(repr=False)
     filename: str | None = None
     role: str = "collision"
+    rgba: Rgba | None = None
+    index: int = 0
 
 
 @dataclass(frozen=True)
@@ -171,7 +160,12 @@ class UrdfInfo:
         return out
 
     def geometry_of(self, link: str, role: str = "collision") -> list[UrdfGeometry]:
+        """The link's geometries of one role (``collision`` or ``visual``), in file order."""
         return [g for g in self.geometries if g.link == link and g.role == role]
+
+    def visuals(self) -> list[UrdfGeometry]:
+        """Every ``<visual>`` geometry, links in file order."""
+        return [g for g in self.geometries if g.role == "visual"]
 
 
 def _floats(
@@ -216,29 +210,9 @@ def origin_matrix(
 
 
 def read_urdf_xml(path: str | os.PathLike[str]) -> UrdfInfo:
-    """Read and check a URDF file (raises :class:`InputError`: unreadable, too large, not UTF-8, invalid)."""
-    p = Path(path)
-    src = str(path)
-    try:
-        if not p.exists():
-            raise InputError("file not found", file=src)
-        if not p.is_file():
-            raise InputError("not a regular file", file=src)
-        with p.open("rb") as fh:
-            data = fh.read(MAX_URDF_BYTES + 1)
-    except OSError as exc:
-        raise InputError(f"cannot read: {exc.strerror or exc}", file=src, field="urdf") from None
-    if len(data) > MAX_URDF_BYTES:
-        raise InputError(f"is larger than {MAX_URDF_BYTES:,} bytes: not a URDF file", file=src, field="urdf")
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        line = data[: exc.start].count(b"\n") + 1
-        raise InputError(
-            f"is not UTF-8 text (byte 0x{data[exc.start]:02x} on line {line})", file=src, field="urdf",
-            hint="save the file as UTF-8",
-        ) from None
-    return parse_urdf_xml(text, source=src)
+    """Read and check a URDF file (raises :class:`InputError`: unreadable, too large, binary, not UTF-8, invalid)."""
+    text = read_text(path, kind="URDF XML file", max_bytes=MAX_URDF_BYTES, field="urdf")
+    return parse_urdf_xml(text, source=str(path))
 
 
 class _Refused(Exception):
@@ -298,6 +272,24 @@ def parse_urdf_xml(text: str, source: str = "<urdf>") -> UrdfInfo:
         raise InputError(
             f"has {len(joint_elements)} joints, more than the {MAX_URDF_JOINTS} powergrasp reads", file=source, field="urdf"
         )
+    links, geoms = _links(root, source)
+    joints = [_joint(j, source) for j in joint_elements]
+    check_tree(links, joints, source)
+    warnings = [
+        f"{source}: joint {j.name}: limit lower {j.lower:.12g} > upper {j.upper:.12g}: the limits are inverted"
+        " (every position is reported outside them)"
+        for j in joints
+        if j.kind in ("revolute", "prismatic") and j.lower is not None and j.upper is not None and j.lower > j.upper
+    ]
+    mimic, w = resolve_mimic(joints, source)
+    return UrdfInfo(
+        source, root.get("name", ""), tuple(links), tuple(joints), tuple(geoms), mimic, tuple(warnings + w), text
+    )
+
+
+def _links(root: ET.Element, source: str) -> tuple[list[str], list[UrdfGeometry]]:
+    """The link names (unique, at least one) and their geometries, in file order."""
+    materials = _named_materials(root, source)
     links: list[str] = []
     geoms: list[UrdfGeometry] = []
     for lk in root.findall("link"):
@@ -308,24 +300,53 @@ def parse_urdf_xml(text: str, source: str = "<urdf>") -> UrdfInfo:
             raise InputError(f"URDF does not parse: link {excerpt(name)} is defined twice", file=source, field=f"link {name}")
         links.append(name)
         for role in ("collision", "visual"):
-            for el in lk.findall(role):
-                g = _geometry(el, name, role, source)
+            for k, el in enumerate(lk.findall(role)):
+                rgba = _visual_rgba(el, materials, source, name) if role == "visual" else None
+                g = _geometry(el, name, role, source, rgba, k)
                 if g is not None:
                     geoms.append(g)
     if not links:
         raise InputError("URDF does not parse: no <link> element", file=source, field="urdf")
-    joints = [_joint(j, source) for j in joint_elements]
-    _check_tree(links, joints, source)
-    warnings = [
-        f"{source}: joint {j.name}: limit lower {j.lower:.12g} > upper {j.upper:.12g}: the limits are inverted"
-        " (every position is reported outside them)"
-        for j in joints
-        if j.kind in ("revolute", "prismatic") and j.lower is not None and j.upper is not None and j.lower > j.upper
-    ]
-    mimic, w = _resolve_mimic(joints, source)
-    return UrdfInfo(
-        source, root.get("name", ""), tuple(links), tuple(joints), tuple(geoms), mimic, tuple(warnings + w), text
-    )
+    return links, geoms
+
+
+def _color(material: ET.Element, source: str, where: str) -> Rgba | None:
+    """The ``<color rgba>`` of a ``<material>`` (four finite numbers), ``None`` without one."""
+    c = material.find("color")
+    if c is None or c.get("rgba") is None:
+        return None
+    r, g, b, a = _floats(c.get("rgba"), 4, 1.0, "material color rgba", source, where)
+    return (r, g, b, a)
+
+
+def _named_materials(root: ET.Element, source: str) -> dict[str, Rgba | None]:
+    """The top-level ``<material name>`` elements: name -> colour (``None``: a texture only)."""
+    out: dict[str, Rgba | None] = {}
+    for m in root.findall("material"):
+        name = m.get("name")
+        if name and name not in out:
+            out[name] = _color(m, source, f"material {name}")
+    return out
+
+
+def _visual_rgba(el: ET.Element, materials: dict[str, Rgba | None], source: str, link: str) -> Rgba | None:
+    """A visual's colour as urdfdom resolves it, registering a material the visual defines by name.
+
+    A name of ``materials`` (top-level, or met in an earlier visual) wins over the visual's own
+    ``<color>``; an unknown name becomes a named material, with this visual's colour, for the visuals
+    that follow.
+    """
+    m = el.find("material")
+    if m is None:
+        return None
+    own = _color(m, source, f"link {link}")
+    name = m.get("name")
+    if not name:
+        return own
+    if name in materials:
+        return materials[name]
+    materials[name] = own  # urdfdom registers it, with or without a colour
+    return own
 
 
 _OTHER_JOINT_NUMBERS = (
@@ -354,21 +375,7 @@ def _joint(j: ET.Element, source: str) -> UrdfJoint:
     o = j.find("origin")
     _floats(o.get("xyz") if o is not None else None, 3, 0.0, "origin xyz", source, where)
     _floats(o.get("rpy") if o is not None else None, 3, 0.0, "origin rpy", source, where)
-    ax = j.find("axis")
-    axis_text = ax.get("xyz") if ax is not None else None
-    x, y, z = _floats(axis_text, 3, 0.0, "axis xyz", source, where) if axis_text is not None else (1.0, 0.0, 0.0)
-    if kind in MOVING_JOINT_TYPES or kind == "planar":
-        sq = x * x + y * y + z * z  # what urdfdom normalises: it must neither vanish nor overflow
-        if x == y == z == 0.0:
-            raise InputError(
-                f"axis xyz {excerpt(axis_text)} is zero: a {kind} joint needs a direction", file=source, field=where,
-                hint="write a unit vector such as '0 0 1'",
-            )
-        if not (1e-300 < sq < 1e300):
-            raise InputError(
-                f"axis xyz {excerpt(axis_text)} is too {'small' if sq <= 1e-300 else 'large'} to normalise",
-                file=source, field=where, hint="write a unit vector such as '0 0 1'",
-            )
+    x, y, z = _axis(j, kind, source, where)
     lower = upper = None
     lim = j.find("limit")
     if lim is not None:
@@ -393,110 +400,30 @@ def _joint(j: ET.Element, source: str) -> UrdfJoint:
     return UrdfJoint(name, kind, str(par.get("link")), str(chi.get("link")), mimic, (x, y, z), lower, upper)
 
 
-def _check_tree(links: list[str], joints: list[UrdfJoint], source: str) -> None:
-    """One tree: unique joint names, known links, one parent per link, one root, no cycle."""
-    known = set(links)
-    seen: set[str] = set()
-    parent_joint: dict[str, str] = {}
-    for j in joints:
-        where = f"joint {j.name}"
-        if j.name in seen:
-            raise InputError(f"URDF does not parse: joint {excerpt(j.name)} is defined twice", file=source, field=where)
-        seen.add(j.name)
-        for role, lk in (("parent", j.parent), ("child", j.child)):
-            if lk not in known:
-                raise InputError(
-                    f"URDF does not parse: {role} link {excerpt(lk)} is not a <link> of the file", file=source, field=where
-                )
-        if j.parent == j.child:
-            raise InputError(f"URDF does not parse: link {excerpt(j.child)} is its own parent", file=source, field=where)
-        if j.child in parent_joint:
+def _axis(j: ET.Element, kind: str, source: str, where: str) -> tuple[float, float, float]:
+    """The ``<axis xyz>`` of a joint (``(1, 0, 0)`` when absent); a moving joint's must be normalisable."""
+    ax = j.find("axis")
+    axis_text = ax.get("xyz") if ax is not None else None
+    x, y, z = _floats(axis_text, 3, 0.0, "axis xyz", source, where) if axis_text is not None else (1.0, 0.0, 0.0)
+    if kind in MOVING_JOINT_TYPES or kind == "planar":
+        sq = x * x + y * y + z * z  # what urdfdom normalises: it must neither vanish nor overflow
+        if x == y == z == 0.0:
             raise InputError(
-                f"URDF does not parse: link {excerpt(j.child)} is the child of two joints,"
-                f" {excerpt(parent_joint[j.child])} and {excerpt(j.name)}",
-                file=source, field=where,
+                f"axis xyz {excerpt(axis_text)} is zero: a {kind} joint needs a direction", file=source, field=where,
+                hint="write a unit vector such as '0 0 1'",
             )
-        parent_joint[j.child] = j.name
-    roots = [lk for lk in links if lk not in parent_joint]
-    if len(roots) > 1:
-        more = f" and {len(roots) - 2} more" if len(roots) > 2 else ""
-        raise InputError(
-            f"URDF does not parse: two root links, {excerpt(roots[0])} and {excerpt(roots[1])}{more}:"
-            " every link but one must be the child of a joint",
-            file=source, field="urdf",
-        )
-    children: dict[str, list[str]] = {}
-    for j in joints:
-        children.setdefault(j.parent, []).append(j.child)
-    reached: set[str] = set()
-    stack = roots[:1]
-    while stack:
-        lk = stack.pop()
-        reached.add(lk)
-        stack.extend(children.get(lk, []))
-    lost = [lk for lk in links if lk not in reached]
-    if lost:
-        raise InputError(
-            f"URDF does not parse: the joints form a cycle through link {excerpt(lost[0])}"
-            f" (joint {excerpt(parent_joint[lost[0]])}); the links must form a tree",
-            file=source, field=f"joint {parent_joint[lost[0]]}",
-        )
-
-
-def _resolve_mimic(joints: list[UrdfJoint], source: str) -> tuple[tuple[MimicChain, ...], list[str]]:
-    """Every moving follower resolved to the joint that leads its chain; refuses a joint following itself."""
-    import difflib
-
-    moving = [j.name for j in joints if j.kind in MOVING_JOINT_TYPES]
-    moving_set = set(moving)
-    direct: dict[str, tuple[str, float, float]] = {}
-    unknown: list[tuple[str, str]] = []
-    for j in joints:
-        if j.mimic is None or j.kind not in MOVING_JOINT_TYPES:
-            continue  # a fixed joint has nothing to follow with
-        leader = j.mimic[0]
-        if leader == j.name:
+        if not (1e-300 < sq < 1e300):
             raise InputError(
-                f"<mimic joint={excerpt(leader)}>: the joint mimics itself", file=source, field=f"joint {j.name}",
-                hint="name the joint it follows, or remove the <mimic> tag",
+                f"axis xyz {excerpt(axis_text)} is too {'small' if sq <= 1e-300 else 'large'} to normalise",
+                file=source, field=where, hint="write a unit vector such as '0 0 1'",
             )
-        if leader not in moving_set:
-            unknown.append((j.name, leader))
-            continue
-        direct[j.name] = j.mimic
-    out: list[MimicChain] = []
-    for follower in direct:
-        path = [follower]
-        mult, off = 1.0, 0.0
-        cur = follower
-        while cur in direct:
-            leader, m, o = direct[cur]
-            off += mult * o  # q_follower = mult * q_cur + off and q_cur = m * q_leader + o
-            mult *= m
-            if leader in path:
-                cycle = " -> ".join(path[path.index(leader):] + [leader])
-                raise InputError(
-                    f"<mimic> cycle {excerpt(cycle, 200)}: no joint of it leads", file=source, field=f"joint {leader}",
-                    hint="one joint of the chain must have no <mimic> tag",
-                )
-            path.append(leader)
-            cur = leader
-        out.append(MimicChain(follower, cur, mult, off, tuple(path)))
-    warnings = []
-    if unknown:  # one warning for the file (a model can have many such tags)
-        name, leader = unknown[0]
-        close = difflib.get_close_matches(leader[:200], moving, n=1, cutoff=0.5)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
-        names = ", ".join(n for n, _ in unknown[1:4]) + (", ..." if len(unknown) > 4 else "")
-        more = f"; so do {len(unknown) - 1} more joints ({names})"
-        warnings.append(
-            f"{source}: joint {name}: its <mimic> names {excerpt(leader)}, which is not a moving joint of this URDF{hint}:"
-            f" {name} moves on its own{more if len(unknown) > 1 else ''}"
-        )
-    return tuple(out), warnings
+    return x, y, z
 
 
-def _geometry(el: ET.Element, link: str, role: str, source: str) -> UrdfGeometry | None:
+def _geometry(
+    el: ET.Element, link: str, role: str, source: str, rgba: Rgba | None = None, index: int = 0
+) -> UrdfGeometry | None:
+    """The shape of a ``<collision>`` or ``<visual>`` element, ``None`` without one (or a mesh without a file)."""
     where = f"link {link}"
     o = el.find("origin")
     xyz = _floats(o.get("xyz") if o is not None else None, 3, 0.0, f"{role} origin xyz", source, where)
@@ -507,24 +434,23 @@ def _geometry(el: ET.Element, link: str, role: str, source: str) -> UrdfGeometry
         return None
     shape = geo[0]
     what = f"{role} {shape.tag}"
+    size: tuple[float, ...]
+    filename = None
     if shape.tag == "box":
-        return UrdfGeometry(link, "box", _floats(shape.get("size"), 3, 0.0, what + " size", source, where), T, role=role)
-    if shape.tag == "cylinder":
+        size = _floats(shape.get("size"), 3, 0.0, what + " size", source, where)
+    elif shape.tag == "cylinder":
         r = _floats(shape.get("radius"), 1, 0.0, what + " radius", source, where)[0]
         ln = _floats(shape.get("length"), 1, 0.0, what + " length", source, where)[0]
-        return UrdfGeometry(link, "cylinder", (r, ln), T, role=role)
-    if shape.tag == "sphere":
-        return UrdfGeometry(
-            link, "sphere", _floats(shape.get("radius"), 1, 0.0, what + " radius", source, where), T, role=role
-        )
-    if shape.tag == "mesh":
-        fn = shape.get("filename")
-        if not fn:
-            return None
+        size = (r, ln)
+    elif shape.tag == "sphere":
+        size = _floats(shape.get("radius"), 1, 0.0, what + " radius", source, where)
+    elif shape.tag == "mesh" and shape.get("filename"):
+        filename = shape.get("filename")
         sc = shape.get("scale")
         if sc and len(sc.split()) == 1:
-            scale = _floats(sc, 1, 1.0, what + " scale", source, where) * 3
+            size = _floats(sc, 1, 1.0, what + " scale", source, where) * 3
         else:
-            scale = _floats(sc, 3, 1.0, what + " scale", source, where)
-        return UrdfGeometry(link, "mesh", scale, T, filename=fn, role=role)
-    return None
+            size = _floats(sc, 3, 1.0, what + " scale", source, where)
+    else:
+        return None
+    return UrdfGeometry(link, shape.tag, size, T, filename=filename, role=role, rgba=rgba, index=index)

@@ -1,7 +1,8 @@
 """The visual geometry of a URDF hand: boxes, cylinders, spheres and meshes, per link.
 
-Read with yourdfpy (XML only, no scene graph); mesh files (STL, DAE, OBJ, ...)
-are found with :func:`powergrasp.resources.resolve_uri` (``package://`` and
+Read by the one URDF reader (:func:`powergrasp.urdf_xml.read_urdf_xml`: shapes,
+origins, mesh scales, colours with named materials resolved as urdfdom does); mesh
+files (STL, DAE, OBJ, ...) are found with :func:`powergrasp.resources.resolve_uri` (``package://`` and
 relative paths) and read with trimesh. Identical mesh files (same file, same
 scale) are stored once in :attr:`HandVisuals.meshes` and shared by every
 visual that uses them; meshes above a face budget are decimated by vertex
@@ -14,14 +15,17 @@ Lengths are in the URDF's units; poses are 4 x 4 homogeneous matrices.
 from __future__ import annotations
 
 import os
-from typing import Any
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, Iterable
 
 import numpy as np
 
-from .errors import InputError
 from .resources import resolve_uri
+from .urdf_xml import UrdfGeometry, UrdfInfo, read_urdf_xml
+
+if TYPE_CHECKING:
+    from .hand import Hand
 
 __all__ = ["DEFAULT_MAX_FACES", "HandVisuals", "MeshData", "VisualShape", "decimate", "load_visuals", "link_placements"]
 
@@ -78,7 +82,7 @@ class HandVisuals:
 
     source: str
     shapes: tuple[VisualShape, ...]
-    meshes: dict = field(default_factory=dict, repr=False)  # key -> MeshData
+    meshes: dict[str, MeshData] = field(default_factory=dict, repr=False)
     warnings: tuple[str, ...] = ()
 
     @property
@@ -140,23 +144,7 @@ def decimate(vertices: np.ndarray, faces: np.ndarray, max_faces: int) -> tuple[n
     return best
 
 
-def _scale_of(mesh) -> tuple[float, float, float]:
-    s = getattr(mesh, "scale", None)
-    if s is None:
-        return (1.0, 1.0, 1.0)
-    s = np.atleast_1d(np.asarray(s, dtype=float))
-    if s.size == 1:
-        return (float(s[0]),) * 3
-    return (float(s[0]), float(s[1]), float(s[2]))
-
-
-def _rgba(values) -> tuple[float, float, float, float]:
-    """A URDF ``rgba`` as four floats."""
-    r, g, b, a = (float(x) for x in values)
-    return (r, g, b, a)
-
-
-def _read_mesh(path: Path):
+def _read_mesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
     import trimesh
 
     m: Any = trimesh.load(str(path), force="mesh", process=False)
@@ -168,86 +156,82 @@ def _read_mesh(path: Path):
     return V, F
 
 
-def load_visuals(urdf_path: str | os.PathLike, *, max_faces: int = DEFAULT_MAX_FACES, package_dirs=()) -> HandVisuals:
+def load_visuals(
+    urdf_path: str | os.PathLike,
+    *,
+    max_faces: int = DEFAULT_MAX_FACES,
+    package_dirs: Iterable[str | os.PathLike] = (),
+    urdf: UrdfInfo | None = None,
+) -> HandVisuals:
     """Read the visual geometry of a URDF file.
 
     Args:
         urdf_path: The URDF file.
         max_faces: Face budget of one mesh (larger meshes are decimated).
         package_dirs: Extra folders in which ``package://NAME`` is looked up.
+        urdf: The file already read (``Hand.urdf``), so that it is not read again.
 
     Returns:
         A :class:`HandVisuals`. Missing or unreadable meshes are listed in its
         ``warnings`` and left out.
-    """
-    import yourdfpy
 
+    Raises:
+        InputError: the URDF cannot be read or is invalid (:func:`~powergrasp.urdf_xml.read_urdf_xml`).
+    """
     src = str(urdf_path)
-    if not Path(src).is_file():
-        raise InputError("file not found", file=src)
-    try:
-        urdf = yourdfpy.URDF.load(
-            src, build_scene_graph=False, build_collision_scene_graph=False, load_meshes=False, load_collision_meshes=False
-        )
-    except Exception as exc:
-        msg = " ".join(str(exc).split()) or type(exc).__name__
-        raise InputError(f"URDF does not parse: {msg}", file=src, field="urdf") from None
-    named: dict[str, tuple[float, float, float, float]] = {}
-    for mat in urdf.robot.materials or ():
-        if mat.name and mat.color is not None:
-            named[mat.name] = _rgba(mat.color.rgba)
+    info = read_urdf_xml(src) if urdf is None else urdf
     shapes: list[VisualShape] = []
     meshes: dict[str, MeshData] = {}
     failed: set[str] = set()
     warnings: list[str] = []
-    for link in urdf.robot.links:
-        for vi, vis in enumerate(link.visuals or ()):
-            T = np.eye(4) if vis.origin is None else np.asarray(vis.origin, dtype=float)
-            rgba = DEFAULT_RGBA
-            mat = vis.material
-            if mat is not None:
-                if mat.color is not None:
-                    rgba = _rgba(mat.color.rgba)
-                elif mat.name in named:
-                    rgba = named[mat.name]
-            g = vis.geometry
-            where = f"link {link.name}: visual {vi}"
-            if g is None:
-                continue
-            if g.box is not None:
-                shapes.append(VisualShape(link.name, "box", tuple(float(x) for x in g.box.size), T, rgba))
-            elif g.cylinder is not None:
-                shapes.append(VisualShape(link.name, "cylinder", (float(g.cylinder.radius), float(g.cylinder.length)), T, rgba))
-            elif g.sphere is not None:
-                shapes.append(VisualShape(link.name, "sphere", (float(g.sphere.radius),), T, rgba))
-            elif g.mesh is not None:
-                uri = g.mesh.filename
-                path = resolve_uri(uri, src, package_dirs)
-                if path is None:
-                    warnings.append(f"{src}: {where}: mesh {uri!r} not found; drawn without it")
-                    continue
-                scale = _scale_of(g.mesh)
-                key = f"{path.resolve()}|{scale[0]:g},{scale[1]:g},{scale[2]:g}"
-                if key in failed:
-                    continue
-                if key not in meshes:
-                    try:
-                        V, F = _read_mesh(path)
-                    except Exception as exc:
-                        failed.add(key)
-                        msg = " ".join(str(exc).split()) or type(exc).__name__
-                        warnings.append(f"{src}: {where}: mesh {uri!r} could not be read ({msg}); drawn without it")
-                        continue
-                    n0 = len(F)
-                    V, F = decimate(V * np.asarray(scale), F, max_faces)
-                    meshes[key] = MeshData(key, str(path), V.astype(np.float32), F.astype(np.uint32), n0)
-                shapes.append(VisualShape(link.name, "mesh", (), T, rgba, key))
+    for g in info.visuals():
+        rgba = DEFAULT_RGBA if g.rgba is None else g.rgba
+        T = g.origin.copy()
+        if g.kind != "mesh":
+            shapes.append(VisualShape(g.link, g.kind, g.size, T, rgba))
+            continue
+        key, warning = _mesh(g, src, package_dirs, max_faces, meshes, failed)
+        if warning:
+            warnings.append(warning)
+        if key is not None:
+            shapes.append(VisualShape(g.link, "mesh", (), T, rgba, key))
     for s in shapes:
         s.origin.setflags(write=False)
     return HandVisuals(src, tuple(shapes), meshes, tuple(warnings))
 
 
-def link_placements(hand, q: np.ndarray, links) -> dict[str, np.ndarray]:
+def _mesh(
+    g: UrdfGeometry,
+    src: str,
+    package_dirs: Iterable[str | os.PathLike],
+    max_faces: int,
+    meshes: dict[str, MeshData],
+    failed: set[str],
+) -> tuple[str | None, str | None]:
+    """The key of a visual's mesh in ``meshes`` (read and decimated once per file and scale), or a warning."""
+    uri = str(g.filename)
+    where = f"link {g.link}: visual {g.index}"
+    path = resolve_uri(uri, src, package_dirs)
+    if path is None:
+        return None, f"{src}: {where}: mesh {uri!r} not found; drawn without it"
+    sx, sy, sz = g.size
+    key = f"{path.resolve()}|{sx:g},{sy:g},{sz:g}"
+    if key in failed:
+        return None, None
+    if key not in meshes:
+        try:
+            V, F = _read_mesh(path)
+        except Exception as exc:  # trimesh raises many kinds on unreadable files
+            failed.add(key)
+            msg = " ".join(str(exc).split()) or type(exc).__name__
+            return None, f"{src}: {where}: mesh {uri!r} could not be read ({msg}); drawn without it"
+        n0 = len(F)
+        V, F = decimate(V * np.asarray(g.size), F, max_faces)
+        meshes[key] = MeshData(key, str(path), V.astype(np.float32), F.astype(np.uint32), n0)
+    return key, None
+
+
+def link_placements(hand: "Hand", q: np.ndarray, links: Iterable[str]) -> dict[str, np.ndarray]:
     """World placement (4 x 4) of each link at configuration ``q``, from Pinocchio's frames.
 
     Args:
@@ -255,7 +239,7 @@ def link_placements(hand, q: np.ndarray, links) -> dict[str, np.ndarray]:
         q: Configuration vector.
         links: Link names.
     """
-    out = {}
+    out: dict[str, np.ndarray] = {}
     for name in links:
         R, p = hand.link_placement(q, name)
         T = np.eye(4)

@@ -25,13 +25,13 @@ from __future__ import annotations
 
 import os
 import re
-from pathlib import Path
 from typing import Any
 
 import yaml
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 from yaml.reader import ReaderError
 
+from . import files
 from .errors import InputError, excerpt, key_text
 
 __all__ = ["load_yaml", "read_text", "read_yaml", "yaml_str", "MAX_FILE_BYTES", "MAX_NODES", "MAX_DEPTH", "MAX_INT_DIGITS"]
@@ -253,34 +253,12 @@ def _line_col(text: str, position: int) -> tuple[int, int]:
 
 
 def read_text(path: str | os.PathLike[str], source: str | None = None, field: str | None = None) -> str:
-    """The UTF-8 text of an input file, at most :data:`MAX_FILE_BYTES` bytes.
+    """The UTF-8 text of a YAML input file, at most :data:`MAX_FILE_BYTES` bytes (:func:`powergrasp.files.read_text`).
 
     Raises:
         InputError: missing, not a regular file, unreadable, too large, binary or not UTF-8.
     """
-    p = Path(path)
-    src = str(path) if source is None else source
-    try:
-        if not p.exists():
-            raise InputError("file not found", file=src, field=field)
-        if not p.is_file():
-            raise InputError("not a regular file", file=src, field=field)
-        with p.open("rb") as fh:
-            data = fh.read(MAX_FILE_BYTES + 1)
-    except OSError as exc:
-        raise InputError(f"cannot read: {exc.strerror or exc}", file=src, field=field) from None
-    if len(data) > MAX_FILE_BYTES:
-        raise InputError(f"is larger than {MAX_FILE_BYTES:,} bytes: not a contacts file", file=src, field=field)
-    if b"\x00" in data:
-        raise InputError("is a binary file, not a YAML text file", file=src, field=field)
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        line = data[: exc.start].count(b"\n") + 1
-        raise InputError(
-            f"is not UTF-8 text (byte 0x{data[exc.start]:02x} on line {line})", file=src, field=field,
-            hint="save the file as UTF-8",
-        ) from None
+    return files.read_text(path, kind="YAML text file", max_bytes=MAX_FILE_BYTES, source=source, field=field)
 
 
 def read_yaml(path: str | os.PathLike[str], source: str | None = None) -> Any:

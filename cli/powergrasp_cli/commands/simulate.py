@@ -12,10 +12,11 @@ import typer
 
 from powergrasp.analysis import analyze
 from powergrasp.control import History, simulate
+from powergrasp.controller import COMPENSATIONS, MAX_STEPS, METHODS
 from powergrasp.cost import CONSTRAINTS
 from powergrasp.errors import InfeasibleError, InputError
 from powergrasp.optimize import optimize
-from powergrasp.scenario import COMPENSATIONS, MAX_STEPS, METHODS, scenario_from_spec, scenario_warnings
+from powergrasp.scenario import scenario_from_spec, scenario_warnings
 
 from ..common import HAND_HELP, check_outputs, err, fmt_vec, load, out, print_json, warn_all
 from ._args import finite, parse_vector, parse_weights
@@ -221,41 +222,6 @@ def write_csv(path: str, runs, grasp, *, overwrite: bool = False) -> None:
 
 def write_plot(path: str, runs, grasp, opt, reference, *, overwrite: bool = False) -> None:
     """Figs. 4, 5, 7 of the paper: torque histories; plus y, V and the smallest margin (written atomically)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    from powergrasp.view import plot_simulation
 
-    from powergrasp.plot import plain_text, save_figure
-
-    fig = Figure(figsize=(11, 7))
-    FigureCanvasAgg(fig)  # no pyplot: no global state, no window
-    axes = fig.subplots(2, 2, sharex=True)
-    ax_t, ax_y, ax_v, ax_m = axes.ravel()
-    styles = ["-", "--", ":", "-."]
-    for r, H in enumerate(runs):
-        ls = styles[r % len(styles)]
-        lab = f" (run {r + 1})" if len(runs) > 1 else ""
-        for k, j in enumerate(H.joint_names):
-            ax_t.plot(H.times, H.torques[:, k], ls, label=f"{j}{lab}")
-        for k in range(H.y.shape[1]):
-            ax_y.plot(H.times, H.y[:, k], ls, label=f"y{k + 1}{lab}")
-        V = np.where(np.isfinite(H.V), H.V, np.nan)
-        ax_v.semilogy(H.times, V, ls, label=f"V{lab}")
-        ax_m.plot(H.times, H.min_margin, ls, label=f"smallest margin{lab}")
-    if reference is not None:
-        ax_m.plot(reference.times, reference.min_margin, "k:", label="servo, no delay")
-    if opt is not None:
-        for v in opt.torques:
-            ax_t.axhline(v, color="0.6", lw=0.8, ls=":")
-    ax_m.axhline(0, color="r", lw=0.8)
-    ctrl = runs[0].controller
-    ax_t.set_title(f"joint torques ({ctrl.method} law, zeta = {ctrl.zeta:g})")
-    ax_y.set_title("grasp variables y")
-    ax_v.set_title("cost V")
-    ax_m.set_title("smallest margin min(-sigma) [force]")
-    for ax in axes.ravel():
-        ax.grid(True, alpha=0.3)
-        plain_text(ax.legend(fontsize=7, loc="best"))  # joint names are free text (a '$' is no mathtext)
-    for ax in axes[1]:
-        ax.set_xlabel("time [s]")
-    fig.tight_layout()
-    save_figure(fig, path, option="--plot", overwrite=overwrite, dpi=110)
+    plot_simulation(path, runs, opt, reference, overwrite=overwrite, option="--plot")

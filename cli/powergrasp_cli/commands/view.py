@@ -8,7 +8,7 @@ from typing import Any
 import typer
 
 from powergrasp.errors import InputError
-from powergrasp.scenario import MAX_STEPS
+from powergrasp.controller import MAX_STEPS
 
 from ..common import HAND_HELP, check_outputs, load, out, warn_all
 from ..live import DEFAULT_HOST
@@ -66,7 +66,7 @@ def view_cmd(
 ) -> None:
     """Show a grasp: hand, contacts, normals, friction cones and (with --solve) the optimal forces."""
     from powergrasp.analysis import analyze
-    from powergrasp.scene import SceneOptions, build_scene
+    from powergrasp.view import SceneOptions, build_scene
 
     if html is None and png is None and not serve:
         raise InputError("nothing to do", field="view", hint="give --html OUT.html, --png OUT.png or --serve")
@@ -87,16 +87,11 @@ def view_cmd(
     analysis = analyze(loaded.grasp)
     solution = history = None
     if solve:
-        try:
-            from powergrasp.optimize import optimize
-        except ImportError:
-            raise InputError("needs powergrasp.optimize, missing from this installation", field="--solve") from None
+        from powergrasp.optimize import optimize
+
         solution = optimize(loaded.grasp, analysis)
     if simulate:
-        try:
-            from powergrasp.control import simulate as run_simulation
-        except ImportError:
-            raise InputError("needs powergrasp.control, missing from this installation", field="--simulate") from None
+        from powergrasp.control import simulate as run_simulation
         from powergrasp.scenario import scenario_from_spec, scenario_warnings
 
         # the run of `powergrasp simulate` on this file: its history: and controller: sections
@@ -122,9 +117,10 @@ def view_cmd(
         for line in scene.legend.get("scales", []):
             out.print(f"  {line}")
     if png:
-        from powergrasp.plot import plot_grasp
+        from powergrasp.view import plot_grasp
 
-        r = plot_grasp(loaded, png, solution, analysis, options=opts, links=links, overwrite=overwrite, option="--png")
+        r = plot_grasp(loaded, png, solution, analysis, history=history, options=opts, links=links, overwrite=overwrite,
+                       option="--png")
         if scene is None:
             warn_all(r["warnings"])
         out.print(f"wrote {png}" + (f" (1 force unit = {r['force_scale']:g} length units)" if r["force_scale"] else ""))

@@ -12,6 +12,18 @@ The loops run over contacts and over the entries of y; nothing allocates inside 
 One difference of method: the Newton direction is solved by Cholesky here (H is positive definite on the
 strictly feasible set, V being convex; a failed Cholesky means a gradient step), by LU in numpy
 (``numpy.linalg.solve``, one call); both give the same direction to round-off whenever H is positive definite.
+
+Why one module of ~800 lines: the compiled kernels call each other (``_minimize`` and ``_controller_step`` call
+``_eval`` and ``_chol_solve``; ``_solve_from`` calls ``_minimize``, ``_state`` and ``_min_eig``; ``_phase1``
+calls ``_barrier`` and ``_state``; ``_sigma3`` and ``_vterms`` are inlined into every caller), and numba's
+on-disk cache (``cache=True``) is invalidated only by a change of the file that defines the cached function: a
+change of a callee in another module would leave the callers' cached machine code stale ("Cache invalidation
+fails to recognize changes in symbols defined in a different file", numba's notes on caching). One file keeps
+every cached kernel consistent with its callees. Two functions exceed ~80 lines, each for one reason:
+``_minimize`` is one Newton / gradient loop with its line search on preallocated work arrays (split, the pieces
+would pass a dozen arrays back and forth per iteration), and ``_tridiag_min_eig`` is Householder
+tridiagonalisation followed by Sturm-count bisection (the one split worth making, into those two steps, when the
+kernels are next recompiled anyway).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""One self-contained HTML file from meshcat commands, without a meshcat server.
+"""The offline HTML writer: one self-contained HTML file from meshcat commands, without a meshcat server.
 
 This is what ``meshcat.Visualizer.static_html()`` returns, built locally: the
 meshcat viewer bundle (``meshcat/viewer/dist/main.min.js``, which contains
@@ -9,6 +9,9 @@ order and synchronously (meshcat's own export uses one ``fetch`` per command).
 The page adds a legend overlay and a status element
 ``<pre id="powergrasp-status">`` holding JSON ``{ready, commands, frames,
 errors}``, updated while the page runs (used by the browser test).
+
+The file itself is written by :meth:`powergrasp.view.meshcat_scene.Scene.save_html`, through
+:mod:`powergrasp.output` (checked first, written atomically, never replacing a file without ``overwrite``).
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ import html
 import json
 from functools import lru_cache
 from pathlib import Path
+from typing import Any
 
 __all__ = ["static_html", "viewer_js"]
 
@@ -37,7 +41,7 @@ def viewer_js() -> str:
     return src
 
 
-def _legend_html(legend: dict) -> str:
+def _legend_html(legend: dict[str, Any]) -> str:
     e = html.escape
     parts = [f"<h1>{e(legend.get('title', 'powergrasp'))}</h1>"]
     rows = legend.get("contacts") or []
@@ -86,7 +90,7 @@ def _legend_html(legend: dict) -> str:
     return "\n".join(parts)
 
 
-def _timeseries_svg(ts: dict) -> str:
+def _timeseries_svg(ts: dict[str, Any]) -> str:
     """Margin to slipping of each contact over the animation, with a cursor following the playing time."""
     e = html.escape
     Wd, Ht, pad = 300.0, 90.0, 4.0
@@ -94,10 +98,10 @@ def _timeseries_svg(ts: dict) -> str:
     lo = min([-0.25] + vals)
     hi = 1.0
 
-    def X(t):
+    def X(t: float) -> float:
         return pad + (Wd - 2 * pad) * (t / ts["seconds"] if ts["seconds"] > 0 else 0.0)
 
-    def Y(v):
+    def Y(v: float | None) -> float:
         v = lo if v is None else min(max(v, lo), hi)
         return pad + (Ht - 2 * pad) * (hi - v) / (hi - lo)
 
@@ -200,7 +204,7 @@ function __pgStatus() {{ document.getElementById("powergrasp-status").textConten
 """
 
 
-def static_html(packed_commands: list[bytes], legend: dict, info: dict, title: str = "powergrasp") -> str:
+def static_html(packed_commands: list[bytes], legend: dict[str, Any], info: dict[str, Any], title: str = "powergrasp") -> str:
     """The HTML document replaying ``packed_commands`` (msgpack bytes) in meshcat's viewer."""
     cmds = json.dumps([base64.b64encode(c).decode("ascii") for c in packed_commands])
     info_json = json.dumps(info, default=float).replace("</", "<\\/")
