@@ -27,7 +27,7 @@ from powergrasp.grasp import Grasp
 
 from conic import Problem, clarabel_max_margin
 
-__all__ = ["SyntheticGrasp", "synthetic_grasp", "sphere_points"]
+__all__ = ["SyntheticGrasp", "synthetic_grasp", "synthetic_hand", "sphere_points"]
 
 
 @dataclass(frozen=True)
@@ -62,6 +62,24 @@ def _blocks(n: int, rng: np.random.Generator) -> np.ndarray:
         V, _ = np.linalg.qr(rng.normal(size=(3, 3)))
         D[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] = U @ np.diag(rng.uniform(0.5, 2.0, 3)) @ V.T
     return D
+
+
+def synthetic_hand(n: int, joints: int | None = None, seed: int = 0, radius: float = 3.0) -> Grasp:
+    """n contacts on the sphere (as in :func:`synthetic_grasp`) with a random load, no feasibility certificate.
+
+    For timing the analysis at sizes where the certificate (a conic solve) would cost more than the analysis:
+    ``joints=None`` is the fully actuated hand (D block diagonal, m = 3n), ``joints=m`` a hand of m joints
+    (D dense random, 3n x m). Deterministic in ``seed``.
+    """
+    if n < 3:
+        raise ValueError("need n >= 3 contacts")
+    rng = np.random.default_rng([n, seed, 2 if joints is None else 3 + int(joints)])
+    P = radius * sphere_points(n, rng)
+    Kd = rng.uniform(0.5, 2.0, 3 * n)
+    D = _blocks(n, rng) if joints is None else rng.normal(size=(3 * n, int(joints)))
+    g = Grasp.from_arrays(P, -P / radius, D, Kd, mu=0.7, f_min=0.1, f_max=10.0)
+    f, mo = rng.normal(size=3), rng.normal(size=3)
+    return g.with_load(np.concatenate([f / np.linalg.norm(f), 0.5 * radius * mo / np.linalg.norm(mo)]))
 
 
 def synthetic_grasp(

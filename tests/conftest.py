@@ -28,6 +28,20 @@ FIG6_SIM = CONTACTS / "fig6_simulate.yaml"
 
 S3 = np.sqrt(3.0) / 2.0
 
+
+def pytest_sessionstart(session: pytest.Session) -> None:
+    """Compile the numba kernels once, in the background, while the first tests run (powergrasp.backend): the
+    first test that needs numba waits for it, every later one (and every subprocess) loads them from the cache.
+    Not with POWERGRASP_BACKEND=numpy (a numpy-only run compiles only what a test asks for explicitly)."""
+    from powergrasp.backend import env_backend, start_background_compile
+    from powergrasp.errors import PowerGraspError
+
+    try:
+        if env_backend() != "numpy":
+            start_background_compile()
+    except PowerGraspError:  # a bad POWERGRASP_BACKEND: the tests that read it report it
+        pass
+
 # The paper's printed data (docs/paper-notes.md), a = 1 m for fig. 1.
 FIG1_POINTS = np.array([[0, 0, 2], [0, 2, 1], [0, 2, 3]], dtype=float)
 FIG1_NORMALS = np.array([[0, 1, 0], [0, -S3, 0.5], [0, -S3, -0.5]])

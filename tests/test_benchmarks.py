@@ -114,3 +114,76 @@ def test_newton_step_decreases_V(fig6):
     assert cost.value(y1, w2) - V_opt < 1e-3 * (cost.value(y_star, w2) - V_opt)  # Newton: near-quadratic
 
 
+
+
+# ----------------------------------------------------------------------------------------------- the method
+def test_interleave_alternates_the_order_per_round():
+    """Round r runs the methods in order for even r, reversed for odd r; `inner` calls back to back each."""
+    from timing import interleave
+
+    log: list[str] = []
+    T = interleave({"ours": lambda: log.append("o"), "theirs": lambda: log.append("t")}, 4,
+                   inner={"ours": 2}, warmup=1)
+    assert "".join(log) == "ot" + "oot" + "too" + "oot" + "too"
+    assert len(T["ours"].rounds) == len(T["theirs"].rounds) == 4
+    assert len(T["ours"].calls) == 8 and len(T["theirs"].calls) == 4
+
+
+def test_interleave_budget_stops_after_min_rounds():
+    import time
+
+    from timing import interleave
+
+    T = interleave({"a": lambda: time.sleep(0.002)}, 100, warmup=0, budget=0.001, min_rounds=3)
+    assert len(T["a"].rounds) == 3
+
+
+def test_paired_ratio_pairs_rounds():
+    """The ratio is taken per round (a slow round for both cancels), then summarised: median, quartiles, range."""
+    from timing import Timings, paired_ratio
+
+    ours = [1.0, 10.0, 1.0, 2.0, 1.0]  # round 2 slow for both methods: load change
+    theirs = [20.0, 200.0, 20.0, 30.0, 25.0]
+    st = paired_ratio(ours, theirs)
+    assert st.median == 20.0 and st.n == 5
+    assert (st.lo, st.hi) == (15.0, 25.0)
+    assert (st.q1, st.q3) == (20.0, 20.0)
+    # not the ratio of the medians (25 / 1 = 25) nor of the means
+    assert paired_ratio(Timings(tuple(ours), ()), Timings(tuple(theirs), ())) == st
+    even = paired_ratio([1.0] * 4, [1.0, 2.0, 3.0, 4.0])
+    assert even.median == 2.5 and even.q1 == pytest.approx(1.75) and even.q3 == pytest.approx(3.25)
+    assert "IQR 1.8-3.2" in even.spread() and "range 1.0-4.0" in even.spread()
+    with pytest.raises(ValueError):
+        paired_ratio([1.0, 2.0], [1.0])
+    with pytest.raises(ValueError):
+        paired_ratio([0.0], [1.0])
+
+
+def test_table_reports_paired_ratio_and_targets(capsys):
+    """The table prints the paired median and its spread, first-call latency, and each target met / NOT met."""
+    from run import Row, cells, print_table, summary
+    from timing import paired_ratio
+
+    st = paired_ratio([1e-4, 1e-4, 2e-4], [4e-3, 3e-3, 2e-3])
+    r = Row("fig. 6", "[numba] optimum, cold (phase 1 included)", 1e-4, "cvxpy + Clarabel", 3e-3, 1.0, 1.0,
+            [("≥ 40x, V ≤", st.median >= 40)], "", st, 2e-4, 9e-3)
+    c = cells(r)
+    assert c[5] == "30.0x" and c[6].startswith("IQR") and c[6].endswith("(3)")
+    assert c[7] == "200.0 µs / 9.00 ms" and c[10] == "≥ 40x, V ≤: NOT met"
+    inv = Row("fig. 6", "`powergrasp analyze` process", 0.6, "import pinocchio", 0.4, stats=paired_ratio([0.4], [0.6]),
+              inverse=True, targets=[("≤ 1.6x theirs", True)])
+    assert cells(inv)[5] == "ours = 1.50x theirs"
+    print_table([r, inv], {"cpu": "x"}, markdown=True)
+    out = capsys.readouterr().out
+    assert "| ratio (paired median) | ratio spread (rounds) | first call ours / theirs |" in out
+    assert summary([r, inv], ["numba"]) == ["targets, backend-independent rows: 1 met, 0 NOT met",
+                                             "targets, [numba] rows: 0 met, 1 NOT met"]
+
+
+def test_synthetic_hand_shapes():
+    from synthetic import synthetic_hand
+
+    g = synthetic_hand(50, joints=16)
+    assert g.n == 50 and g.m == 16 and g.D.shape == (150, 16) and g.load.shape == (6,)
+    assert synthetic_hand(5).m == 15
+    np.testing.assert_array_equal(synthetic_hand(7, joints=4).D, synthetic_hand(7, joints=4).D)

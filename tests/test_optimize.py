@@ -81,7 +81,7 @@ def test_gradient_method_reaches_same_optimum(fig6):
 
 
 def test_not_converged_is_reported(fig6):
-    sol = optimize(fig6, method="gradient", max_iter=3)
+    sol = optimize(fig6, method="gradient", max_iter=3, phase1="barrier")  # from the centred phase-1 point
     assert not sol.converged and sol.iterations == 3 and "NOT converged" in sol.message
 
 

@@ -15,7 +15,6 @@ from rich.text import Text
 
 from powergrasp.errors import escape
 from powergrasp.loading import LoadedGrasp, load_grasp
-from powergrasp.output import check_output, check_outputs
 
 __all__ = ["HAND_HELP", "StdoutClosed", "Table", "out", "err", "styled", "load", "warn", "warn_all", "print_json",
            "jsonable", "fmt_vec", "check_output", "check_outputs"]
@@ -73,8 +72,22 @@ def styled(*parts: str | tuple[str, str]) -> Text:
 
 
 # Tables keep a readable width when piped (rich falls back to 80 columns without a terminal).
-out = _Console(highlight=False, markup=False, soft_wrap=False, width=None if sys.stdout.isatty() else 120)
-err = _Console(stderr=True, highlight=False, markup=False)
+out = _Console(highlight=False, markup=False, emoji=False, soft_wrap=False, width=None if sys.stdout.isatty() else 120)
+err = _Console(stderr=True, highlight=False, markup=False, emoji=False)
+
+
+def check_output(*args: Any, **kwargs: Any) -> Any:
+    """:func:`powergrasp.output.check_output` (imported on first use: only the commands that write files need it)."""
+    from powergrasp.output import check_output as check
+
+    return check(*args, **kwargs)
+
+
+def check_outputs(*args: Any, **kwargs: Any) -> Any:
+    """:func:`powergrasp.output.check_outputs` (imported on first use)."""
+    from powergrasp.output import check_outputs as check
+
+    return check(*args, **kwargs)
 
 
 def warn(message: object) -> None:

@@ -24,7 +24,8 @@ except ImportError:  # older typer on top of click
 
 from powergrasp.errors import PowerGraspError, escape
 
-from .commands import register
+from ._coerce import install as _plain_option_values
+from .commands import command_of, register
 from .common import StdoutClosed
 
 app = typer.Typer(
@@ -55,8 +56,6 @@ def _root(
     Exit codes: 0 success, 2 invalid input, 3 infeasible grasp problem, 1 internal error.
     """
 
-
-register(app)
 
 
 def _setup_backend() -> None:
@@ -90,6 +89,8 @@ def main(argv: list[str] | None = None) -> None:
         args = ["--help"]
     try:
         _setup_backend()
+        register(app, command_of(args))  # only the chosen command's module is imported
+        _plain_option_values()  # str/int/float options without importing pydantic
         rv = app(args=args, prog_name="powergrasp", standalone_mode=False)
     except PowerGraspError as exc:
         print(f"powergrasp: error: {exc.one_line()}", file=sys.stderr)

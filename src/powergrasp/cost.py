@@ -85,6 +85,8 @@ class ForceCost:
         alpha: Friction coefficients ``1/sqrt(1+mu^2)``, (n,).
         kernels: The backend's kernel module (:class:`powergrasp.kernels.Kernels`).
         K: The per-grasp record the kernels read (:class:`powergrasp.kernels.Packed`).
+        last_y: The last optimum :func:`powergrasp.optimize.optimize` found with this cost (``None`` before the
+            first): the start of ``optimize(..., warm=True)`` when it is strictly feasible for the new load.
     """
 
     def __init__(self, grasp: Grasp, analysis: Analysis | None = None, weights: Weights = Weights(),
@@ -115,6 +117,7 @@ class ForceCost:
                                    self.normals)
         self.G3 = np.ascontiguousarray(self.G_KR.reshape(n, 3, 6))
         self.F = float(self.force_scale.max()) if n else 1.0  # force scale of the unit-free tests
+        self.last_y: np.ndarray | None = None
 
     # ----------------------------------------------------------------- load
     def particular(self, w) -> np.ndarray:

@@ -8,13 +8,19 @@ lets V grow. It stops when the relative gradient ``||dV/dy|| * F / V`` falls bel
 longer resolve the decrease the step predicts (``-alpha g.d <= 1e-12 V``: converged to
 round-off, said so in the message), and says honestly which happened.
 
-Phase 1 (:func:`feasible_start`) is, with the numba backend, a log-barrier method on (y, s)
-that maximises the smallest normalised margin s (kernel ``phase1`` of :mod:`powergrasp.backend`);
-it stops once s > 0 and its duality bound shows ``s >= s_max / (1 + PHASE1_KAPPA)``. When it
-cannot show s > 0 (and always with the numpy backend, where Clarabel is faster than the
-barrier's numpy kernel), the second-order-cone program of
-:func:`~powergrasp.conic.max_min_margin` (Clarabel) decides, and names the constraints that
-cannot be met together.
+Where the start comes from (``ForceSolution.start_from``): the caller's ``y0``; with ``warm=True`` the previous
+optimum of the same grasp (:attr:`powergrasp.cost.ForceCost.last_y`) when it is strictly feasible for the new load;
+else a cold start that uses nothing remembered: :func:`quick_start` (``phase1="auto"`` with numba: the barrier
+phase 1 stopped at the first point with a margin good enough for the minimiser, y = 0, the particular solution,
+when it already is one), and the SOCP when the barrier cannot show a margin. The optimum is the same whatever
+the start (V is strictly convex); only the iterations to reach it differ.
+
+Phase 1 (:func:`feasible_start`, the centred start of :func:`powergrasp.control.simulate`) is, with the numba
+backend, a log-barrier method on (y, s) that maximises the smallest normalised margin s (kernel ``phase1`` of
+:mod:`powergrasp.backend`); it stops once s > 0 and its duality bound shows ``s >= s_max / (1 + PHASE1_KAPPA)``.
+When it cannot show s > 0 (and always with the numpy backend, where Clarabel is faster than the barrier's numpy
+kernel), the second-order-cone program of :func:`~powergrasp.conic.max_min_margin` (Clarabel) decides, and names
+the constraints that cannot be met together.
 """
 
 from __future__ import annotations
@@ -36,6 +42,8 @@ __all__ = [
     "optimize",
     "minimize",
     "feasible_start",
+    "quick_start",
+    "check_load",
     "check_start",
     "robustness",
     "describe_constraints",
@@ -46,6 +54,7 @@ __all__ = [
     "PHASE1_MAX_NEWTON",
     "STRICT_MARGIN",
     "PHASE1_CHOICES",
+    "START_FROM",
 ]
 
 PHASE1_KAPPA = 0.25
@@ -87,7 +96,10 @@ class ForceSolution:
         start_margin: Smallest normalised margin of the start (``-max sigma_ij / f_max,i``).
         events: Notable events of the run (rejected steps, fallbacks).
         phase1: How the start was found: ``"barrier"``, ``"clarabel"`` (the SOCP, when the
-            barrier could not show a margin > 0, or when asked for), ``""`` (y0 given).
+            barrier could not show a margin > 0, or when asked for), ``""`` (y0 given, or the previous optimum).
+        start_from: Where the start came from (:data:`START_FROM`): ``"y0"`` (given), ``"previous"`` (the
+            previous optimum of this grasp, ``warm=True``), ``"particular"`` (y = 0, -G_K^R w itself, strictly
+            feasible), ``"phase1"`` (a phase-1 point, ``phase1`` says which).
     """
 
     feasible: bool
@@ -107,6 +119,7 @@ class ForceSolution:
     start_margin: float = float("nan")
     events: tuple[str, ...] = ()
     phase1: str = ""
+    start_from: str = ""
 
     @property
     def min_margin(self) -> float:
@@ -183,6 +196,8 @@ def use_barrier(cost: ForceCost, phase1: str = "auto") -> bool:
 
 
 PHASE1_CHOICES = ("auto", "barrier", "clarabel")
+START_FROM = ("y0", "previous", "particular", "phase1")
+"""The values of :attr:`ForceSolution.start_from`."""
 
 
 def check_phase1(phase1: str) -> None:
@@ -191,11 +206,31 @@ def check_phase1(phase1: str) -> None:
         raise InputError(f"unknown phase 1 {excerpt(phase1)}", field="phase1", hint=", ".join(PHASE1_CHOICES))
 
 
+def check_load(cost: ForceCost, w) -> None:
+    """:class:`InfeasibleError` (field ``load``) unless the load w is in R(G)
+    (:meth:`~powergrasp.analysis.Analysis.equilibrium`): the first test of every phase 1 and warm start."""
+    eq = cost.analysis.equilibrium(w)
+    if not eq.ok:
+        raise InfeasibleError(
+            f"{_load_text(w)} has a part no contact force can resist ({eq.describe()})",
+            file=_source(cost.grasp),
+            field="load",
+            hint="add contacts that resist it or change the load",
+            load=w,
+            residual=eq.residual,
+            tolerance=eq.tolerance,
+        )
+
+
+def _load_text(w) -> str:
+    return f"the load {np.round(w, 6).tolist()}"
+
+
 def feasible_start(cost: ForceCost, w, *, phase1: str = "auto") -> tuple[np.ndarray, ConicResult]:
     """A strictly feasible y for load w (phase 1), or :class:`InfeasibleError` naming the conflicting constraints.
 
-    The one phase-1 policy of :func:`optimize` and of :func:`powergrasp.control.simulate` (start and
-    re-plans): the load must be in R(G) (:meth:`~powergrasp.analysis.Analysis.equilibrium`), then
+    The one phase-1 policy of :func:`powergrasp.control.simulate` (start and re-plans; :func:`optimize` uses
+    :func:`quick_start`, the same tests): the load must be in R(G) (:func:`check_load`), then
     ``phase1``: ``"barrier"`` (the barrier kernel, then Clarabel if the barrier cannot show s > 0),
     ``"clarabel"`` (the SOCP only: the largest smallest margin itself) or ``"auto"`` (barrier with
     the numba backend, Clarabel with the numpy backend: see :func:`use_barrier`). The start is strictly
@@ -203,39 +238,33 @@ def feasible_start(cost: ForceCost, w, *, phase1: str = "auto") -> tuple[np.ndar
     The returned ConicResult's ``method`` says which phase 1 found it. A zero load (none given) is never
     blamed: the error then names the contacts' constraints (field ``contacts``).
     """
-    grasp = cost.grasp
     check_phase1(phase1)
     w = np.asarray(w, dtype=float).reshape(6)
-    loaded = bool(np.any(w))
-    load_text = f"the load {np.round(w, 6).tolist()}"
-    eq = cost.analysis.equilibrium(w)
-    if not eq.ok:
-        raise InfeasibleError(
-            f"{load_text} has a part no contact force can resist ({eq.describe()})",
-            file=_source(grasp),
-            field="load",
-            hint="add contacts that resist it or change the load",
-            load=w,
-            residual=eq.residual,
-            tolerance=eq.tolerance,
-        )
+    check_load(cost, w)
     if use_barrier(cost, phase1):
         res = barrier_start(cost, w)
         if res is not None:
             return res.y, res
+    return _conic_start(cost, w)
+
+
+def _conic_start(cost: ForceCost, w: np.ndarray) -> tuple[np.ndarray, ConicResult]:
+    """Phase 1 by the SOCP (Clarabel) for a load already in R(G); InfeasibleError naming the conflicting constraints."""
+    grasp = cost.grasp
     res = max_min_margin(cost, w)
+    loaded = bool(np.any(w))
     field = "load" if loaded else "contacts"
     if not res.ok:
         raise InfeasibleError(
             f"the feasibility problem could not be solved ({res.status})"
-            + (f" for {load_text}" if loaded else ""),
+            + (f" for {_load_text(w)}" if loaded else ""),
             file=_source(grasp), field=field, load=w if loaded else None,
         )
     y = res.y
     if not _strict(res.s, cost.sigma(y, w)):
         active = tuple(f"{grasp.contact_names[i]}.{c}" for i, c in res.active)
         names = ", ".join(active[:8]) or "(none identified)"
-        what = f"{load_text} cannot be resisted" if loaded else "no strictly feasible grasp forces"
+        what = f"{_load_text(w)} cannot be resisted" if loaded else "no strictly feasible grasp forces"
         raise InfeasibleError(
             f"{what}: the constraints {names} of the contacts cannot be met together "
             f"(best smallest margin {res.s:.4g} x f_max; it must be > {STRICT_MARGIN:g})",
@@ -248,6 +277,31 @@ def feasible_start(cost: ForceCost, w, *, phase1: str = "auto") -> tuple[np.ndar
             best_margin=float(res.s),
         )
     return y, res
+
+
+def quick_start(cost: ForceCost, w, *, phase1: str = "auto") -> tuple[np.ndarray, str, str]:
+    """A strictly feasible start for the minimiser, cold (nothing remembered): ``(y, start_from, phase1)``.
+
+    For a load already checked by :func:`check_load`. ``phase1="auto"`` with the numba backend: the barrier phase 1
+    stopped early (kernel ``phase1(..., early=True)``: the first point whose smallest margin exceeds
+    :data:`STRICT_MARGIN` and that is near-central or no longer gains margin fast; y = 0 when the particular
+    solution already is such a point: ``start_from = "particular"``). ``phase1="barrier"``: the centred barrier
+    point of :func:`feasible_start` (the start :func:`powergrasp.control.simulate` uses). When the barrier cannot
+    show a margin (and with ``"clarabel"``, or ``"auto"`` with numpy), the SOCP decides and raises
+    :class:`InfeasibleError` naming the conflicting constraints, as :func:`feasible_start`.
+    """
+    if use_barrier(cost, phase1) and cost.n:
+        if phase1 == "barrier":
+            res = barrier_start(cost, w)
+            if res is not None:
+                return res.y, "phase1", "barrier"
+        else:
+            P0, pn0 = cost.load_terms(w)
+            y, s, status, steps, _ = cost.kernels.phase1(P0, pn0, cost.K, cost.force_scale, PHASE1_KAPPA, PHASE1_MU,
+                                                         PHASE1_CENTERED, PHASE1_MAX_NEWTON, STRICT_MARGIN, True)
+            if status == Phase1Status.FOUND and s > STRICT_MARGIN:  # s: the smallest margin of y (all sigma < 0)
+                return y, ("particular" if steps == 0 else "phase1"), "barrier"
+    return _conic_start(cost, w)[0], "phase1", "clarabel"
 
 
 def start_vector(cost: ForceCost, y0, *, field: str = "y0", file: str | None = None) -> np.ndarray:
@@ -363,6 +417,7 @@ def optimize(
     Z=None,
     backend: str | None = None,
     phase1: str = "auto",
+    warm: bool = False,
 ) -> ForceSolution:
     """Optimal grasp forces for a load (default: the grasp's own load, or none).
 
@@ -373,31 +428,46 @@ def optimize(
         method: ``"newton"`` (eq. 34) or ``"gradient"`` (eq. 31, metric Z).
         weights: Constraint weights of V.
         y0: Strictly feasible start (h,); checked, :class:`InputError` if not
-            strictly feasible. ``None``: phase 1 (largest smallest margin).
+            strictly feasible. ``None``: a cold start (:func:`quick_start`), or with ``warm`` the previous optimum.
         tol: Tolerance of the relative gradient ``||grad V|| * F / V``.
         max_iter: Iteration limit.
         Z: Positive definite metric of the gradient method (h, h); identity when ``None``.
         backend: Kernel backend ``"auto"``, ``"numba"`` or ``"numpy"`` (``None``: ``POWERGRASP_BACKEND``).
-        phase1: ``"barrier"`` (barrier phase 1; Clarabel when it cannot show a margin > 0), ``"clarabel"``
-            (the SOCP alone) or ``"auto"`` (barrier with the numba backend, Clarabel with numpy).
+        phase1: ``"barrier"`` (the centred barrier phase 1 of :func:`feasible_start`; Clarabel when it cannot
+            show a margin > 0), ``"clarabel"`` (the SOCP alone) or ``"auto"`` (with the numba backend the barrier
+            stopped as soon as its point is a good start, :func:`quick_start`; Clarabel with numpy).
+        warm: Without ``y0``, start from the previous optimum of this grasp (same analysis, weights and backend:
+            :attr:`~powergrasp.cost.ForceCost.last_y`) when it is strictly feasible for this load, else cold.
+            Same optimum to the solver's tolerance, fewer iterations after a small load change;
+            ``start_from`` says which start was used.
 
     Raises:
         InfeasibleError: No strictly feasible y exists for this load.
     """
     cost, w = _resolve(grasp, analysis, load, weights, backend)
     _check_method(method)
-    if y0 is None:
-        start, res = feasible_start(cost, w, phase1=phase1)
-        how = res.method
-    else:
-        how = ""
-        start = start_vector(cost, y0)
+    check_phase1(phase1)
     P0, pn0 = cost.load_terms(w)
     Zm = _eye(cost.h) if Z is None else np.ascontiguousarray(Z, dtype=float)
+    args = (P0, pn0, cost.K, cost.force_scale, cost.F, float(tol), int(max_iter), _METHODS[method], Zm, ROUNDOFF)
     # one kernel call: check the start, minimise, evaluate forces, margins and the smallest Hessian eigenvalue
-    start_margin, Y, Vs, fb, status, it, g, H, slope, forces, margins, min_eig = cost.kernels.solve_from(
-        start, P0, pn0, cost.K, cost.force_scale, cost.F, float(tol), int(max_iter), _METHODS[method],
-        Zm, ROUNDOFF)
+    out = None
+    how = ""
+    if y0 is not None:
+        start, origin = start_vector(cost, y0), "y0"
+    else:
+        check_load(cost, w)
+        previous = cost.last_y if warm else None
+        if previous is not None:
+            start, origin = previous, "previous"
+            out = cost.kernels.solve_from(start, *args)
+            if out[4] == Status.NOT_FEASIBLE:  # the previous optimum is not strictly feasible for this load
+                out = None
+        if out is None:
+            start, origin, how = quick_start(cost, w, phase1=phase1)
+    if out is None:
+        out = cost.kernels.solve_from(start, *args)
+    start_margin, Y, Vs, fb, status, it, g, H, slope, forces, margins, min_eig = out
     if status == Status.NOT_FEASIBLE:
         check_start(cost, start, w)  # raises, naming the violated constraints
         raise InputError("the start is not strictly feasible", field="y0")  # pragma: no cover (nan margins)
@@ -407,6 +477,7 @@ def optimize(
             f"warning: the analysis' two constructions of E disagree (h = {cost.h}, "
             f"E_check has {cost.analysis.E_check.shape[1]} columns); the optimum is over R(E)",
         )
+    cost.last_y = y.copy()  # the warm start of the next optimize(..., warm=True) of this grasp
     return ForceSolution(
         feasible=True,
         converged=bool(conv),
@@ -421,10 +492,11 @@ def optimize(
         message=msg,
         load=w,
         method=method,
-        start=np.asarray(start, dtype=float),
+        start=np.array(start, dtype=float),
         start_margin=float(start_margin),
         events=tuple(events),
         phase1=how,
+        start_from=origin,
     )
 
 

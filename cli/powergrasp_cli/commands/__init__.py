@@ -1,17 +1,36 @@
-"""One module per subcommand; :func:`register` adds them all to the app."""
+"""One module per subcommand; :func:`register` adds them to the app, importing only the modules asked for.
+
+A one-shot command is dominated by start-up, so ``powergrasp analyze ...`` imports the ``analyze`` module only
+(not the simulator, the viewer's web server, the contact search); ``powergrasp --help`` and anything that is not
+a known command name register every command, in the order of :data:`COMMANDS`.
+"""
 
 from __future__ import annotations
 
-import typer
+from importlib import import_module
+from typing import TYPE_CHECKING
 
-from . import analyze, contacts, models, optimize, simulate, view
+if TYPE_CHECKING:
+    import typer
+
+COMMANDS = ("analyze", "optimize", "simulate", "view", "contacts", "models")
+"""The subcommands, in the order of ``powergrasp --help`` (each is the module ``commands/<name>.py``)."""
 
 
-def register(app: typer.Typer) -> None:
-    """Add every subcommand to ``app`` (in the order of ``powergrasp --help``)."""
-    analyze.register(app)
-    optimize.register(app)
-    simulate.register(app)
-    view.register(app)
-    contacts.register(app)
-    models.register(app)
+def register(app: typer.Typer, names: tuple[str, ...] | list[str] = COMMANDS) -> None:
+    """Add the subcommands ``names`` (default: all) to ``app``; each at most once, listed in the order of COMMANDS.
+
+    Each module's own ``register(app)`` declares its command(s); a name already registered is skipped, so
+    :func:`powergrasp_cli.main.main` can be called repeatedly in one process (tests) with different commands.
+    """
+    done = {getattr(c, "name", None) for c in app.registered_commands}
+    for name in COMMANDS:
+        if name in names and name not in done:
+            import_module(f"{__name__}.{name}").register(app)
+    order = {name: k for k, name in enumerate(COMMANDS)}
+    app.registered_commands.sort(key=lambda c: order.get(getattr(c, "name", None) or "", len(order)))
+
+
+def command_of(args: list[str]) -> tuple[str, ...]:
+    """The subcommand(s) a command line needs: its first argument if it names one, else every command (help, typos)."""
+    return (args[0],) if args and args[0] in COMMANDS else COMMANDS

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import typer
 
-from powergrasp.cost import CONSTRAINTS, Weights
 from powergrasp.errors import InputError, excerpt
+
+if TYPE_CHECKING:
+    from powergrasp.cost import Weights
 
 __all__ = ["finite", "option_name", "parse_vector", "parse_weights"]
 
@@ -45,6 +48,8 @@ def parse_vector(text: str, option: str, length: int | None = None) -> list[floa
 
 def parse_weights(text: str | None) -> Weights:
     """``"1,2,1"`` (max_force, min_normal, friction) or ``"friction=2,max_force=0.5"``."""
+    from powergrasp.cost import CONSTRAINTS, Weights  # here: `analyze` needs none of the cost module
+
     if text is None:
         return Weights()
     try:

@@ -34,6 +34,7 @@ __all__ = [
     "Packed", "pack_arrays", "Method", "Status", "StepReason", "Phase1Status", "Kernels", "KERNELS",
     "ARMIJO", "V_ROUNDOFF", "BACKTRACK_HALVINGS", "STATIONARY", "V_TINY",
     "PHASE1_NU", "PHASE1_ARMIJO", "PHASE1_HALVINGS", "PHASE1_T_MIN", "PHASE1_S_OFFSET",
+    "PHASE1_EARLY_LAM", "PHASE1_EARLY_T",
 ]
 
 
@@ -146,6 +147,12 @@ PHASE1_T_MIN = 1e-8
 """Floor of the initial barrier weight t of phase 1."""
 PHASE1_S_OFFSET = 1.0
 """Phase 1 starts at y = 0 with s this far below the smallest normalised margin there."""
+PHASE1_EARLY_LAM = 2.0
+"""Early-stopping phase 1 (``early``): stop at a point whose smallest margin m > s_floor once its Newton decrement is
+at most this, or once m no longer doubles per Newton step (a start for the minimiser, not a centred point)."""
+PHASE1_EARLY_T = 8.0
+"""Early-stopping phase 1: the initial barrier weight t is this multiple of the usual one (it need not centre first);
+y = 0 (the particular solution) is tested with the usual t."""
 
 
 class Kernels(Protocol):
@@ -202,8 +209,13 @@ class Kernels(Protocol):
         """One discrete controller step (eqs. 31, 34). Returns ``(y_new, V, frac, reason (:class:`StepReason`),
         hess_fallback)``."""
 
-    def phase1(self, P0, pn0, K: Packed, Fs, kappa, mu, lam_center, max_newton, s_floor) -> tuple:
-        """Barrier phase 1 on (y, s). Returns ``(y, s, status (:class:`Phase1Status`), newton_steps, bound)``."""
+    def phase1(self, P0, pn0, K: Packed, Fs, kappa, mu, lam_center, max_newton, s_floor, early=False) -> tuple:
+        """Barrier phase 1 on (y, s). Returns ``(y, s, status (:class:`Phase1Status`), newton_steps, bound)``.
+
+        With ``early`` it starts with t :data:`PHASE1_EARLY_T` times larger and also stops (FOUND, ``bound = inf``) at
+        the first point whose smallest normalised margin m > s_floor passes the test of :data:`PHASE1_EARLY_LAM`,
+        and returns ``s = m`` there (a good start for the minimiser at a fraction of the Newton steps; no bound on
+        s_max)."""
 
 
 KERNELS = ("pack", "particular", "value", "values", "derivatives", "state", "forces_state", "min_margin", "min_eig",

@@ -36,8 +36,9 @@ numba_cache_dir()  # before numba is imported, also when this module is imported
 from numba import njit  # noqa: E402
 
 from . import (  # noqa: E402
-    ARMIJO, BACKTRACK_HALVINGS, PHASE1_ARMIJO, PHASE1_HALVINGS, PHASE1_NU, PHASE1_S_OFFSET, PHASE1_T_MIN, STATIONARY,
-    V_ROUNDOFF, V_TINY, Method, Packed, Phase1Status, Status, StepReason, pack_arrays,
+    ARMIJO, BACKTRACK_HALVINGS, PHASE1_ARMIJO, PHASE1_EARLY_LAM, PHASE1_EARLY_T, PHASE1_HALVINGS, PHASE1_NU,
+    PHASE1_S_OFFSET, PHASE1_T_MIN, STATIONARY, V_ROUNDOFF, V_TINY, Method, Packed, Phase1Status, Status, StepReason,
+    pack_arrays,
 )
 
 __all__ = ["BACKEND", "pack", "particular", "value", "values", "derivatives", "state", "forces_state", "min_margin",
@@ -571,7 +572,7 @@ def _chol_solve(H, b):
 
 
 @njit(cache=True)
-def _phase1(P0, pn0, E3, NE, fmax, fmin, a, Nn, Fs, kappa, mu, lam_center, max_newton, s_floor):
+def _phase1(P0, pn0, E3, NE, fmax, fmin, a, Nn, Fs, kappa, mu, lam_center, max_newton, s_floor, early):
     """Barrier phase 1 (see :func:`powergrasp.kernels._numpy.phase1`). Returns ``(y, s, status, newton, bound)``."""
     n = E3.shape[0]
     h = E3.shape[2]
@@ -586,9 +587,11 @@ def _phase1(P0, pn0, E3, NE, fmax, fmin, a, Nn, Fs, kappa, mu, lam_center, max_n
     H2 = np.empty((0, 0))
     # t0: the s-component of grad phi at the start (so the start is nearly centred in s)
     _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Nn, Fs, 0.0, True, g, H)
-    t = max(g[h], PHASE1_T_MIN)
+    t_base = max(g[h], PHASE1_T_MIN)
+    t = t_base * (PHASE1_EARLY_T if early else 1.0)
     newton = 0
     bound = np.inf
+    m_prev = -np.inf
     xn = np.empty(h + 1)
     while newton < max_newton:
         f = _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Nn, Fs, t, True, g, H)
@@ -597,6 +600,19 @@ def _phase1(P0, pn0, E3, NE, fmax, fmin, a, Nn, Fs, kappa, mu, lam_center, max_n
             return x[:h].copy(), x[h], Phase1Status.NUMERICAL, newton, bound
         lam2 = -np.dot(g, dx)
         lam = np.sqrt(max(lam2, 0.0))
+        if early:
+            m = _min_margin(_state(x[:h], P0, pn0, E3, NE, fmax, fmin, a)[1], Fs)
+            if m > s_floor:
+                lam_e = lam
+                if newton == 0 and m_prev == -np.inf and t != t_base:
+                    # y = 0, the particular solution: its decrement at the usual initial t (H does not depend on t)
+                    gb = g.copy()
+                    gb[h] += t - t_base
+                    db, okb = _chol_solve(H, -gb)
+                    lam_e = np.sqrt(max(-np.dot(gb, db), 0.0)) if okb else np.inf
+                if lam_e <= PHASE1_EARLY_LAM or m <= 2.0 * m_prev:
+                    return x[:h].copy(), m, Phase1Status.FOUND, newton, np.inf
+            m_prev = m
         if lam <= lam_center:
             bound = (nu + (lam + np.sqrt(nu)) * lam / (1.0 - lam)) / t
             s = x[h]
@@ -794,6 +810,6 @@ def controller_step(y, P0, pn0, K: Packed, F, method, Z, step_scale, max_reducti
     return _controller_step(y, P0, pn0, *_arrays(K), F, int(method), Z, step_scale, max_reductions, v_roundoff)
 
 
-def phase1(P0, pn0, K: Packed, Fs, kappa, mu, lam_center, max_newton, s_floor):
+def phase1(P0, pn0, K: Packed, Fs, kappa, mu, lam_center, max_newton, s_floor, early=False):
     return _phase1(P0, pn0, K.E3, K.NE, K.f_max, K.f_min, K.alpha, K.normals, Fs, kappa, mu, lam_center, max_newton,
-                   s_floor)
+                   s_floor, bool(early))

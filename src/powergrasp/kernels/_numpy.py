@@ -23,8 +23,9 @@ import math
 
 import numpy as np
 
-from . import (ARMIJO, BACKTRACK_HALVINGS, PHASE1_ARMIJO, PHASE1_HALVINGS, PHASE1_NU, PHASE1_S_OFFSET, PHASE1_T_MIN,
-               STATIONARY, V_ROUNDOFF, V_TINY, Method, Packed, Phase1Status, Status, StepReason, pack_arrays)
+from . import (ARMIJO, BACKTRACK_HALVINGS, PHASE1_ARMIJO, PHASE1_EARLY_LAM, PHASE1_EARLY_T, PHASE1_HALVINGS,
+               PHASE1_NU, PHASE1_S_OFFSET, PHASE1_T_MIN, STATIONARY, V_ROUNDOFF, V_TINY, Method, Packed, Phase1Status, Status,
+               StepReason, pack_arrays)
 
 __all__ = ["BACKEND", "pack", "particular", "value", "values", "derivatives", "state", "forces_state", "min_margin",
            "min_eig", "minimize", "solve_from", "controller_step", "phase1"]  # = KERNELS + BACKEND (a literal: mypy reads it)
@@ -353,7 +354,24 @@ def _barrier(x, P0, pn0, K: Packed, Fs, t, want):
     return f, g, H
 
 
-def phase1(P0, pn0, K: Packed, Fs, kappa, mu, lam_center, max_newton, s_floor):
+def _early_margin(y, P0, pn0, K: Packed, Fs) -> float:
+    """The smallest normalised margin at y (the early-stopping test of :func:`phase1`)."""
+    return min_margin(state(y, P0, pn0, K)[1], Fs)
+
+
+def _particular_decrement(g, H, dt: float) -> float:
+    """The Newton decrement at y = 0 (the particular solution) at the usual initial t: g[s] + dt (H does not
+    depend on t); inf when H is singular."""
+    gb = g.copy()
+    gb[-1] += dt
+    try:
+        db = np.linalg.solve(H, -gb)
+    except np.linalg.LinAlgError:
+        return float("inf")
+    return float(np.sqrt(max(-float(gb @ db), 0.0)))
+
+
+def phase1(P0, pn0, K: Packed, Fs, kappa, mu, lam_center, max_newton, s_floor, early=False):
     """Barrier phase 1: a y with the smallest normalised margin ``s = min_ij -sigma_ij / F_i`` > 0.
 
     Maximises s over x = (y, s) by the barrier method: minimise ``-t s + phi(x)`` by Newton steps
@@ -361,6 +379,10 @@ def phase1(P0, pn0, K: Packed, Fs, kappa, mu, lam_center, max_newton, s_floor):
     the point is centred (``lambda <= lam_center``). Starts at y = 0, s = (smallest margin at y = 0) -
     PHASE1_S_OFFSET, t = ds phi there. At a centred point, ``s* - s <= bound = (nu + (lambda + sqrt(nu))
     lambda / (1 - lambda)) / t`` (Nesterov, Introductory Lectures, Thm 4.2.7; nu = PHASE1_NU n).
+
+    With ``early``, starts with t PHASE1_EARLY_T times larger and also stops (FOUND, bound inf) at the first
+    point whose smallest margin m > s_floor has a Newton decrement <= PHASE1_EARLY_LAM or did not double since
+    the previous point, and returns s = m.
 
     Returns ``(y, s, status, newton_steps, bound)``, status a :class:`~powergrasp.kernels.Phase1Status`.
     """
@@ -371,9 +393,11 @@ def phase1(P0, pn0, K: Packed, Fs, kappa, mu, lam_center, max_newton, s_floor):
     sig0 = np.stack(_constraints(r0, pn0, K), axis=1)  # sigma at y = 0
     x[h] = min_margin(sig0, Fs) - PHASE1_S_OFFSET
     _, g, _ = _barrier(x, P0, pn0, K, Fs, 0.0, True)
-    t = max(float(g[h]), PHASE1_T_MIN)
+    t_base = max(float(g[h]), PHASE1_T_MIN)
+    t = t_base * (PHASE1_EARLY_T if early else 1.0)
     newton = 0
     bound = float("inf")
+    m_prev = -float("inf")
     while newton < max_newton:
         f, g, H = _barrier(x, P0, pn0, K, Fs, t, True)
         try:
@@ -384,6 +408,15 @@ def phase1(P0, pn0, K: Packed, Fs, kappa, mu, lam_center, max_newton, s_floor):
         if not lam2 >= 0:  # H not positive definite (round-off)
             return x[:h].copy(), float(x[h]), Phase1Status.NUMERICAL, newton, bound
         lam = float(np.sqrt(lam2))
+        if early:
+            m = _early_margin(x[:h], P0, pn0, K, Fs)
+            if m > s_floor:
+                lam_e = lam
+                if newton == 0 and m_prev == -float("inf") and t != t_base:
+                    lam_e = _particular_decrement(g, H, t - t_base)
+                if lam_e <= PHASE1_EARLY_LAM or m <= 2.0 * m_prev:
+                    return x[:h].copy(), m, Phase1Status.FOUND, newton, float("inf")
+            m_prev = m
         if lam <= lam_center:
             bound = (nu + (lam + np.sqrt(nu)) * lam / (1.0 - lam)) / t
             s = float(x[h])
