@@ -7,17 +7,20 @@ import re
 from conftest import ROOT, cli_env, run_python
 
 
-def test_maths_core_imports_no_pinocchio_and_no_cli():
-    code = (
-        "import sys\n"
-        "import powergrasp, powergrasp.analysis, powergrasp.cost, powergrasp.optimize, powergrasp.control\n"
-        "bad = [m for m in ('pinocchio', 'coal', 'yourdfpy', 'typer', 'rich', 'matplotlib', 'powergrasp_cli')"
-        " if m in sys.modules]\n"
-        "print(','.join(bad))\n"
-    )
+def pulled_in(imports: str, forbidden: tuple[str, ...]) -> str:
+    """The ``forbidden`` modules that running ``imports`` in a fresh interpreter loads, comma-separated."""
+    code = f"import sys\n{imports}\nprint(','.join(m for m in {forbidden!r} if m in sys.modules))\n"
     p = run_python(code, env=cli_env(POWERGRASP_BACKEND=None))
     assert p.code == 0, p.err
-    assert p.out.strip() == "", f"the maths core pulled in: {p.out.strip()}"
+    return p.out.strip()
+
+
+def test_maths_core_imports_no_pinocchio_and_no_cli():
+    bad = pulled_in(
+        "import powergrasp, powergrasp.analysis, powergrasp.cost, powergrasp.optimize, powergrasp.control",
+        ("pinocchio", "coal", "yourdfpy", "typer", "rich", "matplotlib", "powergrasp_cli"),
+    )
+    assert bad == "", f"the maths core pulled in: {bad}"
 
 
 def test_library_never_imports_the_cli():
@@ -50,15 +53,10 @@ def test_import_powergrasp_is_light_and_every_public_name_resolves():
 def test_maths_core_imports_no_yaml_and_no_file_reader():
     """The maths core (grasp, analysis, cost, optimize, control and what they import: conic, kernels, the controller's
     settings) reads no file: no YAML, no contacts-file reader, no URDF loading, no Pinocchio."""
-    code = (
-        "import sys\n"
+    bad = pulled_in(
         "import powergrasp.grasp, powergrasp.analysis, powergrasp.cost, powergrasp.optimize, powergrasp.control\n"
         "import powergrasp.conic, powergrasp.controller, powergrasp.kernels._numpy\n"
-        "from powergrasp import Controller, LoadEvent, LoadHistory, simulate\n"
-        "bad = [m for m in ('yaml', 'powergrasp.spec', 'powergrasp.scenario', 'powergrasp.yamlio', 'powergrasp.loading',"
-        " 'pinocchio') if m in sys.modules]\n"
-        "print(','.join(bad))\n"
+        "from powergrasp import Controller, LoadEvent, LoadHistory, simulate",
+        ("yaml", "powergrasp.spec", "powergrasp.scenario", "powergrasp.yamlio", "powergrasp.loading", "pinocchio"),
     )
-    p = run_python(code, env=cli_env(POWERGRASP_BACKEND=None))
-    assert p.code == 0, p.err
-    assert p.out.strip() == "", f"the maths core pulled in: {p.out.strip()}"
+    assert bad == "", f"the maths core pulled in: {bad}"
