@@ -406,8 +406,11 @@ def bench_analysis(opts) -> list[Row]:
     g128 = synthetic_hand(128)
     a128 = analyze(g128)
     t128 = median_time(lambda: analyze(g128), opts.repeats, warmup=1, budget=opts.analysis_budget)
+    t128_dense = single_call(lambda: None, lambda _: analyze(g128, dense=True))  # the paper's dense route, once
     rows.append(Row(f"sphere full hand (n=128, m={g128.m}, h={a128.h})", "analysis: analyze", t128,
-                    targets=[("≤ 20 ms", t128 <= 20e-3)], note="benchmarks/synthetic.py synthetic_hand(128)",
+                    targets=[("≤ 20 ms", t128 <= 20e-3)],
+                    note=f"benchmarks/synthetic.py synthetic_hand(128); dense route (dense=True) {fmt_t(t128_dense)} "
+                         "once",
                     first_ours=single_call(lambda: synthetic_hand(128), analyze)))
     # 2,000 contacts, 16 joints, in a new process (peak memory; stopped after a time limit)
     n_big, m_big = 2000, 16
@@ -586,8 +589,8 @@ def cells(r: Row) -> list[str]:
 
 
 def print_table(rows: list[Row], info: dict, markdown: bool) -> None:
-    head = (f"powergrasp {powergrasp.__version__} ({Path(powergrasp.__file__).parent}); "
-            + "; ".join(f"{k}: {v}" for k, v in info.items()))
+    where = "" if markdown else f" ({Path(powergrasp.__file__).parent})"  # the published table: the machine line only
+    head = f"powergrasp {powergrasp.__version__}{where}; " + "; ".join(f"{k}: {v}" for k, v in info.items())
     if markdown:
         print(head + "\n")
         print("| " + " | ".join(COLUMNS) + " |")
@@ -639,6 +642,7 @@ def main(argv=None) -> int:
     ap.add_argument("--markdown", action="store_true", help="print the table as Markdown")
     ap.add_argument("--sizes", default=None, help="comma-separated contact counts of the synthetic grasps")
     ap.add_argument("--backends", default=None, help="comma-separated kernel backends (default: numba,numpy)")
+    ap.add_argument("--no-datasets", action="store_true", help="skip the dataset rows (powergrasp batch, Dask)")
     args = ap.parse_args(argv)
     quick = args.quick
     opts = argparse.Namespace(
@@ -681,6 +685,13 @@ def main(argv=None) -> int:
             rows += bench_optimum(f"sphere {kind}", sg.grasp, sg.analysis, opts, backends, step_target=n <= 10)
     rows += bench_batch(fig6.grasp, a6, opts, backends)
     rows += bench_cli(opts, backends)
+    from bench_quality import bench_quality  # the quality metrics (max loads over the default directions)
+
+    rows += bench_quality(Row, quick)
+    if not args.no_datasets:
+        from bench_batch import bench_batch as bench_datasets  # powergrasp batch: rows/s, workers, Dask
+
+        rows += bench_datasets(Row, quick)
     print_table(rows, info, args.markdown)
     print()
     for line in summary(rows, backends):

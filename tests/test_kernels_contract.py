@@ -123,7 +123,8 @@ def test_pack_builds_the_record(fig6, backend):
     K = c.K
     assert isinstance(K, Packed) and K._fields == Packed._fields
     n, h = c.n, c.h
-    shapes = dict(E3=(n, 3, h), NE=(n, h), f_max=(n,), f_min=(n,), alpha=(n,), weights=(3,), normals=(n, 3))
+    shapes = dict(E3=(n, 3, h), NE=(n, h), f_max=(n,), f_min=(n,), alpha=(n,), weights=(4,), normals=(n, 3),
+                  TD=(0, 3 * n), TE=(0, h), t_lim=(0,))  # weights: the 3 contact kinds and torque; no joint limited
     for f, shape in shapes.items():
         a = getattr(K, f)
         assert a.shape == shape and a.dtype == np.float64 and a.flags.c_contiguous, f"{backend}: {f}"

@@ -250,3 +250,61 @@ def test_normalize_columns_of_extreme_magnitude():
     A, s = normalize_columns(M)
     np.testing.assert_allclose(s, [5e-200, 1.0, 0.0, np.sqrt(2) * 1e200], rtol=1e-15, err_msg="column scales")
     np.testing.assert_allclose(A, [[0.6, 1, 0, 2**-0.5], [0.8, 0, 0, 2**-0.5]], rtol=1e-15, err_msg="scaled columns")
+
+
+# ----------------------------------------------------------------------------------------------- LAPACK by ctypes
+def _pivot_cases() -> list[np.ndarray]:
+    rng = np.random.default_rng(611)
+    out = []
+    for k in range(300):
+        r, c = int(rng.integers(1, 40)), int(rng.integers(1, 60))
+        M = rng.normal(size=(r, c))
+        if k % 5 == 1:
+            M[:, rng.integers(0, c, size=c // 3)] = 0.0  # zero columns
+        elif k % 5 == 2:
+            M = np.round(2 * M)  # integer entries: exact ties in the column norms
+        elif k % 5 == 3:
+            M = M[:, :1] @ rng.normal(size=(1, c)) + 1e-12 * M  # rank 1 up to 1e-12
+        elif k % 5 == 4:
+            M = orthonormal(rng, max(r, c), min(r, c))[: r, : c] if r >= c else orthonormal(rng, c, r).T
+        out.append(M)
+    return out
+
+
+def test_qr_pivots_equal_scipy_pivots():
+    """powergrasp.blas.qr_pivots (dgeqp3 of numpy's OpenBLAS by ctypes) gives scipy.linalg.qr's pivots, including
+    ties, zero and (nearly) dependent columns; readable_basis therefore needs no scipy."""
+    from scipy.linalg import qr
+
+    from powergrasp.blas import qr_pivots
+
+    if qr_pivots(np.eye(2)) is None:
+        pytest.skip("numpy does not link an OpenBLAS exporting LAPACKE_dgeqp3")
+    for M in _pivot_cases():
+        _, _, expected = qr(M, pivoting=True, mode="economic")
+        np.testing.assert_array_equal(qr_pivots(M), expected, err_msg=f"pivots of a {M.shape} matrix")
+    assert qr_pivots(np.zeros((3, 0))).shape == (0,)
+
+
+def test_readable_basis_without_the_ctypes_route(monkeypatch):
+    """The scipy fallback gives the same readable basis."""
+    import powergrasp.linalg as la
+
+    M = orthonormal(np.random.default_rng(5), 12, 4)
+    ours = readable_basis(M)
+    monkeypatch.setattr(la, "qr_pivots", lambda _: None)
+    np.testing.assert_array_equal(la.readable_basis(M), ours)
+
+
+def test_blas_threads_restores_the_count():
+    from powergrasp.blas import blas_threads, library
+
+    lib = library()
+    if lib is None or lib.get_threads is None:
+        pytest.skip("numpy does not link an OpenBLAS with a thread control")
+    before = int(lib.get_threads())
+    with blas_threads(1.0):
+        assert int(lib.get_threads()) == 1
+    assert int(lib.get_threads()) == before
+    with blas_threads(1e300):
+        assert int(lib.get_threads()) == before

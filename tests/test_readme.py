@@ -3,6 +3,7 @@
 Every fenced ``bash``/``sh``/``console`` and ``python`` block of README.md is executed, in README order, in
 one temporary folder into which the repository's ``urdf/``, ``contacts/`` and ``examples/`` folders are copied
 (so the README's relative paths work, and files written by one block are there for the next ones).
+``tests/test_docs.py`` runs the documentation pages' blocks the same way, one folder per page.
 
 * Shell blocks: each command (a line, joined with the following ones while it ends in ``\\``; blank lines and
   comment lines are ignored; a ``console`` line's leading ``$`` prompt is dropped) runs with ``bash -o pipefail``,
@@ -15,7 +16,7 @@ one temporary folder into which the repository's ``urdf/``, ``contacts/`` and ``
   top-level statement writes to stdout) must contain TEXT, whitespace runs compared as one space.
 * A block is skipped only when the line right before its opening fence is
   ``<!-- readme-test: skip (the reason) -->``; the reason is required. Blocks in other languages (``yaml``,
-  untagged) are not executed; the ``history:``/``controller:`` example is checked by its own test below.
+  untagged) are not executed (``tests/test_docs.py`` checks the simulate page's ``history:``/``controller:`` example).
 """
 
 from __future__ import annotations
@@ -33,9 +34,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-import yaml
-
-from conftest import FIG6, ROOT
+from conftest import ROOT
 
 README = ROOT / "README.md"
 SHELL = ("bash", "sh", "console")
@@ -50,14 +49,15 @@ class Block:
     line: int  # 1-based line of the opening fence
     text: str
     skip: str | None  # the reason, when marked to be skipped
+    source: str = "README.md"  # the Markdown file, for messages
 
     @property
     def id(self) -> str:
         return f"L{self.line}-{self.lang}"
 
 
-def parse_blocks(text: str) -> list[Block]:
-    """The fenced blocks of a Markdown text (``` fences only, as the README uses)."""
+def parse_blocks(text: str, source: str = "README.md") -> list[Block]:
+    """The fenced blocks of a Markdown text (``` fences only, as the README uses; indented fences are not run)."""
     lines = text.splitlines()
     blocks: list[Block] = []
     i = 0
@@ -70,11 +70,11 @@ def parse_blocks(text: str) -> list[Block]:
         j = i + 1
         while j < len(lines) and lines[j].strip() != "```":
             j += 1
-        assert j < len(lines), f"README.md:{start + 1}: unclosed code fence"
+        assert j < len(lines), f"{source}:{start + 1}: unclosed code fence"
         marker = SKIP.match(lines[start - 1].strip()) if start > 0 else None
         stray = start > 0 and "readme-test" in lines[start - 1] and marker is None
-        assert not stray, f"README.md:{start}: malformed readme-test marker (write <!-- readme-test: skip (why) -->)"
-        blocks.append(Block(lang, start + 1, "\n".join(lines[start + 1:j]), marker.group(1) if marker else None))
+        assert not stray, f"{source}:{start}: malformed readme-test marker (write <!-- readme-test: skip (why) -->)"
+        blocks.append(Block(lang, start + 1, "\n".join(lines[start + 1:j]), marker.group(1) if marker else None, source))
         i = j + 1
     return blocks
 
@@ -111,7 +111,7 @@ def shell_commands(block: Block) -> list[Command]:
             if line.lstrip().startswith("#"):
                 want = expected_output(line)
                 if want is not None:
-                    assert out, f"README.md:{block.line + 1 + k}: '# prints:' before any command"
+                    assert out, f"{block.source}:{block.line + 1 + k}: '# prints:' before any command"
                     out[-1].prints.append(want)
                 continue
             if not line.strip():
@@ -127,7 +127,7 @@ def shell_commands(block: Block) -> list[Command]:
             cmd.prints.append(want)
         out.append(cmd)
         pending = []
-    assert not pending, f"README.md:{first}: command ends in a line continuation"
+    assert not pending, f"{block.source}:{first}: command ends in a line continuation"
     return out
 
 
@@ -166,10 +166,11 @@ class Outcome:
 
 @dataclass
 class Workspace:
-    """The temporary folder, the shared Python namespace and which blocks ran (in README order)."""
+    """The temporary folder, the shared Python namespace and which blocks ran (in file order)."""
 
     folder: Path
     env: dict[str, str]
+    blocks: list[Block] = field(default_factory=list)  # the runnable blocks of the file, in order
     namespace: dict[str, Any] = field(default_factory=lambda: {"__name__": "__readme__"})
     done: dict[int, Outcome] = field(default_factory=dict)
 
@@ -179,8 +180,8 @@ class Workspace:
                 p = subprocess.run(["bash", "-o", "pipefail", "-c", cmd.text], cwd=self.folder, env=self.env,
                                    capture_output=True, text=True, timeout=TIMEOUT, stdin=subprocess.DEVNULL)
             except subprocess.TimeoutExpired:
-                return Outcome(False, f"README.md:{cmd.line}: timed out after {TIMEOUT:.0f} s: {cmd.text}")
-            where = f"README.md:{cmd.line}: {cmd.text}"
+                return Outcome(False, f"{block.source}:{cmd.line}: timed out after {TIMEOUT:.0f} s: {cmd.text}")
+            where = f"{block.source}:{cmd.line}: {cmd.text}"
             if p.returncode != 0:
                 return Outcome(False, f"{where}\nexit {p.returncode}; stderr: {p.stderr[-2000:]}")
             got = squash(p.stdout + "\n" + p.stderr)
@@ -190,7 +191,7 @@ class Workspace:
         return Outcome(True)
 
     def run_python(self, block: Block) -> Outcome:
-        tree = ast.parse(block.text, filename=f"README.md:{block.line + 1}")
+        tree = ast.parse(block.text, filename=f"{block.source}:{block.line + 1}")
         prints = python_prints(block, tree)
         old_cwd = os.getcwd()
         old_backend = os.environ.get("POWERGRASP_BACKEND")
@@ -199,16 +200,16 @@ class Workspace:
         try:
             for stmt, wants in zip(tree.body, prints):
                 line = block.line + stmt.lineno
-                code = compile(ast.Module(body=[stmt], type_ignores=[]), f"README.md:{line}", "exec")
+                code = compile(ast.Module(body=[stmt], type_ignores=[]), f"{block.source}:{line}", "exec")
                 buf = io.StringIO()
                 try:
                     with contextlib.redirect_stdout(buf):
                         exec(code, self.namespace)
                 except Exception as exc:  # reported as the test's failure
-                    return Outcome(False, f"README.md:{line}: {type(exc).__name__}: {exc}")
+                    return Outcome(False, f"{block.source}:{line}: {type(exc).__name__}: {exc}")
                 for want in wants:
                     if want not in squash(buf.getvalue()):
-                        return Outcome(False, f"README.md:{line}: printed {buf.getvalue()!r}, README says {want!r}")
+                        return Outcome(False, f"{block.source}:{line}: printed {buf.getvalue()!r}, {block.source} says {want!r}")
         finally:
             os.chdir(old_cwd)
             if old_backend is None:
@@ -229,16 +230,15 @@ class Workspace:
 
     def run_through(self, block: Block) -> Outcome:
         """Run every earlier block not run yet (their files and names are this block's input), then this one."""
-        for b in RUN:
+        for b in self.blocks:
             if b.line >= block.line:
                 break
             self.run(b)
         return self.run(block)
 
 
-@pytest.fixture(scope="module")
-def workspace(tmp_path_factory: pytest.TempPathFactory) -> Workspace:
-    folder = tmp_path_factory.mktemp("readme")
+def new_workspace(folder: Path, blocks: list[Block]) -> Workspace:
+    """A workspace in ``folder`` (the repository's ``urdf/``, ``contacts/``, ``examples/`` copied in) for ``blocks``."""
     for name in ("urdf", "contacts", "examples"):
         shutil.copytree(ROOT / name, folder / name)
     env = dict(os.environ)
@@ -246,7 +246,12 @@ def workspace(tmp_path_factory: pytest.TempPathFactory) -> Workspace:
     env["POWERGRASP_BACKEND"] = "numpy"
     env["MPLBACKEND"] = "Agg"
     env.pop("POWERGRASP_DEBUG", None)
-    return Workspace(folder, env)
+    return Workspace(folder, env, blocks=blocks)
+
+
+@pytest.fixture(scope="module")
+def workspace(tmp_path_factory: pytest.TempPathFactory) -> Workspace:
+    return new_workspace(tmp_path_factory.mktemp("readme"), RUN)
 
 
 @pytest.mark.parametrize("block", RUN, ids=[b.id for b in RUN])
@@ -258,17 +263,11 @@ def test_readme_block(workspace: Workspace, block: Block) -> None:
     assert outcome.ok, outcome.detail + (f"\n(earlier blocks that failed: {', '.join(earlier)})" if earlier else "")
 
 
-def test_readme_history_example_runs_within_duration(cli: Any, tmp_path: Path) -> None:
-    """The README's ``history:``/``controller:`` example, added to fig6.yaml, simulates without a warning."""
-    example = next(b for b in BLOCKS if b.lang == "yaml" and "history:" in b.text and "controller:" in b.text)
-    doc = yaml.safe_load(example.text)
-    duration = float(doc["controller"]["duration"])
-    for ev in doc["history"]:
-        for key in ("time", "start", "end"):
-            if key in ev:
-                assert float(ev[key]) < duration, (ev, duration)
-    f = tmp_path / "fig6_history.yaml"
-    f.write_text(FIG6[1].read_text() + example.text + "\n")
-    r = cli("simulate", FIG6[0], f)
-    assert r.code == 0, r.err
-    assert "warning" not in r.err.lower(), r.err
+def test_readme_is_short_and_links_resolve() -> None:
+    """The README stays a short entry point (about 12 KB) and every relative link in it names an existing file."""
+    text = README.read_text(encoding="utf-8")
+    assert len(text.encode("utf-8")) <= 12_500, len(text.encode("utf-8"))
+    targets = re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text)
+    assert targets
+    missing = [t for t in targets if "://" not in t and not (ROOT / t).exists()]
+    assert not missing, f"README.md links to missing files: {missing}"

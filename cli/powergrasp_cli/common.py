@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import sys
-from collections.abc import Iterable
+import time
+from collections.abc import Iterable, Iterator
 from typing import Any
 
 import numpy as np
@@ -16,10 +18,41 @@ from rich.text import Text
 from powergrasp.errors import escape
 from powergrasp.loading import LoadedGrasp, load_grasp
 
-__all__ = ["HAND_HELP", "StdoutClosed", "Table", "out", "err", "styled", "load", "warn", "warn_all", "print_json",
-           "jsonable", "fmt_vec", "check_output", "check_outputs"]
+__all__ = ["HAND_HELP", "CONTACTS_HELP", "StdoutClosed", "Table", "out", "err", "styled", "load", "warn", "warn_all",
+           "print_json", "jsonable", "fmt_vec", "check_output", "check_outputs", "set_verbosity", "verbosity", "note",
+           "timed", "read_contacts", "STDIN", "OPTIONAL", "require"]
 
-HAND_HELP = "URDF file of the hand, or an example-robot-data model name (see 'powergrasp models')."
+HAND_HELP = "URDF or MJCF file of the hand, or an example-robot-data model name (see 'powergrasp models')."
+CONTACTS_HELP = "Contacts YAML file ('-': read it from standard input)."
+STDIN = "-"
+"""The file name that means standard input (CONTACTS) or standard output (``contacts -o``)."""
+
+
+OPTIONAL = {
+    "numba": "numba", "llvmlite": "numba",
+    "meshcat": "viewer", "umsgpack": "viewer", "matplotlib": "viewer", "mpl_toolkits": "viewer", "collada": "viewer",
+    "tornado": "viewer", "zmq": "viewer",
+    "pyarrow": "batch", "dask": "batch", "distributed": "batch",
+    "example_robot_data": "models",
+}
+"""Modules of the optional dependencies -> the extra that installs them (pyproject.toml): a command that needs a
+missing one stops with exit 2 and one line naming the extra."""
+
+
+def require(module: str, option: str) -> None:
+    """Before any work: the optional dependency ``module`` that ``option`` needs is installed, else an InputError
+    (exit 2) naming the extra that installs it (:data:`OPTIONAL`)."""
+    import importlib.util
+
+    try:
+        found = importlib.util.find_spec(module) is not None
+    except (ImportError, ValueError):
+        found = False
+    if not found:
+        from powergrasp.errors import InputError
+
+        raise InputError(f"needs the optional dependency {module!r}, which is not installed", field=option,
+                         hint=f"pip install 'powergrasp[{OPTIONAL.get(module, module)}]'")
 
 
 class StdoutClosed(Exception):
@@ -90,9 +123,43 @@ def check_outputs(*args: Any, **kwargs: Any) -> Any:
     return check(*args, **kwargs)
 
 
+_verbosity = 0
+
+
+def set_verbosity(level: int) -> None:
+    """-1 with ``-q/--quiet`` (only errors: no tables, no warnings, no notes; ``--json`` still prints its object),
+    0 by default, 1 with ``-v/--verbose`` (timings, the kernel backend, the tolerances: :func:`note` lines)."""
+    global _verbosity
+    _verbosity = int(level)
+    out.quiet = err.quiet = _verbosity < 0
+
+
+def verbosity() -> int:
+    """The level set by :func:`set_verbosity`."""
+    return _verbosity
+
+
+def note(message: object) -> None:
+    """With ``-v/--verbose``: one line on stderr (``powergrasp: note: ...``); otherwise nothing."""
+    if _verbosity > 0:
+        print(f"powergrasp: note: {escape(message)}", file=sys.stderr)
+
+
+@contextlib.contextmanager
+def timed(what: str) -> Iterator[None]:
+    """With ``-v/--verbose``: the wall-clock time of the block as a :func:`note` (``load: 0.12 s``)."""
+    t0 = time.perf_counter()
+    try:
+        yield
+    finally:
+        if _verbosity > 0:
+            note(f"{what}: {time.perf_counter() - t0:.3f} s")
+
+
 def warn(message: object) -> None:
-    """One warning line on stderr, control characters escaped (a name cannot forge extra lines)."""
-    print(f"powergrasp: warning: {escape(message)}", file=sys.stderr)
+    """One warning line on stderr, control characters escaped (a name cannot forge extra lines); none with -q."""
+    if _verbosity >= 0:
+        print(f"powergrasp: warning: {escape(message)}", file=sys.stderr)
 
 
 def warn_all(messages: Iterable[object]) -> None:
@@ -101,9 +168,35 @@ def warn_all(messages: Iterable[object]) -> None:
         warn(m)
 
 
+def read_contacts(contacts: str) -> Any:
+    """The contacts argument for :func:`powergrasp.loading.load_grasp`: the path, or for ``-`` the file read from
+    standard input (parsed as ``<stdin>``, with the same size, binary and UTF-8 checks as a file)."""
+    if contacts != STDIN:
+        return contacts
+    import tempfile
+
+    from powergrasp.errors import InputError
+    from powergrasp.spec import parse_spec
+    from powergrasp.yamlio import MAX_FILE_BYTES, read_text
+
+    stream = sys.stdin
+    if stream is None or stream.isatty():
+        raise InputError("'-' reads the contacts file from standard input, which is a terminal", field="CONTACTS",
+                         hint="pipe the file in (cat grasp.yaml | powergrasp analyze HAND -) or give its path")
+    data = stream.buffer.read(MAX_FILE_BYTES + 1) if hasattr(stream, "buffer") else stream.read().encode("utf-8")
+    with tempfile.NamedTemporaryFile(prefix="powergrasp-stdin-", suffix=".yaml") as tmp:
+        tmp.write(data)
+        tmp.flush()
+        text = read_text(tmp.name, source="<stdin>")  # the one reader's checks, messages naming <stdin>
+    return parse_spec(text, source="<stdin>")
+
+
 def load(hand: str, contacts: str, mesh_warnings: bool = True) -> LoadedGrasp:
-    """Load the grasp and print its warnings on stderr."""
-    loaded = load_grasp(hand, contacts, mesh_warnings=mesh_warnings)
+    """Load the grasp (``-``: the contacts file from standard input) and print its warnings on stderr."""
+    with timed(f"load {hand} and {'<stdin>' if contacts == STDIN else contacts}"):
+        loaded = load_grasp(hand, read_contacts(contacts), mesh_warnings=mesh_warnings)
+    gr = loaded.grasp
+    note(f"grasp: n = {gr.n} contacts, m = {gr.m} actuated joints ({loaded.hand.source})")
     warn_all(loaded.warnings)
     return loaded
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import sys
+import time
 import traceback
 
 import typer
@@ -18,21 +19,31 @@ try:  # typer >= 0.22 vendors click
     from typer.exceptions import Exit as _Exit
     from typer.exceptions import TyperException as _UsageError
 except ImportError:  # older typer on top of click
-    from click.exceptions import Abort as _Abort  # type: ignore[no-redef]
-    from click.exceptions import ClickException as _UsageError  # type: ignore[no-redef]
-    from click.exceptions import Exit as _Exit  # type: ignore[no-redef]
+    from click.exceptions import Abort as _Abort  # type: ignore[no-redef, assignment, unused-ignore]
+    from click.exceptions import ClickException as _UsageError  # type: ignore[no-redef, assignment, unused-ignore]
+    from click.exceptions import Exit as _Exit  # type: ignore[no-redef, assignment, unused-ignore]
 
 from powergrasp.errors import PowerGraspError, escape
 
 from ._coerce import install as _plain_option_values
 from .commands import command_of, register
-from .common import StdoutClosed
+from .commands._args import QUIET, VERBOSE
+from .common import OPTIONAL, StdoutClosed, note, set_verbosity, verbosity
+
+def _missing_extra(exc: ImportError) -> str | None:
+    """The one-line message for an optional dependency that is not installed, or ``None`` (a real bug)."""
+    top = (getattr(exc, "name", None) or "").split(".")[0]
+    extra = OPTIONAL.get(top)
+    if extra is None:
+        return None
+    return (f"this needs the optional dependency {top!r}, which is not installed; "
+            f"install it with: pip install 'powergrasp[{extra}]'")
 
 app = typer.Typer(
     name="powergrasp",
     help="Analysis and control of power grasps (Bicchi): controllable internal forces, optimal forces, torques.",
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,  # --install-completion / --show-completion (bash, zsh, fish, PowerShell)
     pretty_exceptions_enable=False,
     context_settings={"help_option_names": ["-h", "--help"]},
 )
@@ -50,6 +61,8 @@ def _print_version(value: bool) -> None:
 def _root(
     version: bool = typer.Option(False, "--version", help="Print the version and exit.", is_eager=True,
                                  callback=_print_version),
+    quiet: bool = QUIET,
+    verbose: bool = VERBOSE,
 ) -> None:
     """Analysis and control of power grasps (Bicchi): controllable internal forces, optimal forces, torques.
 
@@ -82,11 +95,23 @@ def _silence_stdout() -> None:
         pass
 
 
+def _verbose_summary(elapsed: float) -> None:
+    """With -v: the kernel backend the command used (the module loaded, not a guess) and the total time."""
+    from powergrasp.backend import ENV
+
+    used = [name for name in ("numba", "numpy") if f"powergrasp.kernels._{name}" in sys.modules]
+    chosen = os.environ.get(ENV, "") or "unset"
+    note(f"kernel backend: {', '.join(used) or 'none needed'} ({ENV}={chosen})")
+    note(f"total: {elapsed:.3f} s")
+
+
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the console script."""
     args = list(sys.argv[1:] if argv is None else argv)
     if not args:  # `powergrasp` alone: the help, exit 0
         args = ["--help"]
+    set_verbosity(0)  # -q/-v are per call (main() runs many times in one test process)
+    started = time.perf_counter()
     try:
         _setup_backend()
         register(app, command_of(args))  # only the chosen command's module is imported
@@ -111,6 +136,10 @@ def main(argv: list[str] | None = None) -> None:
         _silence_stdout()
         sys.exit(0)
     except Exception as exc:  # a bug: one line, traceback only on request
+        missing = _missing_extra(exc) if isinstance(exc, ImportError) else None
+        if missing is not None:  # an optional dependency (an extra) that is not installed: a user's setup, exit 2
+            print(f"powergrasp: error: {missing}", file=sys.stderr)
+            sys.exit(2)
         if os.environ.get("POWERGRASP_DEBUG"):
             traceback.print_exc()
         msg = escape(" ".join(str(exc).split()))
@@ -120,6 +149,8 @@ def main(argv: list[str] | None = None) -> None:
             file=sys.stderr,
         )
         sys.exit(1)
+    if verbosity() > 0:
+        _verbose_summary(time.perf_counter() - started)
     if rv == 130:  # typer turns Ctrl-C in a command into a return value of 130, silently
         print("powergrasp: interrupted", file=sys.stderr)
     try:

@@ -28,6 +28,7 @@ _LAZY = {
     "Hand": "hand",
     "LoadedGrasp": "loading", "build_grasp": "loading", "load_grasp": "loading",
     "ForceSolution": "optimize", "Robustness": "optimize", "optimize": "optimize", "robustness": "optimize",
+    "Quality": "quality", "quality": "quality",
     "Controller": "controller", "LoadEvent": "controller", "LoadHistory": "controller",
     "GraspSpec": "spec", "parse_spec": "spec", "read_spec": "spec",
 }
@@ -41,6 +42,7 @@ if TYPE_CHECKING:  # the type checker sees the eager imports
     from .hand import Hand
     from .loading import LoadedGrasp, build_grasp, load_grasp
     from .optimize import ForceSolution, Robustness, optimize, robustness
+    from .quality import Quality, quality
     from .controller import Controller, LoadEvent, LoadHistory
     from .spec import GraspSpec, parse_spec, read_spec
 
@@ -85,6 +87,8 @@ __all__ = [
     "Weights",
     "optimize",
     "robustness",
+    "Quality",
+    "quality",
     "simulate",
     "ContactShare",
     "DEFAULT_TOL",

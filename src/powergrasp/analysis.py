@@ -13,17 +13,29 @@ Rank decisions use a tolerance relative to the largest singular value, applied
 to unit-free versions of the matrices (moments about the contact centroid
 divided by a characteristic length; columns normalised), so the results do not
 change when lengths are rescaled or the scene is moved rigidly.
+
+Two routes give the same numbers: the paper's, dense (``analyze(..., dense=True)``: the null spaces of the
+full G and Q, O(n^3)), and a reduced one, the default (:func:`_fast_parts`: K applied contact by contact, N(Q)
+parametrised by the joint motions, O(n (m + 6)^2) time and O(n (m + 6)) memory for m << n); A, Q, B and the
+uncontrollable basis are built on first access. Bases whose columns are not fixed by the mathematics (a
+singular vector's sign, a rotation inside a repeated singular value, any basis of the uncontrollable forces)
+are oriented by one rule, :func:`orient_basis`, in both routes, so E (and with it every y) is the same whichever
+route, BLAS or machine computed it.
 """
 
 from __future__ import annotations
 
+import html
 from dataclasses import dataclass, field
+from typing import Any, Callable
 
 import numpy as np
 
+from .blas import blas_threads
 from .grasp import Grasp, grasp_matrix
 from .linalg import (
-    RankDecision, normalize_columns, null_basis, range_basis, rank_split, readable_basis, skew, subspace_sin,
+    RankDecision, decide, normalize_columns, null_basis, range_basis, rank_split, readable_basis, skew,
+    stiffness_blocks, subspace_sin,
 )
 
 __all__ = [
@@ -31,9 +43,12 @@ __all__ = [
     "ContactShare",
     "Equilibrium",
     "analyze",
+    "orient_basis",
     "stiffness_right_inverse",
+    "stiffness_apply",
     "DEFAULT_TOL",
     "COORDINATE_PRECISION",
+    "DENSE_CONTACTS",
 ]
 
 DEFAULT_TOL = 1e-9
@@ -100,19 +115,28 @@ class ContactShare:
     normal_fraction: float
 
 
+_LAZY: Any = None
+"""Passed for A, Q, B, uncontrollable by :func:`analyze`: the member is built on first access."""
+
+
 @dataclass(frozen=True)
 class Analysis:
-    """Result of :func:`analyze`. Matrices follow the paper's symbols."""
+    """Result of :func:`analyze`. Matrices follow the paper's symbols.
+
+    ``A``, ``Q``, ``B`` and ``uncontrollable`` are (3n)^2-sized for large grasps and no kernel reads them: they are
+    built on first access (and then kept). ``repr()`` shows the dimensions and key numbers; in a notebook the
+    analysis shows as a small table (``_repr_html_``).
+    """
 
     grasp: Grasp
     tol: float
     G: np.ndarray
-    A: np.ndarray
-    Q: np.ndarray
-    B: np.ndarray
+    A: np.ndarray = field(compare=False)
+    Q: np.ndarray = field(compare=False)
+    B: np.ndarray = field(compare=False)
     E: np.ndarray
     E_check: np.ndarray
-    uncontrollable: np.ndarray
+    uncontrollable: np.ndarray = field(compare=False)
     G_KR: np.ndarray
     rank_G: int
     g: int
@@ -126,6 +150,7 @@ class Analysis:
     load_residual: float | None = None
     equilibrium_tol: float = DEFAULT_TOL
     _equilibrium_map: np.ndarray | None = field(default=None, repr=False, compare=False)
+    _reduced: dict | None = field(default=None, repr=False, compare=False)
 
     @property
     def n(self) -> int:
@@ -139,6 +164,40 @@ class Analysis:
     def wrench_null(self) -> np.ndarray:
         """Basis of N(G^T): wrench directions no contact force can produce or resist (6 x (6 - rank G))."""
         return self.decisions["wrench_null"]
+
+    def __repr__(self) -> str:
+        gr = self.grasp
+        parts = [f"n={gr.n}", f"m={gr.m}", f"rank_G={self.rank_G}", f"g={self.g}", f"q={self.q}", f"h={self.h}",
+                 f"uncontrollable={self.g - self.h}", f"E={_shape(self.E)}",
+                 f"E_agrees={self.E_agrees}", f"E_angle_sin={self.E_angle_sin:.1e}", f"tol={self.tol:g}"]
+        if gr.load is not None:
+            eq = self.equilibrium(gr.load)
+            parts += [f"load={_vec(gr.load)}", f"load_residual={eq.residual:.1e}",
+                      f"equilibrium={'ok' if eq.ok else 'NOT in R(G)'}"]
+        return "Analysis(" + ", ".join(parts) + ")"
+
+    def _repr_html_(self) -> str:
+        """A small table for notebooks: the structure in the paper's symbols, as ``powergrasp analyze`` prints it."""
+        gr = self.grasp
+        rows = [
+            ("n", gr.n, "contacts"),
+            ("m", gr.m, "actuated joints"),
+            ("rank G", self.rank_G, "independent wrenches the contacts can resist (6 = any)"),
+            ("g", self.g, "internal forces, dim N(G)"),
+            ("q", self.q, "dim N(Q), Q = [A  -KD  KG^T]"),
+            ("h", self.h, f"controllable internal forces, columns of E ({_shape(self.E)})"),
+            ("g - h", self.g - self.h, "internal forces the hand cannot control"),
+            ("E check", "agrees" if self.E_agrees else "DISAGREES",
+             f"R(A B1) vs R((I - G_K^R G) K D), sin angle {self.E_angle_sin:.1e}"),
+            ("tolerance", f"{self.tol:g}", "relative, for every rank decision"),
+        ]
+        if gr.load is not None:
+            eq = self.equilibrium(gr.load)
+            rows.append(("load w", _vec(gr.load), f"equilibrium {'ok' if eq.ok else 'NOT in R(G)'}: {eq.describe()}"))
+        body = "".join(f"<tr><td><b>{html.escape(str(a))}</b></td><td style='text-align:right'>{html.escape(str(b))}"
+                       f"</td><td>{html.escape(c)}</td></tr>" for a, b, c in rows)
+        return ("<table><caption style='text-align:left'><b>powergrasp Analysis</b></caption>"
+                "<tr><th>quantity</th><th>value</th><th>meaning</th></tr>" + body + "</table>")
 
     def equilibrium(self, w) -> Equilibrium:
         """Is the load w (6,) (force; moment about the grasp origin) in R(G)? The one test of every command.
@@ -156,8 +215,19 @@ class Analysis:
         return contact_shares(self.grasp, basis)
 
     def uncontrollable_by_contact(self) -> list[ContactShare]:
-        """Per-contact summary of the uncontrollable internal forces."""
-        return self.shares(self.uncontrollable)
+        """Per-contact summary of the uncontrollable internal forces.
+
+        For a large grasp whose basis was not built, from the 3 x 3 diagonal blocks of the projector onto
+        R(A) minus R(E), ``I - Vr_i^T Vr_i - E_i E_i^T`` (the same shares and directions, in O(n (h + 6)^2)).
+        """
+        if 3 * self.n <= _DENSE_BASES or self.__dict__.get("uncontrollable") is not None:
+            return self.shares(self.uncontrollable)
+        Vr = _row_space(self.grasp, self.rank_G)
+        n, k = self.n, self.g - self.h
+        Vb = Vr.T.reshape(n, 3, -1)
+        Eb = self.E.reshape(n, 3, -1)
+        blocks = np.eye(3) - Vb @ Vb.transpose(0, 2, 1) - Eb @ Eb.transpose(0, 2, 1)
+        return _shares_from_blocks(self.grasp, 0.5 * (blocks + blocks.transpose(0, 2, 1)), k)
 
     def to_dict(self) -> dict:
         """Plain-JSON form (matrices as lists of rows, contact and joint order of the grasp)."""
@@ -215,6 +285,158 @@ class Analysis:
         return out
 
 
+def _shape(M: np.ndarray) -> str:
+    return "x".join(str(d) for d in np.shape(M))
+
+
+def _vec(v) -> str:
+    return "[" + ", ".join(f"{float(x):.4g}" for x in np.asarray(v, dtype=float).ravel()) + "]"
+
+
+def _lazy_member(name: str, build: Callable[[Analysis], np.ndarray], doc: str) -> property:
+    """A member of :class:`Analysis` given to its constructor or, when given as :data:`_LAZY`, built on first
+    access (read-only) and kept."""
+
+    def get(self: Analysis) -> np.ndarray:
+        M = self.__dict__.get(name)
+        if M is None:
+            M = build(self)
+            M.setflags(write=False)
+            self.__dict__[name] = M
+        return M
+
+    def put(self: Analysis, value: np.ndarray) -> None:  # only the dataclass's own __init__ gets here (frozen)
+        self.__dict__[name] = value
+
+    return property(get, put, doc=doc)
+
+
+def _build_A(a: Analysis) -> np.ndarray:
+    return _internal_forces(a.grasp, a.tol)[0]
+
+
+def _build_Q(a: Analysis) -> np.ndarray:
+    gr = a.grasp
+    return np.hstack([a.A, -(gr.K @ gr.D), gr.K @ a.G.T])
+
+
+def _build_B(a: Analysis) -> np.ndarray:
+    if a._reduced is None or 3 * a.n <= _DENSE_BASES:
+        return _null_Q(a.Q, a.tol)[0]
+    return _null_Q_reduced(a.A, a._reduced)
+
+
+def _build_uncontrollable(a: Analysis) -> np.ndarray:
+    if 3 * a.n <= _DENSE_BASES:
+        U = _uncontrollable(a.A, a.E)
+    else:
+        U = _uncontrollable_qr(_row_space(a.grasp, a.rank_G), a.E)
+    return orient_basis(U)
+
+
+for _name, _build, _doc in (
+    ("A", _build_A, "Orthonormal basis of N(G), the internal forces (3n x g)."),
+    ("Q", _build_Q, "``Q = [A, -K D, K G^T]`` (3n x (g + m + 6))."),
+    ("B", _build_B, "Basis of N(Q) (q columns; the first g rows are the paper's B1)."),
+    ("uncontrollable", _build_uncontrollable,
+     "Orthonormal basis of R(A) minus R(E) (3n x (g - h)): the internal forces the hand cannot control, oriented "
+     "by :func:`orient_basis` (contact-force rows)."),
+):
+    setattr(Analysis, _name, _lazy_member(_name, _build, _doc))
+del _name, _build, _doc
+
+
+# --------------------------------------------------------------------------------------------- orientation
+ORIENT_CLUSTER = 1e-6
+"""Columns whose singular values differ by at most this times the largest form one cluster in
+:func:`orient_basis` (inside a cluster the singular vectors are not determined; any rotation is as good)."""
+
+ORIENT_ROW = 0.05
+"""A reading row counts in :func:`orient_basis` when its norm (outside the directions already chosen) exceeds this
+times the largest row norm: far above round-off, so every route reads the same rows."""
+
+
+def orient_basis(U: np.ndarray, s: np.ndarray | None = None, T: np.ndarray | None = None) -> np.ndarray:
+    """The one orientation rule of every basis :func:`analyze` reports whose columns the mathematics leaves open.
+
+    ``U`` (N x k) has orthonormal columns; ``s`` (k,) are the singular values its columns belong to (descending),
+    or None: the columns form one cluster; ``T`` (r x N) is the reading map (the joint torques ``D^T`` for E), or
+    None: the rows of U themselves (contact-force components). Within each cluster of singular values that differ
+    by at most :data:`ORIENT_CLUSTER` times the largest (one column, almost always), the rows of ``T U_c`` are read
+    in order: each row whose part outside the directions already chosen is larger than :data:`ORIENT_ROW` times the
+    largest row gives the next direction (its normalised part), and the cluster becomes ``U_c [d_1 ... d_k]``.
+    So a single column is turned so that its first clearly nonzero reading is positive, and a cluster so that its
+    readings form an echelon with positive leading entries. Rows of U complete a cluster that T does not separate.
+
+    The result depends only on the subspaces (and their singular values), not on the basis given: rotating or
+    flipping columns inside a cluster gives the same output. The columns' order (by singular value) is kept.
+    """
+    U = np.asarray(U, dtype=float)
+    k = U.shape[1]
+    if k == 0:
+        return U.copy()
+    R = U if T is None else np.asarray(T, dtype=float) @ U
+    if s is None:
+        edges = [0, k]
+    else:
+        s = np.asarray(s, dtype=float)[:k]
+        gapped = np.flatnonzero(s[:-1] - s[1:] > ORIENT_CLUSTER * max(float(s[0]), 1e-300)) + 1
+        edges = [0, *gapped.tolist(), k]
+    out = U.copy()
+    singles = [a for a, b in zip(edges[:-1], edges[1:]) if b - a == 1]
+    if singles:
+        cols = np.asarray(singles)
+        Rs = np.abs(R[:, cols])
+        big = Rs.max(axis=0) if Rs.shape[0] else np.zeros(cols.size)
+        first = np.argmax(Rs > ORIENT_ROW * big, axis=0)
+        flip = R[first, cols] < 0
+        unread = ~(big > 1e-12 * max(1.0, float(np.abs(R).max(initial=0.0))))  # T U_j = 0: read U_j itself
+        if unread.any():
+            Uu = np.abs(U[:, cols[unread]])
+            fu = np.argmax(Uu > ORIENT_ROW * Uu.max(axis=0), axis=0)
+            flip[unread] = U[fu, cols[unread]] < 0
+        out[:, cols[flip]] *= -1.0
+    for a, b in zip(edges[:-1], edges[1:]):
+        if b - a > 1:
+            out[:, a:b] = U[:, a:b] @ _echelon(R[:, a:b], U[:, a:b])
+    return out
+
+
+def _echelon(R: np.ndarray, U: np.ndarray) -> np.ndarray:
+    """The k x k orthogonal O of :func:`orient_basis` for one cluster: reading rows ``R`` (r x k), then the rows of U."""
+    k = R.shape[1]
+    scale = float(np.sqrt(np.max(np.sum(R * R, axis=1), initial=0.0)))
+    if R.shape[0] >= k and scale > 0:  # the common case: the first k rows all count (one QR, no loop)
+        Qk, Rk = np.linalg.qr(R[:k].T)
+        d = np.diag(Rk)
+        if np.all(np.abs(d) > ORIENT_ROW * scale):
+            return Qk * np.sign(d)
+    dirs = np.zeros((k, k))
+    got = 0
+    for rows in (R, U):
+        sc = float(np.sqrt(np.max(np.sum(rows * rows, axis=1), initial=0.0)))
+        if not sc > 0:
+            continue
+        res = rows - (rows @ dirs[:, :got]) @ dirs[:, :got].T if got else rows.copy()
+        i = 0
+        while got < k and i < res.shape[0]:
+            norms = np.sqrt(np.sum(res[i:] * res[i:], axis=1))
+            hit = np.flatnonzero(norms > ORIENT_ROW * sc)
+            if not hit.size:
+                break
+            i += int(hit[0])
+            d = res[i] / norms[hit[0]]
+            d -= dirs[:, :got] @ (dirs[:, :got].T @ d)  # re-orthogonalise once (modified Gram-Schmidt drifts)
+            d /= np.linalg.norm(d)
+            dirs[:, got] = d
+            got += 1
+            res[i + 1 :] -= np.outer(res[i + 1 :] @ d, d)
+            i += 1
+        if got == k:
+            break
+    if got < k:  # cannot happen for orthonormal U (its rows span R^k); keep the basis given
+        return np.eye(k)
+    return dirs
 def _unit_free_G(grasp: Grasp) -> tuple[np.ndarray, np.ndarray, float]:
     """G about the contact centroid with moment rows divided by a length scale.
 
@@ -240,30 +462,60 @@ def stiffness_right_inverse(grasp: Grasp, tol: float = DEFAULT_TOL) -> np.ndarra
     ``-G_K^R w`` is the contact force the elastic structure itself produces
     against the wrench ``w``; it lies in R(K G^T). Computed on the unit-free
     grasp matrix and mapped back, so it is well conditioned in any units.
+
+    The dense route's, with dense K products in the order earlier versions took them (the same bits); the reduced
+    route takes :func:`_right_inverse` (K block by block), the same matrix to round-off.
     """
     Gc, c, L = _unit_free_G(grasp)
     K = grasp.K
     M = Gc @ K @ Gc.T
     U, s, Vt, d = rank_split(M, tol)
     inv = (Vt[: d.rank].T / s[: d.rank]) @ U[:, : d.rank].T
-    # Map a wrench about o to the unit-free wrench about c: T_inv (6x6)
-    T_inv = np.eye(6)
-    T_inv[3:, :3] = -skew(c - grasp.origin)
-    T_inv[3:] /= L
-    return K @ Gc.T @ inv @ T_inv
+    return K @ Gc.T @ inv @ _to_unit_free(grasp, c, L)
 
 
-def _equilibrium_map(grasp: Grasp, G_KR: np.ndarray) -> np.ndarray:
-    """(12, 6): rows 0-5 map w to the unit-free residual ``T (w - G G_K^R w)``, rows 6-11 to ``T w``.
-
-    ``T``: a wrench about the grasp origin -> the wrench about the contact centroid, moments divided by
-    the length scale (as in :func:`stiffness_right_inverse`).
-    """
-    _, c, L = _unit_free_G(grasp)
+def _to_unit_free(grasp: Grasp, c: np.ndarray, L: float) -> np.ndarray:
+    """T (6 x 6): a wrench about the grasp origin -> the wrench about the centroid c, moments divided by L."""
     T = np.eye(6)
     T[3:, :3] = -skew(c - grasp.origin)
     T[3:] /= L
-    return np.vstack([T @ (np.eye(6) - grasp.G @ G_KR), T])
+    return T
+
+
+def _right_inverse(grasp: Grasp, Gc: np.ndarray, c: np.ndarray, L: float, KGcT: np.ndarray,
+                   tol: float) -> tuple[np.ndarray, np.ndarray, int]:
+    """(G_K^R, ``(Gc K Gc^T)^+ T``, the rank of ``Gc K Gc^T``) from the unit-free ``Gc`` (centroid c, length L) and
+    ``K Gc^T``: ``G_K^R = K Gc^T (Gc K Gc^T)^+ T`` (T: :func:`_to_unit_free`)."""
+    M = Gc @ KGcT
+    U, s, Vt, d = rank_split(M, tol)
+    inv = (Vt[: d.rank].T / s[: d.rank]) @ U[:, : d.rank].T
+    invT = inv @ _to_unit_free(grasp, c, L)
+    return KGcT @ invT, invT, d.rank
+
+
+def stiffness_apply(K: np.ndarray, X: np.ndarray, blocks: np.ndarray | None = None) -> np.ndarray:
+    """``K @ X`` for X (3n, k), contact by contact when K is block-diagonal (``blocks`` from
+    :func:`stiffness_blocks`; found here when not given): O(n k) instead of O(n^2 k)."""
+    if blocks is None:
+        blocks = stiffness_blocks(K)
+    if blocks is None:
+        return K @ X
+    n = blocks.shape[0]
+    k = X.shape[1]
+    return np.matmul(blocks, X.reshape(n, 3, k)).reshape(3 * n, k)
+
+
+def _equilibrium_map(grasp: Grasp, G_KR: np.ndarray, G: np.ndarray | None = None,
+                     frame: tuple[np.ndarray, float] | None = None) -> np.ndarray:
+    """(12, 6): rows 0-5 map w to the unit-free residual ``T (w - G G_K^R w)``, rows 6-11 to ``T w``.
+
+    ``T``: a wrench about the grasp origin -> the wrench about the contact centroid, moments divided by
+    the length scale (as in :func:`stiffness_right_inverse`). ``G``, ``frame`` (c, L): grasp.G and the
+    unit-free frame when already at hand.
+    """
+    c, L = _unit_free_G(grasp)[1:] if frame is None else frame
+    T = _to_unit_free(grasp, c, L)
+    return np.vstack([T @ (np.eye(6) - (grasp.G if G is None else G) @ G_KR), T])
 
 
 def _residual(R: np.ndarray, w) -> float:
@@ -273,7 +525,7 @@ def _residual(R: np.ndarray, w) -> float:
     return float(np.linalg.norm(R[:6] @ w)) / nw if nw > 0 else 0.0
 
 
-def equilibrium_tolerance(grasp: Grasp, tol: float = DEFAULT_TOL) -> float:
+def equilibrium_tolerance(grasp: Grasp, tol: float = DEFAULT_TOL, L: float | None = None) -> float:
     """Largest relative equilibrium residual counted as zero: ``max(tol, COORDINATE_PRECISION * max(1, C / L))``.
 
     C: largest coordinate magnitude of the contact points and the origin; L: the grasp's length scale.
@@ -281,7 +533,8 @@ def equilibrium_tolerance(grasp: Grasp, tol: float = DEFAULT_TOL) -> float:
     """
     if not grasp.n:
         return float(tol)
-    _, _, L = _unit_free_G(grasp)
+    if L is None:
+        L = _unit_free_G(grasp)[2]
     C = max(float(np.abs(grasp.points).max()), float(np.abs(grasp.origin).max()))
     return float(max(tol, COORDINATE_PRECISION * max(1.0, C / L)))
 
@@ -298,16 +551,67 @@ def contact_shares(grasp: Grasp, basis: np.ndarray) -> list[ContactShare]:
             out.append(ContactShare(name, 0.0, (), (), 0.0))
             continue
         W, s, _ = np.linalg.svd(Ui, full_matrices=False)
-        wts = s**2 / energy
-        keep = wts > 1e-9
-        dirs: list[tuple[float, float, float]] = []
-        for col in W[:, keep].T:
-            j = int(np.argmax(np.abs(col)))
-            col = col if col[j] >= 0 else -col
-            dirs.append((float(col[0]), float(col[1]), float(col[2])))
         nfrac = float(np.sum((grasp.normals[i] @ Ui) ** 2) / energy)
-        out.append(ContactShare(name, share, tuple(dirs), tuple(float(x) for x in wts[keep]), nfrac))
+        out.append(_share(name, share, W, s**2 / energy, nfrac))
     return out
+
+
+def _share(name: str, share: float, W: np.ndarray, wts: np.ndarray, nfrac: float) -> ContactShare:
+    """A contact's :class:`ContactShare` from its principal directions ``W`` (columns) and their weights ``wts``
+    (each direction's sign: its largest component positive)."""
+    keep = wts > 1e-9
+    dirs: list[tuple[float, float, float]] = []
+    for col in W[:, keep].T:
+        j = int(np.argmax(np.abs(col)))
+        col = col if col[j] >= 0 else -col
+        dirs.append((float(col[0]), float(col[1]), float(col[2])))
+    return ContactShare(name, share, tuple(dirs), tuple(float(x) for x in wts[keep]), nfrac)
+
+
+def _shares_from_blocks(grasp: Grasp, blocks: np.ndarray, k: int) -> list[ContactShare]:
+    """:func:`contact_shares` of a k-dimensional subspace from the diagonal 3 x 3 blocks of its projector."""
+    out = []
+    for i, name in enumerate(grasp.contact_names):
+        lam, W = np.linalg.eigh(blocks[i])
+        lam, W = np.clip(lam[::-1], 0.0, None), W[:, ::-1]
+        energy = float(np.trace(blocks[i]))
+        if energy <= 1e-24:
+            out.append(ContactShare(name, 0.0, (), (), 0.0))
+            continue
+        nrm = grasp.normals[i]
+        nfrac = float(nrm @ blocks[i] @ nrm / energy)
+        out.append(_share(name, energy / k if k else 0.0, W, lam / energy, nfrac))
+    return out
+
+
+_DENSE_BASES = 600
+"""Up to this many force components (3n) the lazy bases B and uncontrollable are built by the paper's dense
+SVDs; above, by QR routes in O((3n)^2 (m + 6)) (the same subspaces; the uncontrollable basis is then oriented by
+:func:`orient_basis` either way, so it is the same basis; B, any basis of N(Q), is not oriented)."""
+
+
+def _uncontrollable_qr(Vr: np.ndarray, E: np.ndarray) -> np.ndarray:
+    """:func:`_uncontrollable` as the orthogonal complement of ``R(Gc^T) + R(E)`` (orthonormal columns
+    ``[Vr^T, E]``): the last columns of a complete QR."""
+    Y = np.hstack([Vr.T, E])
+    Qf = np.linalg.qr(Y, mode="complete")[0]
+    return Qf[:, Y.shape[1]:].copy()
+
+
+def _null_Q_reduced(A: np.ndarray, red: dict) -> np.ndarray:
+    """:func:`_null_Q` from the reduced route's pieces (see :func:`_fast_parts`): the orthonormal basis
+    ``[[A^T W, 0], [I, 0], [M, N]] diag(L^-T, I)`` of N(Qn), mapped to N(Q) by the column scales of Q."""
+    W, Mx, Nw, Lc, scale = red["W"], red["Mx"], red["Nw"], red["Lc"], red["scale"]
+    g, m, kn = A.shape[1], W.shape[1], Nw.shape[1]
+    Z = np.zeros((g + m + 6, m + kn))
+    Z[:g, :m] = A.T @ W
+    Z[g : g + m, :m] = np.eye(m)
+    Z[g + m :, :m] = Mx
+    Z[:, :m] = np.linalg.solve(Lc, Z[:, :m].T).T
+    Z[g + m :, m:] = Nw
+    full_scale = np.concatenate([np.linalg.norm(A, axis=0), scale])
+    inv_scale = np.where(full_scale > 0, 1.0 / np.where(full_scale > 0, full_scale, 1.0), 1.0)
+    return Z * inv_scale[:, None]
 
 
 def _empty(n: int, tol: float) -> tuple[np.ndarray, RankDecision]:
@@ -322,15 +626,19 @@ def _internal_forces(grasp: Grasp, tol: float) -> tuple[np.ndarray, RankDecision
     Gc, c, L = _unit_free_G(grasp)
     U_G, _, Vt_G, dG = rank_split(Gc, tol)
     A = Vt_G[dG.rank:].T.copy()
-    Wn = U_G[:, dG.rank:]
+    return A, dG, _wrench_null(U_G[:, dG.rank:], c, L, grasp.origin)
+
+
+def _wrench_null(Wn: np.ndarray, c: np.ndarray, L: float, origin: np.ndarray) -> np.ndarray:
+    """N(G^T) (6 x (6 - rank G)) about the grasp origin from N(Gc^T) (``Wn``, unit-free, about the centroid c)."""
     T = np.eye(6)  # unit-free wrench about c -> wrench about o (force; moment)
     T[3:, 3:] *= L
-    T[3:, :3] = skew(c - grasp.origin)
+    T[3:, :3] = skew(c - origin)
     # Directions in wrench space orthogonal to R(G): N(G^T) = T^{-T} N(Gc^T)
     Wn_o = np.linalg.solve(T.T, Wn) if Wn.size else Wn
     if Wn_o.size:
         Wn_o = range_basis(Wn_o, 1e-12)[0]
-    return A, dG, Wn_o
+    return Wn_o
 
 
 def _null_Q(Q: np.ndarray, tol: float) -> tuple[np.ndarray, RankDecision]:
@@ -377,24 +685,153 @@ def _uncontrollable(A: np.ndarray, E: np.ndarray) -> np.ndarray:
     return Uu[:, : g - h].copy()
 
 
-def analyze(grasp: Grasp, tol: float = DEFAULT_TOL) -> Analysis:
-    """Analyse the internal forces of a grasp (paper, Section 3).
+@dataclass
+class _Parts:
+    """What :func:`analyze` computes, by either route."""
 
-    The steps, each in the paper's symbols: A = N(G) (:func:`_internal_forces`), B = N(Q) with
-    ``Q = [A, -K D, K G^T]`` (:func:`_null_Q`), E = R(A B1) (:func:`_controllable`), its cross-check
-    E' (:func:`_E_check`), the uncontrollable rest (:func:`_uncontrollable`) and the particular solution
-    ``t_hat = -G_K^R w`` of the grasp's load.
+    E: np.ndarray
+    E_check: np.ndarray
+    G_KR: np.ndarray
+    q: int
+    g: int
+    decisions: dict
+    lazy: dict
+    G: np.ndarray
+    frame: tuple[np.ndarray, float]
+    reduced: dict | None = None
 
-    Args:
-        grasp: The grasp.
-        tol: Relative tolerance of every rank decision (singular values
-            ``<= tol * s_max`` count as zero), applied to unit-free matrices.
 
-    Returns:
-        An :class:`Analysis`.
+_Q_GUARD = 1e-5
+"""The reduced route decides rank Q = 3n only when sigma_min(Qn) > _Q_GUARD sigma_max(Qn) (its singular values
+come from a Gram matrix, accurate to ~1e-8 sigma_max); closer calls go to the dense SVD of Q."""
+
+
+_G_GAP = 1e3
+"""The reduced route takes rank G as decided only when its gap is at least this (always, unless a contact sits
+within ~1e-6 of the singular configuration); otherwise the dense route decides every rank."""
+
+
+def _rank_Q(Vr: np.ndarray, Dn: np.ndarray, Gn: np.ndarray, tol: float) -> RankDecision | None:
+    """The rank decision of ``Qn = [A, -Dn, Gn]`` (unit columns) without A: singular values from
+    ``Qn Qn^T = I - Vr^T Vr + Dn Dn^T + Gn Gn^T`` (A A^T = I - Vr^T Vr, Vr: orthonormal rows spanning R(Gc^T)),
+    the identity plus a rank-k update (k = rank G + m + 6): its eigenvalues are 1 (3n - k times) and those of
+    ``I + R S R^T`` (k x k, ``Y = [Vr^T, Dn, Gn]``, ``Y^T Y = R^T R``, ``S = diag(-I, I, I)``).
+
+    In exact arithmetic R(A) + R(K G^T) = R^3n (K > 0: K G^T x in N(G) forces x^T G K G^T x = 0), so rank Q = 3n
+    and ``q = g + m + 6 - 3n = m + 6 - rank G``. Returns None when the smallest singular value is too close
+    to the tolerance for this O(n k^2) route to decide (see :data:`_Q_GUARD`).
     """
-    if not (0 < tol < 1):
-        raise ValueError(f"tol must lie in (0, 1), got {tol}")
+    n3 = Vr.shape[1]
+    Y = np.hstack([Vr.T, Dn, Gn])
+    k = Y.shape[1]
+    sign = np.ones(k)
+    sign[: Vr.shape[0]] = -1.0
+    if 2 * k < n3:
+        lam_y, V = np.linalg.eigh(Y.T @ Y)
+        R = np.sqrt(np.clip(lam_y, 0.0, None))[:, None] * V.T
+        lam = np.concatenate([np.linalg.eigvalsh(np.eye(k) + (R * sign) @ R.T), np.ones(n3 - k)])
+    else:
+        lam = np.linalg.eigvalsh(np.eye(n3) + (Y * sign) @ Y.T)
+    s = np.sqrt(np.clip(np.sort(lam)[::-1], 0.0, None))
+    if not s[-1] > _Q_GUARD * s[0]:
+        return None
+    d = decide(s, tol)
+    return d if d.rank == n3 else None
+
+
+def _row_space(grasp: Grasp, rank_G: int) -> np.ndarray:
+    """Orthonormal rows (rank G x 3n) spanning R(Gc^T) = N(G)^perp (the unit-free G: same null space)."""
+    Gc = _unit_free_G(grasp)[0]
+    return np.linalg.svd(Gc, full_matrices=False)[2][:rank_G]
+
+
+def _oriented(U: np.ndarray, d: RankDecision, D: np.ndarray) -> np.ndarray:
+    """A basis of controllable internal forces (left singular vectors, decision ``d``) under :func:`orient_basis`,
+    read through the joint torques ``D^T`` from the last joint to the first (``D^T`` is one-to-one on
+    R((I - G_K^R G) K D): every controllable internal force needs some torque). So a column's torque at the last
+    joint it clearly drives is positive; the bundled examples keep the signs earlier versions printed (fig. 1's
+    ``y0 = -11.9``)."""
+    return orient_basis(U, d.singular_values[: U.shape[1]], D.T[::-1])
+
+
+def _fast_parts(grasp: Grasp, tol: float) -> _Parts | None:
+    """E, E', G_K^R and every rank decision in O(n (m + 6)^2) time and O(n (m + 6)) memory, or None when the
+    reduced route cannot decide as the dense one would (then :func:`_dense_parts` answers).
+
+    N(Q) without Q (``Qn = [A, -Dn, Gn]``, the unit columns of Q; P = G_K^R G, the projector onto R(K G^T)
+    along N(G)): ``A x1 - Dn x2 + Gn x3 = 0`` splits into ``A x1 = W x2`` with ``W = (I - P) Dn`` (in N(G))
+    and ``Gn x3 = P Dn x2``, so N(Qn) is spanned by the columns of ``Z = [[A^T W, 0], [I, 0], [M, N]]``
+    (``M = Gn^+ P Dn``, N: orthonormal basis of N(Gn), orthogonal to the columns of M) and ``Z^T Z = diag(S11, I)``
+    with ``S11 = W^T W + I + M^T M``. For the orthonormal basis B of N(Qn) the paper's ``A B1`` has
+    ``(A B1)(A B1)^T = W S11^-1 W^T``: E (its left singular vectors) and the singular values of the E decision
+    are those of ``W L^-T`` (``S11 = L L^T``; m values, then 6 - rank G zeros for the columns of N). E' is the
+    range of W itself (:func:`_E_check`'s matrix). Both are then oriented as the dense route orients them.
+    """
+    n, m = grasp.n, grasp.m
+    n3 = 3 * n
+    if n < 3:
+        return None
+    Gc, c, L = _unit_free_G(grasp)
+    U_G, sG, Vt_G = np.linalg.svd(Gc, full_matrices=False)
+    dG = decide(sG, tol)
+    r = dG.rank
+    if dG.gap < _G_GAP:
+        return None  # a near-tolerance rank of G: the dense route decides every later rank exactly as it always did
+    Vr = Vt_G[:r]
+    g = n3 - r
+    Wn_o = _wrench_null(U_G[:, r:], c, L, grasp.origin)
+    K = grasp.K
+    Kb = stiffness_blocks(K)
+    G_KR, invT, rank_M = _right_inverse(grasp, Gc, c, L, stiffness_apply(K, Gc.T, Kb), tol)
+    if rank_M != r:
+        return None
+    G = grasp.G
+    Dn, sD = normalize_columns(stiffness_apply(K, grasp.D, Kb))
+    Gn, sgn0 = normalize_columns(stiffness_apply(K, G.T, Kb))
+    dQ = _rank_Q(Vr, Dn, Gn, tol)
+    if dQ is None:
+        return None
+    sgn = np.where(sgn0 > 0, sgn0, 1.0)  # a zero column of K G^T: Gn = K Gc^T T_o^T diag(1/sgn) still holds
+    q = g + m + 6 - dQ.rank
+    GDn = G @ Dn
+    W = Dn - G_KR @ GDn  # (I - P) Dn
+    W = W - Vr.T @ (Vr @ W)  # only the component inside N(G) (removes round-off leaking out of R(A))
+    if m:
+        E_check, dE2 = range_basis(W, tol, ref=1.0, thin=True)
+    else:
+        E_check, dE2 = _empty(n, tol)
+    if q and m:
+        # M = Gn^+ P Dn: P Dn = K Gc^T y (y = (Gc K Gc^T)^+ T G Dn) and Gn = K Gc^T T_o^T diag(1/sgn) (G = T_o Gc),
+        # so Gn x3 = P Dn x2 for x3 = diag(sgn) T_o^-T y + N(Gn), N(Gn) = diag(sgn) T_o^-T N(Gc^T); M: orthogonal to it.
+        To_invT = _to_unit_free(grasp, c, L).T  # T_o^-1 is the map to the unit-free wrench
+        Mx = sgn[:, None] * (To_invT @ (invT @ GDn))
+        if r < 6:
+            Nw = np.linalg.qr(sgn[:, None] * (To_invT @ U_G[:, r:]))[0]
+            Mx = Mx - Nw @ (Nw.T @ Mx)
+        else:
+            Nw = np.zeros((6, 0))
+        Lc = np.linalg.cholesky(W.T @ W + np.eye(m) + Mx.T @ Mx)
+        WL = np.linalg.solve(Lc, W.T).T  # W L^-T
+        U, s, _ = np.linalg.svd(WL, full_matrices=False)
+        reduced = {"W": W, "Mx": Mx, "Nw": Nw, "Lc": Lc, "scale": np.concatenate([sD, sgn0])}
+    else:
+        U, s = np.zeros((n3, 0)), np.zeros(0)
+        reduced = None
+    if q:
+        s_all = np.zeros(min(n3, q))
+        s_all[: min(s.size, s_all.size)] = s[: s_all.size]
+        dE = decide(s_all, tol, ref=1.0)
+        E = U[:, : dE.rank]
+    else:
+        E, dE = _empty(n, tol)
+    D = grasp.D
+    decisions = {"G": dG, "wrench_null": Wn_o, "Q": dQ, "E": dE, "E_check": dE2}
+    return _Parts(E=_oriented(E, dE, D), E_check=_oriented(E_check, dE2, D), G_KR=G_KR, q=q, g=g,
+                  decisions=decisions, lazy={}, G=G, frame=(c, L), reduced=reduced)
+
+
+def _dense_parts(grasp: Grasp, tol: float) -> _Parts:
+    """The paper's route, dense: A = N(G), B = N(Q) with the full Q, E = R(A B1), E' = R((I - G_K^R G) K D)."""
     n = grasp.n
     K, D = grasp.K, grasp.D
     G = grasp.G
@@ -406,23 +843,73 @@ def analyze(grasp: Grasp, tol: float = DEFAULT_TOL) -> Analysis:
     E, dE = _controllable(A, B[:g], n, tol)
     G_KR = stiffness_right_inverse(grasp, tol)
     E_check, dE2 = _E_check(A, G_KR, G, KD, tol)
-    sin_angle = subspace_sin(E, E_check)
-    agrees = E.shape[1] == E_check.shape[1] and sin_angle <= 1e-6
-    unc = _uncontrollable(A, E)
+    decisions = {"G": dG, "wrench_null": Wn_o, "Q": dQ, "E": dE, "E_check": dE2}
+    _, c, L = _unit_free_G(grasp)
+    return _Parts(E=_oriented(E, dE, D), E_check=_oriented(E_check, dE2, D), G_KR=G_KR, q=B.shape[1], g=g,
+                  decisions=decisions, lazy={"A": A, "Q": Q, "B": B}, G=G, frame=(c, L))
 
-    t_hat = tau_hat = None
-    if grasp.load is not None:
-        t_hat = -G_KR @ np.asarray(grasp.load, dtype=float)
-        tau_hat = D.T @ t_hat
-    eq_map = _equilibrium_map(grasp, G_KR)
-    resid = None if grasp.load is None else _residual(eq_map, grasp.load)
 
-    for M in (A, Q, B, E, E_check, unc, G_KR, eq_map):
+DENSE_CONTACTS = 16
+"""Up to this many contacts :func:`analyze` takes the paper's dense route by default: as fast as the reduced one at
+this size (both cost well under a millisecond of linear algebra; Python overhead dominates), and bit for bit the
+numbers earlier versions computed (up to the sign rule of :func:`orient_basis`, an exact negation), which matters
+where a trajectory is compared at round-off (two kernel backends stepping the same controller)."""
+
+
+def analyze(grasp: Grasp, tol: float = DEFAULT_TOL, *, dense: bool | None = None) -> Analysis:
+    """Analyse the internal forces of a grasp (paper, Section 3).
+
+    The steps, each in the paper's symbols: A = N(G) (:func:`_internal_forces`), B = N(Q) with
+    ``Q = [A, -K D, K G^T]`` (:func:`_null_Q`), E = R(A B1) (:func:`_controllable`), its cross-check
+    E' (:func:`_E_check`), the uncontrollable rest (:func:`_uncontrollable`) and the particular solution
+    ``t_hat = -G_K^R w`` of the grasp's load.
+
+    By default the same subspaces, ranks and rank decisions come from a reduced route in O(n (m + 6)^2) time
+    and O(n (m + 6)) memory (:func:`_fast_parts`: K applied contact by contact, N(Q) parametrised by the joint
+    motions, never a (3n)^2 array); A, Q, B and the uncontrollable basis are then built on first access. Grasps of
+    at most :data:`DENSE_CONTACTS` contacts take the dense route unless ``dense=False``; ``dense=True`` takes it
+    at any size (as does any grasp the reduced route cannot decide as it would). Either way E, E' and the
+    uncontrollable basis are oriented by :func:`orient_basis` (E and E' read through the joint torques D^T), so
+    both routes report the same bases (to round-off).
+
+    Args:
+        grasp: The grasp.
+        tol: Relative tolerance of every rank decision (singular values
+            ``<= tol * s_max`` count as zero), applied to unit-free matrices.
+        dense: ``True``: the dense route; ``False``: the reduced route (where it can decide); ``None``: by size.
+
+    Returns:
+        An :class:`Analysis`.
+    """
+    if not (0 < tol < 1):
+        raise ValueError(f"tol must lie in (0, 1), got {tol}")
+    n3, m = 3 * grasp.n, grasp.m
+    if dense is None:
+        dense = grasp.n <= DENSE_CONTACTS
+    with blas_threads(n3 * (m + 12) ** 2 + (n3**3 if dense else 0)):
+        parts = None if dense else _fast_parts(grasp, tol)
+        if parts is None:
+            parts = _dense_parts(grasp, tol)
+        E, E_check, G_KR = parts.E, parts.E_check, parts.G_KR
+        sin_angle = subspace_sin(E, E_check)
+        agrees = E.shape[1] == E_check.shape[1] and sin_angle <= 1e-6
+
+        t_hat = tau_hat = None
+        if grasp.load is not None:
+            t_hat = -G_KR @ np.asarray(grasp.load, dtype=float)
+            tau_hat = grasp.D.T @ t_hat
+        eq_map = _equilibrium_map(grasp, G_KR, parts.G, parts.frame)
+        resid = None if grasp.load is None else _residual(eq_map, grasp.load)
+        eq_tol = equilibrium_tolerance(grasp, tol, parts.frame[1])
+
+    for M in (E, E_check, G_KR, eq_map, *parts.lazy.values()):
         M.setflags(write=False)
+    dG = parts.decisions["G"]
+    lazy = parts.lazy
     return Analysis(
-        grasp=grasp, tol=tol, G=G, A=A, Q=Q, B=B, E=E, E_check=E_check, uncontrollable=unc, G_KR=G_KR,
-        rank_G=dG.rank, g=g, q=B.shape[1], h=E.shape[1], E_agrees=bool(agrees), E_angle_sin=float(sin_angle),
-        decisions={"G": dG, "wrench_null": Wn_o, "Q": dQ, "E": dE, "E_check": dE2},
-        particular_forces=t_hat, particular_torques=tau_hat, load_residual=resid,
-        equilibrium_tol=equilibrium_tolerance(grasp, tol), _equilibrium_map=eq_map,
+        grasp=grasp, tol=tol, G=parts.G, A=lazy.get("A", _LAZY), Q=lazy.get("Q", _LAZY), B=lazy.get("B", _LAZY),
+        E=E, E_check=E_check, uncontrollable=_LAZY, G_KR=G_KR,
+        rank_G=dG.rank, g=parts.g, q=parts.q, h=E.shape[1], E_agrees=bool(agrees), E_angle_sin=float(sin_angle),
+        decisions=parts.decisions, particular_forces=t_hat, particular_torques=tau_hat, load_residual=resid,
+        equilibrium_tol=eq_tol, _equilibrium_map=eq_map, _reduced=parts.reduced,
     )

@@ -397,7 +397,7 @@ def resolve_backend(backend: str | None = None) -> str:
         return _auto()
     if name == "numba" and not numba_available():
         raise InputError("the numba backend was asked for but numba cannot be imported",
-                         field="backend" if backend is not None else ENV, hint="pip install numba, or use numpy")
+                         field="backend" if backend is not None else ENV, hint="pip install 'powergrasp[numba]', or use numpy")
     return name
 
 

@@ -12,16 +12,20 @@ two problems are SOCPs:
   exists; the dual multipliers name the constraints that limit it.
 * :func:`max_load_multiple`: the largest ``s`` such that the load
   ``w0 + s d`` is resisted by some y (every ``sigma <= 0``).
+
+A torque-limited joint k (:attr:`~powergrasp.cost.ForceCost.TD`, the scaled rows of D^T) adds two linear rows,
+``+-TD_k t <= t_lim,k (1 - s)`` in phase 1 (its normalised margin, as the contacts') and ``+-TD_k t <= t_lim,k``
+for the load multiple; without limits the programs are those of the contacts alone.
 """
 
 from __future__ import annotations
 
 import weakref
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from .cost import CONSTRAINTS, ForceCost
+from .cost import CONSTRAINTS, TORQUE, ForceCost
 
 __all__ = ["ConicResult", "max_min_margin", "max_load_multiple"]
 
@@ -40,7 +44,8 @@ class ConicResult:
             cone duals); the constraints with a large multiplier are those
             that limit ``s``.
         active: ``(contact index, constraint name)`` of the limiting
-            constraints, strongest first.
+            constraints, strongest first; a torque-limited joint is ``(its column of D,``
+            :data:`~powergrasp.cost.TORQUE` ``)`` (names: :func:`powergrasp.optimize.describe_constraints`).
         s_upper: Upper bound on the optimal s (equal to s for Clarabel; for the
             barrier phase 1 of :func:`powergrasp.optimize.feasible_start`, its duality bound).
         method: ``"clarabel"`` or ``"barrier"``.
@@ -54,10 +59,13 @@ class ConicResult:
     active: tuple[tuple[int, str], ...]
     s_upper: float = float("nan")
     method: str = "clarabel"
+    joint_multipliers: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """Dual multiplier of each torque-limited joint (l,) (the sum of its two rows' multipliers)."""
 
 
-def _matrix(cost: ForceCost, L: np.ndarray, S: np.ndarray, s_bounds):
-    """(A (sparse), cones) of the SOCP; rows: n min-normal, then per contact 4 max-force and 4 friction rows."""
+def _matrix(cost: ForceCost, L: np.ndarray, S: np.ndarray, s_bounds, St: np.ndarray):
+    """(A (sparse), cones) of the SOCP; rows: n min-normal, then per contact 4 max-force and 4 friction rows, then
+    the l torque-limited joints' upper rows and their l lower rows (``+-TD t + St s <= t_lim``)."""
     import clarabel
     import scipy.sparse as sp
 
@@ -78,6 +86,15 @@ def _matrix(cost: ForceCost, L: np.ndarray, S: np.ndarray, s_bounds):
     B[:, 5:8, h] = -a[:, None] * L
     rows = [A_lin, B.reshape(8 * n, nv)]
     cones = [clarabel.NonnegativeConeT(n)] + [clarabel.SecondOrderConeT(4)] * (2 * n)
+    if cost.n_limited:
+        TL = cost.TD @ L.ravel()
+        At = np.zeros((2 * cost.n_limited, nv))
+        At[: cost.n_limited, :h] = cost.K.TE
+        At[: cost.n_limited, h] = TL + St
+        At[cost.n_limited:, :h] = -cost.K.TE
+        At[cost.n_limited:, h] = -TL + St
+        rows.append(At)
+        cones.append(clarabel.NonnegativeConeT(2 * cost.n_limited))
     if s_bounds is not None:  # lo <= s <= hi
         Ab = np.zeros((2, nv))
         Ab[0, h] = 1.0
@@ -92,8 +109,9 @@ _MATRICES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def _solve(cost: ForceCost, P0: np.ndarray, L: np.ndarray, S: np.ndarray, *, s_bounds=None,
-           cache_key=None) -> ConicResult:
-    """maximise s s.t. the cones of every contact with p = P0 + E y + s L and margins s*S (n, 3).
+           cache_key=None, St=None) -> ConicResult:
+    """maximise s s.t. the cones of every contact with p = P0 + E y + s L and margins s*S (n, 3), and the
+    torque-limited joints' rows with margins s*St (l,) (default 0).
 
     With ``cache_key`` the constraint matrix and cones (which do not depend on P0) are kept for the
     cost (in :data:`_MATRICES`) and only the right-hand side is rebuilt.
@@ -107,7 +125,7 @@ def _solve(cost: ForceCost, P0: np.ndarray, L: np.ndarray, S: np.ndarray, *, s_b
     if cache_key is not None and cache_key in cache:
         A, cones = cache[cache_key]
     else:
-        A, cones = _matrix(cost, L, S, s_bounds)
+        A, cones = _matrix(cost, L, S, s_bounds, np.zeros(cost.n_limited) if St is None else St)
         if cache_key is not None:
             cache[cache_key] = (A, cones)
     nP0 = np.einsum("ni,ni->n", cost.normals, P0)
@@ -117,6 +135,9 @@ def _solve(cost: ForceCost, P0: np.ndarray, L: np.ndarray, S: np.ndarray, *, s_b
     Bb[:, 4] = nP0
     Bb[:, 5:8] = cost.alpha[:, None] * P0
     parts = [nP0 - cost.f_min, Bb.ravel()]
+    if cost.n_limited:
+        T0 = cost.TD @ P0.ravel()
+        parts += [cost.t_lim - T0, cost.t_lim + T0]
     if s_bounds is not None:
         parts.append(np.array([s_bounds[1], -s_bounds[0]]))
     b = np.concatenate(parts)
@@ -139,32 +160,40 @@ def _solve(cost: ForceCost, P0: np.ndarray, L: np.ndarray, S: np.ndarray, *, s_b
     zc = z[n:n + 8 * n].reshape(n, 8)
     mult[:, 0] = zc[:, 0]
     mult[:, 2] = zc[:, 4]
-    top = float(mult.max(initial=0.0))
-    active = []
+    zt = z[9 * n:9 * n + 2 * cost.n_limited]
+    jmult = zt[: cost.n_limited] + zt[cost.n_limited:]
+    top = max(float(mult.max(initial=0.0)), float(jmult.max(initial=0.0)))
+    active: list[tuple[int, str]] = []
     if ok and top > 0:
         idx = np.argwhere(mult > 1e-6 * top)
-        order = np.argsort(-mult[idx[:, 0], idx[:, 1]])
-        active = [(int(idx[k, 0]), CONSTRAINTS[int(idx[k, 1])]) for k in order]
+        strength = list(mult[idx[:, 0], idx[:, 1]])
+        active = [(int(i), CONSTRAINTS[int(j)]) for i, j in idx]
+        for k in np.flatnonzero(jmult > 1e-6 * top):
+            active.append((int(cost.joints[k]), TORQUE))
+            strength.append(jmult[k])
+        order = np.argsort(-np.asarray(strength, dtype=float))
+        active = [active[k] for k in order]
     s_opt = float(x[h]) if ok else float("nan")
-    return ConicResult(ok, status, s_opt, x[:h].copy(), mult, tuple(active), s_upper=s_opt)
+    return ConicResult(ok, status, s_opt, x[:h].copy(), mult, tuple(active), s_upper=s_opt, joint_multipliers=jmult)
 
 
 def max_min_margin(cost: ForceCost, w) -> ConicResult:
-    """Phase 1: maximise the smallest normalised margin ``min_ij (-sigma_ij / f_scale_i)`` over y.
+    """Phase 1: maximise the smallest normalised margin ``min_ij (-sigma_ij / f_scale_i)`` over y (and
+    ``min_k (-sigma_k / t_lim,k)`` of the torque-limited joints).
 
     ``s > 0`` iff a strictly feasible y exists; then ``y`` is strictly
-    feasible with every ``sigma_ij <= -s * f_scale_i``.
+    feasible with every ``sigma_ij <= -s * f_scale_i`` (every joint's ``sigma_k <= -s * t_lim,k``).
     """
     P0 = cost.particular(w).copy()
     S = np.repeat(cost.force_scale[:, None], 3, axis=1)
-    return _solve(cost, P0, np.zeros_like(P0), S, cache_key="max_min_margin")
+    return _solve(cost, P0, np.zeros_like(P0), S, cache_key="max_min_margin", St=cost.t_lim)
 
 
 def max_load_multiple(cost: ForceCost, direction, base=None) -> ConicResult:
     """Largest s such that the load ``base + s * direction`` is resisted (every ``sigma <= 0``) by some y.
 
     Args:
-        cost: The grasp's cost (only its constraints and E, G_K^R are used).
+        cost: The grasp's cost (only its constraints, the joints' torque limits included, and E, G_K^R are used).
         direction: Load direction d (6,) (force; moment about the grasp origin).
         base: Load always present (6,), default zero.
 

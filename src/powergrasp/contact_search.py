@@ -9,10 +9,15 @@ object's surface nearest to the link's witness point, the normal is the
 object's inward surface normal there (pointing into the object, the
 convention of the contacts file). Distances by coal (shipped with Pinocchio).
 Lengths are in the URDF's unit.
+
+The object can also be a mesh (:class:`~powergrasp.mesh.MeshObject`): exact distances to its triangles, the
+contact point on the mesh surface and the surface normal there, into the object. ``hand_pose`` places the hand's
+root link in the world (the object is then in that world).
 """
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -20,6 +25,7 @@ import numpy as np
 from .errors import InputError, escape
 from .geometry import LinkShape, closest_on_shape, coal_geometry, link_shapes
 from .hand import Hand
+from .mesh import MeshObject
 from .spec import OBJECT_SIZES
 from .urdf_xml import UrdfGeometry, origin_matrix
 
@@ -32,6 +38,7 @@ __all__ = [
     "pose_vector",
     "OBJECT_SIZES",
     "NEAR_MISS_FACTOR",
+    "link_placements",
 ]
 
 NEAR_MISS_FACTOR = 10.0
@@ -115,6 +122,30 @@ class FoundContact:
     distance: float
 
 
+def link_placements(hand: Hand, q: np.ndarray, links, hand_pose: np.ndarray | None = None) -> dict:
+    """``{link: (R, p)}`` world placements of ``links`` at ``q`` (one forward kinematics), the hand's root link
+    placed by ``hand_pose`` (4x4, ``None``: the identity)."""
+    hand.frame_positions(q)
+    out = {}
+    Rh = None if hand_pose is None else np.asarray(hand_pose, dtype=float)
+    for link in links:
+        M = hand.data.oMf[hand._frame_id(link)]  # checks the name
+        R, p = np.array(M.rotation), np.array(M.translation)
+        if Rh is not None:
+            R, p = Rh[:3, :3] @ R, Rh[:3, :3] @ p + Rh[:3, 3]
+        out[link] = (R, p)
+    return out
+
+
+def _half(s: LinkShape):
+    """``R -> half sizes`` of the shape's bounding box (:func:`powergrasp.mesh.half_extent`)."""
+    from .mesh import half_extent
+
+    g = s.geometry
+    verts = None if s.mesh is None else np.asarray(s.mesh.vertices)
+    return lambda R: half_extent(g.kind, g.size, R, verts)
+
+
 def _transform(R, t):
     import coal
 
@@ -129,17 +160,26 @@ def _round_up(d: float) -> float:
 
 
 def find_contacts(
-    hand: Hand, q: np.ndarray, obj: Primitive, tol: float, links=None, *, tol_name: str = "the tolerance"
+    hand: Hand, q: np.ndarray, obj: Primitive | MeshObject, tol: float, links=None, *, tol_name: str = "the tolerance",
+    hand_pose: np.ndarray | None = None, shapes: list[LinkShape] | None = None, geometries: list | None = None,
+    near_misses: bool = True,
 ) -> tuple[list[FoundContact], list[str], tuple[str, float] | None]:
     """Link shapes within ``tol`` of the object.
 
     Args:
         hand: The hand (built from a URDF file).
         q: Configuration vector.
-        obj: The object.
+        obj: The object: a primitive or a mesh (:class:`~powergrasp.mesh.MeshObject`: exact distances to its
+            triangles, the contact on the mesh surface, the normal of the surface there, into the object).
         tol: Largest gap counted as contact [length].
         links: Links to consider (default all).
         tol_name: How the warnings name the tolerance (the CLI: ``--tol``).
+        hand_pose: 4x4 placement of the hand's root link in the world (``None``: the identity); the object,
+            the points and the normals are in the world.
+        shapes: The link shapes (:func:`~powergrasp.geometry.link_shapes` of ``links``), when the caller keeps
+            them from grasp to grasp; ``geometries``: their coal geometries (:func:`~powergrasp.geometry.coal_geometry`).
+        near_misses: Warn about the links just outside ``tol`` (a mesh is then searched up to
+            :data:`NEAR_MISS_FACTOR` times farther).
 
     Returns:
         ``(contacts, warnings, nearest)`` where ``nearest`` is ``(link,
@@ -151,30 +191,47 @@ def find_contacts(
 
     if hand.urdf is None:
         raise InputError("contact search needs the hand's URDF geometry", file=hand.source)
-    shapes, warnings = link_shapes(hand.urdf, links)
+    warnings: list[str] = []
+    if shapes is None:
+        shapes, warnings = link_shapes(hand.urdf, links)
     if not shapes:
         raise InputError("the URDF has no collision or visual geometry to touch the object", file=hand.source, field="urdf")
-    obj_geom = coal_geometry(obj.shape)
-    T_obj = _transform(obj.pose[:3, :3], obj.pose[:3, 3])
+    mesh_obj = obj if isinstance(obj, MeshObject) else None
+    prim = obj if isinstance(obj, Primitive) else None
+    if prim is not None:
+        obj_geom = coal_geometry(prim.shape)
+        T_obj = _transform(prim.pose[:3, :3], prim.pose[:3, 3])
     req = coal.DistanceRequest()
     found, nearest = [], None
     near: dict[str, float] = {}  # link -> smallest gap, for the links just outside tol
-    for s in shapes:
-        R, p = hand.link_placement(q, s.link)
+    placements = link_placements(hand, q, {s.link for s in shapes}, hand_pose)
+    if geometries is None:
+        geometries = [coal_geometry(s) for s in shapes]
+    reach = NEAR_MISS_FACTOR * tol if near_misses else tol
+    for s, geom in zip(shapes, geometries):
+        R, p = placements[s.link]
         T = s.geometry.origin
         Rw, tw = R @ T[:3, :3], R @ T[:3, 3] + p
-        res = coal.DistanceResult()
-        d = float(coal.distance(coal_geometry(s), _transform(Rw, tw), obj_geom, T_obj, req, res))
+        if mesh_obj is not None:
+            hit = mesh_obj.nearest(geom, Rw, tw, _half(s), reach)
+            if hit is None:
+                continue
+            d, _w_link, pt, n_in = hit
+        else:
+            res = coal.DistanceResult()
+            d = float(coal.distance(geom, _transform(Rw, tw), obj_geom, T_obj, req, res))
         if nearest is None or d < nearest[1]:
             nearest = (s.link, d)
         if d > tol:
-            if d <= NEAR_MISS_FACTOR * tol:
+            if near_misses and d <= NEAR_MISS_FACTOR * tol:
                 near[s.link] = min(d, near.get(s.link, d))
             continue
-        w_link = np.asarray(res.getNearestPoint1(), dtype=float)
-        w_obj = np.asarray(res.getNearestPoint2(), dtype=float)
-        pt, n_out, _ = obj.surface(0.5 * (w_link + w_obj))
-        found.append(FoundContact(s.link, pt, -n_out, d))
+        if prim is not None:
+            w_link = np.asarray(res.getNearestPoint1(), dtype=float)
+            w_obj = np.asarray(res.getNearestPoint2(), dtype=float)
+            pt, n_out, _ = prim.surface(0.5 * (w_link + w_obj))
+            n_in = -n_out
+        found.append(FoundContact(s.link, pt, n_in, d))
         if d < -tol:
             warnings.append(f"link {s.link} penetrates the object by {-d:.3g} (more than the tolerance {tol:g})")
     touching = {c.link for c in found}
@@ -186,27 +243,35 @@ def find_contacts(
 
 
 def contacts_document(
-    found: list[FoundContact], obj: Primitive, configuration: dict, *, root: str | None = None, header: str = ""
+    found: list[FoundContact], obj: Primitive | MeshObject, configuration: dict, *, root: str | None = None, header: str = "",
+    hand: dict[str, str] | None = None,
 ) -> str:
     """The text of a contacts YAML file for the found contacts (world frame, origin at the object's centre).
 
     The ``object:`` line also records the primitive (``shape``, ``size``,
-    ``pose`` as x y z roll pitch yaw) so that ``powergrasp view`` draws it.
+    ``pose`` as x y z roll pitch yaw) so that ``powergrasp view`` draws it. The first line names the
+    file's JSON Schema for YAML editors (:func:`powergrasp.schema.schema_comment`).
     """
+    from .schema import schema_comment
 
     def vec(v):
         return "[" + ", ".join(f"{float(x):.9g}" if abs(float(x)) > 1e-15 else "0" for x in v) + "]"
 
-    lines = [f"# {ln}" for ln in header.splitlines()] if header else []
+    lines = [schema_comment()] + ([f"# {ln}" for ln in header.splitlines()] if header else [])
     if configuration:
         lines.append("configuration:")
         for k, v in configuration.items():
             lines.append(f"  {_yaml_str(k)}: {float(v):.9g}")
     if root:
         lines.append(f"root: {_yaml_str(root)}")
-    lines.append(
-        f"object: {{origin: {vec(obj.center)}, shape: {obj.kind}, size: {vec(obj.size)}, pose: {vec(pose_vector(obj.pose))}}}"
-    )
+    if hand:  # which hand the file is for (name, fingerprint): compared on load, powergrasp.loading.hand_mismatch
+        lines.append("hand: {" + ", ".join(f"{k}: {_yaml_str(v)}" for k, v in hand.items()) + "}")
+    if isinstance(obj, MeshObject):
+        lines.append(f"object: {{origin: {vec(obj.center)}, mesh: {_yaml_str(os.path.abspath(obj.shape.source))}, "
+                     f"scale: {vec(obj.shape.scale)}, pose: {vec(pose_vector(obj.pose))}}}")
+    else:
+        lines.append(f"object: {{origin: {vec(obj.center)}, shape: {obj.kind}, size: {vec(obj.size)}, "
+                     f"pose: {vec(pose_vector(obj.pose))}}}")
     lines.append("contacts:")
     count: dict[str, int] = {}
     for c in found:

@@ -38,7 +38,7 @@ from typing import Callable
 import numpy as np
 
 from .analysis import Analysis, analyze
-from .cost import CONSTRAINTS, ForceCost, cost_for
+from .cost import CONSTRAINTS, TORQUE, ForceCost, cost_for
 from .errors import InfeasibleError, InputError
 from .grasp import Grasp
 from .kernels import V_ROUNDOFF, Method, StepReason
@@ -105,6 +105,10 @@ class History:
         forces: Contact forces actually applied, (T, n, 3) [force].
         V: Cost of the actual forces, (T,) (inf when a constraint is violated).
         margins: sigma of the actual forces, (T, n, 3) [force].
+        joint_margins: sigma of the torque-limited joints under the actual forces, (T, l) [force]:
+            ``(F / tau_max,k) (|tau_k| - tau_max,k)`` (see :mod:`powergrasp.cost`); (T, 0) without limits.
+        limited_joints: The names of the columns of ``joint_margins``.
+        torque_limits: Their limits tau_max (l,) [force*length or force].
         events: Log: step reductions, re-plans, constraint violations, stop.
         stopped: The run stopped early (an unresistible load).
         message: One-line summary.
@@ -133,11 +137,15 @@ class History:
     joint_names: tuple[str, ...] = ()
     phase1: str = ""
     stop_error: InfeasibleError | None = None
+    joint_margins: np.ndarray | None = None
+    limited_joints: tuple[str, ...] = ()
+    torque_limits: tuple[float, ...] = ()
 
     @property
     def min_margin(self) -> np.ndarray:
-        """Smallest margin ``min_ij -sigma_ij`` at each time (T,) [force] (negative: a constraint is violated)."""
-        return -self.margins.reshape(len(self.times), -1).max(axis=1)
+        """Smallest margin ``min -sigma`` of the contacts' and the torque-limited joints' constraints at each time
+        (T,) [force] (negative: a constraint is violated)."""
+        return _smallest(self.margins, self.joint_margins)
 
     def to_dict(self) -> dict:
         """Plain-JSON form (arrays as nested lists)."""
@@ -151,7 +159,10 @@ class History:
             "V": self.V,
             "min_margin": self.min_margin,
             "margins": {
-                c: {k: self.margins[:, i, j] for j, k in enumerate(CONSTRAINTS)} for i, c in enumerate(self.contact_names)
+                **{c: {k: self.margins[:, i, j] for j, k in enumerate(CONSTRAINTS)}
+                   for i, c in enumerate(self.contact_names)},
+                **{j: {TORQUE: self.joint_margins[:, k]} for k, j in enumerate(self.limited_joints)
+                   if self.joint_margins is not None},
             },
             "events": list(self.events),
             "phase1": self.phase1,
@@ -206,9 +217,25 @@ class TorquePlant:
         return Tt - R @ self.G_KR.T
 
 
-def _violated(cost: ForceCost, sig) -> str:
-    bad = np.argwhere(sig >= 0)
-    return describe_constraints(cost.grasp, [(int(i), CONSTRAINTS[int(j)]) for i, j in bad[:8]])
+def _smallest(margins: np.ndarray, joint_margins: np.ndarray | None) -> np.ndarray:
+    """The smallest margin ``min -sigma`` per step (T,) of the contacts' sigma (T, n, 3) and the joints' (T, l)."""
+    m = -margins.reshape(len(margins), -1).max(axis=1)
+    if joint_margins is not None and joint_margins.size:
+        m = np.minimum(m, -joint_margins.max(axis=1))
+    return m
+
+
+def _violated(cost: ForceCost, sig, sig_j=None) -> str:
+    """``c2.friction, joint_1.torque``: the violated constraints of the contacts' sigma (n, 3) and the joints' (l,)."""
+    bad = [(int(i), CONSTRAINTS[int(j)]) for i, j in np.argwhere(sig >= 0)]
+    if sig_j is not None:
+        bad += [(int(cost.joints[k]), TORQUE) for k in np.flatnonzero(np.asarray(sig_j) >= 0)]
+    return describe_constraints(cost.grasp, bad[:8])
+
+
+def _joint_margins_at(cost: ForceCost, y, w) -> np.ndarray | None:
+    """The joints' sigma (l,) at y for load w (``None`` without torque limits)."""
+    return cost.joint_margins(cost.joint_sigma(y, w)) if cost.n_limited else None
 
 
 class _Log:
@@ -321,9 +348,9 @@ class _Run:
                 why_stop = exc
             else:
                 assert y_new is not None
+                viol = _violated(self.cost, self.cost.sigma(y, wc), _joint_margins_at(self.cost, y, wc))
                 self.events.append((k, 0, "replan", t, f"the new load makes y infeasible "
-                                    f"({_violated(self.cost, self.cost.sigma(y, wc))}): y re-planned by phase 1 ({used})",
-                                    False))
+                                    f"({viol}): y re-planned by phase 1 ({used})", False))
                 y = y_new
         # with measured compensation the true load must stay resistible, whatever the controller believes
         if why_stop is None and self.measured and not np.isfinite(self.cost.value(y, wt)):
@@ -338,7 +365,8 @@ class _Run:
 
 
 def _record(grasp: Grasp, analysis: Analysis, run: _Run) -> tuple[np.ndarray, ...]:
-    """(torques, actual contact forces, their sigma, their V) of the recorded steps, all at once.
+    """(torques, actual contact forces, their sigma, their V, the joints' sigma (K, l)) of the recorded steps, all at
+    once (V and the joints' sigma: the torque-limited joints under the actual forces, ``tau = D^T t``).
 
     Torques (eq. 29): ``tau = D^T E y - D^T G_K^R w_c``. Actual forces: ``t = -G_K^R w_d + E y`` (servo), or the
     torque-controlled elastic hand's ``t = K M x`` (measured: :class:`TorquePlant`).
@@ -353,18 +381,22 @@ def _record(grasp: Grasp, analysis: Analysis, run: _Run) -> tuple[np.ndarray, ..
         tt = run.Ys[:K] @ cost.E.T - run.loads[:K] @ cost.G_KR.T
     forces = tt.reshape(K, grasp.n, 3)
     margins, Vs = cost.forces_state(forces)  # the kernels' sigma and V of the actual forces
-    return taus, forces, margins, Vs
+    joint = cost.joint_margins(cost.joint_state(forces))  # (K, l)
+    return taus, forces, margins, Vs, joint
 
 
-def _violations(run: _Run, margins: np.ndarray) -> list[Event]:
-    """The steps where the actual contact forces start or stop violating a constraint."""
+def _violations(run: _Run, margins: np.ndarray, joint: np.ndarray) -> list[Event]:
+    """The steps where the actual contact forces start or stop violating a constraint (a joint's torque limit too)."""
     K = len(margins)
     bad: np.ndarray = np.asarray((margins >= 0).reshape(K, -1).any(axis=1))
+    if joint.size:
+        bad = bad | (joint >= 0).any(axis=1)
     out: list[Event] = []
     for kb in np.flatnonzero(bad != np.r_[False, bad[:-1]]).tolist():
         t = float(run.times[kb])
         if bad[kb]:
-            out.append((kb, 1, "violate", t, f"the actual contact forces violate {_violated(run.cost, margins[kb])}"
+            out.append((kb, 1, "violate", t, f"the actual contact forces violate "
+                        f"{_violated(run.cost, margins[kb], joint[kb] if joint.size else None)}"
                         + (" (the measured load is late)" if run.measured else ""), False))
         else:
             out.append((kb, 1, "recover", t, "the actual contact forces are feasible again", False))
@@ -379,10 +411,10 @@ def _log_lines(events: list[Event], dt: float) -> tuple[str, ...]:
     return log.lines()
 
 
-def _summary(margins: np.ndarray, times: np.ndarray) -> str:
+def _summary(margins: np.ndarray, times: np.ndarray, joint: np.ndarray | None = None) -> str:
     """``ran K steps to t = ...; smallest margin over the run ... (at t = ...)``."""
     K = len(margins)
-    per_step = -margins.reshape(K, -1).max(axis=1)  # the smallest margin of each step (History.min_margin)
+    per_step = _smallest(margins, joint)  # the smallest margin of each step (History.min_margin)
     kw = int(np.argmin(per_step))
     return (f"ran {K - 1} steps to t = {times[K - 1]:.4g} s; smallest margin over the run "
             f"{per_step[kw]:.4g} (at t = {times[kw]:.4g} s)")
@@ -437,7 +469,7 @@ def simulate(
         if progress is not None:
             progress(k, ctrl.steps)
     K = run.k_last + 1
-    taus, forces, margins, Vs = _record(grasp, analysis, run)
+    taus, forces, margins, Vs, joint = _record(grasp, analysis, run)
     return History(
         times=run.times[:K],
         loads=run.loads[:K],
@@ -446,13 +478,16 @@ def simulate(
         forces=forces,
         V=Vs,
         margins=margins,
-        events=_log_lines(run.events + _violations(run, margins), ctrl.dt),
+        events=_log_lines(run.events + _violations(run, margins, joint), ctrl.dt),
         stopped=run.stopped,
-        message=run.message or _summary(margins, run.times),
+        message=run.message or _summary(margins, run.times, joint),
         measured_loads=run.mloads[:K],
         controller=ctrl,
         contact_names=grasp.contact_names,
         joint_names=grasp.joint_names,
         phase1=how,
         stop_error=run.stop_error,
+        joint_margins=joint,
+        limited_joints=cost.joint_names,
+        torque_limits=tuple(float(v) for v in cost.tau_max),
     )

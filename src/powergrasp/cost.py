@@ -17,6 +17,13 @@ and ``V(y) = sum_ij w_j / (2 sigma_ij(y)^2)`` on the open set where every
 ``p_i = t[3i:3i+3]``. Every sigma is in force units, V in 1/force^2, y in
 force units (E is orthonormal).
 
+Joint torque limits (``Grasp.tau_max``, finite entries: the l limited columns of D) add per limited joint k
+the constraint kind ``torque`` (:data:`TORQUE`): ``|tau_k| <= tau_max,k`` with ``tau = D^T t``, as two one-sided
+constraints in force units ``sigma_k^+- = (F / tau_max,k) (+-tau_k - tau_max,k)`` (F: the force scale
+:attr:`ForceCost.F`, the largest f_max), so that ``-sigma / F = 1 - |tau_k| / tau_max,k`` is its normalised
+margin, and the terms ``w_torque / (2 sigma^2)`` of V (see :mod:`powergrasp.kernels`). Without limits nothing
+changes.
+
 :class:`ForceCost` precomputes everything that depends only on the grasp
 (the blocks ``E_i`` of E, ``n_i^T E_i``: the kernels' :class:`~powergrasp.kernels.Packed` record),
 so one evaluation of sigma, V, its gradient and its Hessian is one call of a kernel: compiled (numba) or
@@ -36,34 +43,41 @@ from .analysis import Analysis, analyze
 from .backend import kernels, resolve_backend
 from .grasp import Grasp
 
-__all__ = ["Weights", "ForceCost", "CONSTRAINTS", "cost_for"]
+__all__ = ["Weights", "ForceCost", "CONSTRAINTS", "TORQUE", "WEIGHT_KINDS", "cost_for"]
 
 CONSTRAINTS = ("max_force", "min_normal", "friction")
 """Names of the three constraints per contact, in the column order of :meth:`ForceCost.sigma`."""
+TORQUE = "torque"
+"""Name of the joint constraint kind ``|tau_k| <= tau_max,k`` (limiting-constraint pairs ``(joint column, TORQUE)``)."""
+WEIGHT_KINDS = CONSTRAINTS + (TORQUE,)
+"""The fields of :class:`Weights`, in the order of :meth:`Weights.as_array`."""
 
 
 @dataclass(frozen=True)
 class Weights:
-    """Weights w_j of the three constraint kinds in V (dimensionless, > 0).
+    """Weights w_j of the constraint kinds in V (dimensionless, > 0).
 
     With equal weights V pushes every force away from all its bounds at once;
     a larger ``max_force`` weight keeps forces further below f_max (softer
-    grasp), larger ``min_normal``/``friction`` weights squeeze harder.
+    grasp), larger ``min_normal``/``friction`` weights squeeze harder, a larger
+    ``torque`` weight keeps the joint torques further below their limits (it
+    acts only on the joints with a torque limit).
     """
 
     max_force: float = 1.0
     min_normal: float = 1.0
     friction: float = 1.0
+    torque: float = 1.0
 
     def __post_init__(self):
-        for k in CONSTRAINTS:
+        for k in WEIGHT_KINDS:
             v = getattr(self, k)
             if isinstance(v, bool) or not (isinstance(v, (int, float, np.floating)) and np.isfinite(v) and v > 0):
                 raise ValueError(f"weight {k} must be a finite number > 0, got {v!r}")
 
     def as_array(self) -> np.ndarray:
-        """(3,) array in the order of :data:`CONSTRAINTS`."""
-        return np.array([self.max_force, self.min_normal, self.friction], dtype=float)
+        """(4,) array in the order of :data:`WEIGHT_KINDS`."""
+        return np.array([self.max_force, self.min_normal, self.friction, self.torque], dtype=float)
 
 
 class ForceCost:
@@ -87,6 +101,11 @@ class ForceCost:
         K: The per-grasp record the kernels read (:class:`powergrasp.kernels.Packed`).
         last_y: The last optimum :func:`powergrasp.optimize.optimize` found with this cost (``None`` before the
             first): the start of ``optimize(..., warm=True)`` when it is strictly feasible for the new load.
+        joints: Columns of D with a torque limit (indices into ``grasp.joint_names``), (l,).
+        joint_names: Their names.
+        tau_max: Their limits (l,) [force*length or force].
+        TD: Their rows of D^T scaled to force units, ``(F / tau_max,k) D_k^T``, (l, 3n).
+        t_lim: The scaled limits (l,) (each F): the joints' normalising scale, as ``force_scale`` the contacts'.
     """
 
     def __init__(self, grasp: Grasp, analysis: Analysis | None = None, weights: Weights = Weights(),
@@ -113,10 +132,16 @@ class ForceCost:
         self._pn0 = np.zeros(n)
         self.backend = resolve_backend(backend)
         self.kernels = kernels(self.backend)
-        self.K = self.kernels.pack(self.En, self.NE, self.f_max, self.f_min, self.alpha, self.weights.as_array(),
-                                   self.normals)
-        self.G3 = np.ascontiguousarray(self.G_KR.reshape(n, 3, 6))
         self.F = float(self.force_scale.max()) if n else 1.0  # force scale of the unit-free tests
+        tau_max = np.asarray(grasp.torque_limits, dtype=float)
+        self.joints = np.flatnonzero(np.isfinite(tau_max))
+        self.joint_names = tuple(grasp.joint_names[k] for k in self.joints)
+        self.tau_max = tau_max[self.joints]
+        self.TD = np.ascontiguousarray((grasp.D[:, self.joints] * (self.F / self.tau_max)).T)
+        self.t_lim = np.full(self.joints.size, self.F)
+        self.K = self.kernels.pack(self.En, self.NE, self.f_max, self.f_min, self.alpha, self.weights.as_array(),
+                                   self.normals, self.TD, self.t_lim)
+        self.G3 = np.ascontiguousarray(self.G_KR.reshape(n, 3, 6))
         self.last_y: np.ndarray | None = None
 
     # ----------------------------------------------------------------- load
@@ -156,9 +181,37 @@ class ForceCost:
         return self.state(y, w)[1]
 
     def forces_state(self, forces) -> tuple[np.ndarray, np.ndarray]:
-        """``(sigma (k, n, 3), V (k,))`` of k sets of contact forces (k, n, 3) or (k, 3n), whatever produced them."""
+        """``(sigma (k, n, 3), V (k,))`` of k sets of contact forces (k, n, 3) or (k, 3n), whatever produced them
+        (V includes the torque-limited joints' terms)."""
         P = np.asarray(forces, dtype=float).reshape(-1, self.n, 3)
         return self.kernels.forces_state(P, self.K)
+
+    @property
+    def n_limited(self) -> int:
+        """Number of torque-limited joints."""
+        return int(self.joints.size)
+
+    def joint_state(self, forces) -> np.ndarray:
+        """sigma (k, l, 2) of the torque-limited joints under k sets of contact forces (k, n, 3) or (k, 3n)
+        [force]: columns ``(F / tau_max) (tau - tau_max)`` and ``(F / tau_max) (-tau - tau_max)``."""
+        P = np.ascontiguousarray(np.asarray(forces, dtype=float).reshape(-1, self.n, 3))
+        return self.kernels.joint_state(P, self.K)
+
+    def joint_sigma(self, y, w) -> np.ndarray:
+        """sigma (l, 2) of the torque-limited joints at y (the scaled one-sided constraints; feasible iff all < 0)."""
+        return self.joint_state(self.forces(self._point(y), w))[0]
+
+    def joint_margins(self, sig_t) -> np.ndarray:
+        """The one sigma per limited joint (..., l) from (..., l, 2): the larger of its two sides [force]."""
+        return np.asarray(sig_t).max(axis=-1)
+
+    def min_margin(self, y, w) -> float:
+        """Smallest normalised margin at y: ``min(-sigma_ij / f_scale_i, -sigma_k / t_lim,k)`` (kernel ``min_margin``)."""
+        P, sig = self.state(y, w)
+        if not self.n_limited:
+            return float(self.kernels.min_margin(sig, self.force_scale))
+        sig_t = self.kernels.joint_state(np.ascontiguousarray(P[None]), self.K)[0]
+        return float(self.kernels.min_margin(sig, self.force_scale, sig_t, self.t_lim))
 
     def value(self, y, w) -> float:
         """V(y; w) [1/force^2]; ``+inf`` unless every sigma < 0."""
@@ -189,13 +242,20 @@ class ForceCost:
         if np.any(sig >= 0):
             return np.full(6, np.nan)
         r = np.sqrt(np.einsum("ni,ni->n", P, P))
-        c1, c2, c3 = (-self.weights.as_array() / sig**3).T  # dV/dsigma
+        c1, c2, c3 = (-self.weights.as_array()[:3] / sig**3).T  # dV/dsigma
         U = P / r[:, None]
         # dp_i/dw = -G_KR_i (3 x 6)
         Gi = -self.G_KR.reshape(self.n, 3, 6)
         dr = np.einsum("ni,nij->nj", U, Gi)
         dpn = np.einsum("ni,nij->nj", self.normals, Gi)
-        return dr.T @ (c1 + self.alpha * c3) - dpn.T @ (c2 + c3)
+        out = dr.T @ (c1 + self.alpha * c3) - dpn.T @ (c2 + c3)
+        if self.n_limited:  # sigma^+- = +-TD t - t_lim, dt/dw = -G_KR
+            sig_t = self.joint_sigma(y, w)
+            if np.any(sig_t >= 0):
+                return np.full(6, np.nan)
+            ct = -self.weights.torque / sig_t**3
+            out = out + (ct[:, 0] - ct[:, 1]) @ (self.TD @ -self.G_KR)
+        return out
 
 
 _CACHE: dict = {}

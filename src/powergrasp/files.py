@@ -1,6 +1,7 @@
 """The one bounded reader of powergrasp's input text files (contacts and configuration YAML, URDF XML).
 
-:func:`read_text` reads at most ``max_bytes + 1`` bytes, so a huge file (or a device that never ends)
+:func:`read_text` (and :func:`read_bytes`, for binary formats such as meshes) reads at most
+``max_bytes + 1`` bytes, so a huge file (or a device that never ends)
 is refused after that many bytes, never read whole; it refuses a binary file (a NUL byte) and text
 that is not UTF-8, naming the byte and its line. Each refusal is one
 :class:`~powergrasp.errors.InputError` naming the file (exit code 2).
@@ -13,24 +14,23 @@ from pathlib import Path
 
 from .errors import InputError
 
-__all__ = ["read_text"]
+__all__ = ["read_bytes", "read_text"]
 
 
-def read_text(
+def read_bytes(
     path: str | os.PathLike[str], *, kind: str, max_bytes: int, source: str | None = None, field: str | None = None
-) -> str:
-    """The UTF-8 text of an input file of at most ``max_bytes`` bytes.
+) -> bytes:
+    """The bytes of an input file of at most ``max_bytes`` bytes (read at most ``max_bytes + 1``).
 
     Args:
         path: The file.
-        kind: What the file should be, for the messages (``"YAML text file"``: "is a binary file, not a
-            YAML text file").
+        kind: What the file should be, for the messages ("is larger than ...: not a mesh file").
         max_bytes: The largest size accepted.
         source: The file's name in messages (default ``str(path)``).
         field: The field the messages name (``None``: the file only).
 
     Raises:
-        InputError: missing, not a regular file, unreadable, larger than ``max_bytes``, binary or not UTF-8.
+        InputError: missing, not a regular file, unreadable or larger than ``max_bytes``.
     """
     p = Path(path)
     src = str(path) if source is None else source
@@ -45,6 +45,27 @@ def read_text(
         raise InputError(f"cannot read: {exc.strerror or exc}", file=src, field=field) from None
     if len(data) > max_bytes:
         raise InputError(f"is larger than {max_bytes:,} bytes: not a {kind}", file=src, field=field)
+    return data
+
+
+def read_text(
+    path: str | os.PathLike[str], *, kind: str, max_bytes: int, source: str | None = None, field: str | None = None
+) -> str:
+    """The UTF-8 text of an input file of at most ``max_bytes`` bytes (:func:`read_bytes`, then the text checks).
+
+    Args:
+        path: The file.
+        kind: What the file should be, for the messages (``"YAML text file"``: "is a binary file, not a
+            YAML text file").
+        max_bytes: The largest size accepted.
+        source: The file's name in messages (default ``str(path)``).
+        field: The field the messages name (``None``: the file only).
+
+    Raises:
+        InputError: missing, not a regular file, unreadable, larger than ``max_bytes``, binary or not UTF-8.
+    """
+    src = str(path) if source is None else source
+    data = read_bytes(path, kind=kind, max_bytes=max_bytes, source=src, field=field)
     if b"\x00" in data:
         raise InputError(f"is a binary file, not a {kind}", file=src, field=field)
     try:

@@ -13,7 +13,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .linalg import skew
+from .linalg import skew, stiffness_blocks
 
 __all__ = ["Grasp", "grasp_matrix", "wrench_from_force"]
 
@@ -71,6 +71,21 @@ def _points_normals(points, normals) -> tuple[np.ndarray, np.ndarray]:
     return P, N / norms[:, None]
 
 
+def _torque_limits(tau_max, m: int) -> np.ndarray | None:
+    """The torque limits (m,) (a scalar: the same for every column of D): each > 0, ``inf`` = unlimited; ``None``
+    when no joint is limited."""
+    if tau_max is None:
+        return None
+    a = np.asarray(tau_max, dtype=float)
+    if a.ndim == 0:
+        a = np.full(m, float(a))
+    if a.shape != (m,):
+        raise ValueError(f"tau_max must be a scalar or have one value per column of D ({m}), got shape {a.shape}")
+    if np.any(np.isnan(a)) or np.any(a <= 0):
+        raise ValueError("tau_max must be > 0 (inf: no limit) for every column of D")
+    return _frozen(a) if np.any(np.isfinite(a)) else None
+
+
 def _jacobian(D, n: int) -> np.ndarray:
     """The hand Jacobian D (3n, m) (a (3n,) vector is one column)."""
     D = np.asarray(D, dtype=float)
@@ -93,9 +108,12 @@ def _stiffness(K, n: int) -> np.ndarray:
         K = np.diag(K)
     if K.shape != (3 * n, 3 * n):
         raise ValueError(f"K must have shape ({3 * n}, {3 * n}), got {K.shape}")
-    if not np.allclose(K, K.T, rtol=1e-10, atol=1e-12 * max(1.0, np.abs(K).max())):
+    # a block-diagonal K (every file's) is symmetric and positive definite iff its 3 x 3 blocks are: O(n), not O(n^3)
+    blocks = stiffness_blocks(K) if n else None
+    S, ST = (K, K.T) if blocks is None else (blocks, blocks.transpose(0, 2, 1))
+    if not np.allclose(S, ST, rtol=1e-10, atol=1e-12 * max(1.0, np.abs(S).max() if S.size else 0.0)):
         raise ValueError("K must be symmetric")
-    if n and np.linalg.eigvalsh(0.5 * (K + K.T)).min() <= 0:
+    if n and np.linalg.eigvalsh(0.5 * (S + ST)).min() <= 0:
         raise ValueError("K must be positive definite")
     return K
 
@@ -120,6 +138,9 @@ class Grasp:
         contact_names: One name per contact.
         links: Link carrying each contact (informative only here).
         joint_names: Names of the columns of D.
+        tau_max: Torque limit per column of D, ``|tau_k| <= tau_max,k`` with ``tau = D^T t``, shape (m,)
+            (``inf``: that joint has no limit), or ``None``: no joint is limited
+            [force*length for revolute columns, force for prismatic].
     """
 
     points: np.ndarray
@@ -135,6 +156,7 @@ class Grasp:
     links: tuple[str, ...] = ()
     joint_names: tuple[str, ...] = ()
     meta: dict = field(default_factory=dict, repr=False)
+    tau_max: np.ndarray | None = None
 
     @classmethod
     def from_arrays(
@@ -153,10 +175,12 @@ class Grasp:
         links: Sequence[str] | None = None,
         joint_names: Sequence[str] | None = None,
         meta: dict | None = None,
+        tau_max=None,
     ) -> "Grasp":
         """Build and validate a grasp from arrays.
 
         ``K`` may be ``None`` (identity), a scalar, a (3n,) diagonal, or (3n, 3n).
+        ``tau_max``: ``None`` (no torque limit), a scalar or (m,) limits (``inf``: none for that column).
         Normals are normalised. Raises ``ValueError`` on inconsistent shapes.
         """
         P, N = _points_normals(points, normals)
@@ -180,6 +204,7 @@ class Grasp:
         jn = tuple(joint_names) if joint_names is not None else tuple(f"q{j + 1}" for j in range(m))
         if len(jn) != m:
             raise ValueError("one joint name per column of D")
+        tmax = _torque_limits(tau_max, m)
         return cls(
             points=_frozen(P),
             normals=_frozen(N),
@@ -194,6 +219,7 @@ class Grasp:
             links=tuple(links) if links is not None else ("",) * n,
             joint_names=jn,
             meta=dict(meta or {}),
+            tau_max=tmax,
         )
 
     @property
@@ -210,6 +236,15 @@ class Grasp:
     def G(self) -> np.ndarray:
         """Grasp matrix (6 x 3n), moments about :attr:`origin`."""
         return grasp_matrix(self.points, self.origin)
+
+    @property
+    def torque_limits(self) -> np.ndarray:
+        """The torque limit of every column of D (m,), ``inf`` where there is none."""
+        return np.full(self.m, np.inf) if self.tau_max is None else self.tau_max
+
+    def with_torque_limits(self, tau_max) -> "Grasp":
+        """A copy with other torque limits (``None``: none; a scalar or (m,), ``inf`` = unlimited)."""
+        return replace(self, tau_max=_torque_limits(tau_max, self.m))
 
     def with_load(self, load) -> "Grasp":
         """A copy with another external wrench (or ``None``)."""

@@ -1,6 +1,17 @@
-"""The hand: a Pinocchio model from a URDF, configurations by joint name, contact Jacobians.
+"""The hand: a Pinocchio model from a URDF or an MJCF file, configurations by joint name, contact Jacobians.
 
-This is the only module of the library that talks to Pinocchio for kinematics.
+This is the only module of the library that talks to Pinocchio for kinematics. A hand comes from
+
+* a URDF file (:meth:`Hand.from_urdf`) or URDF text (:meth:`Hand.from_urdf_string`: ROS's ``robot_description``);
+* an MJCF (MuJoCo) file (:meth:`Hand.from_mjcf`) or MJCF text: Pinocchio's MJCF reader builds the kinematics
+  (bodies are the links, hinge and slide joints the joints); the drawing of link geometry and ``snap:`` need a
+  URDF (MJCF geometry is not read);
+* :meth:`Hand.from_file` / :meth:`Hand.from_xml` choose between the two by the root element (``<robot>`` or
+  ``<mujoco>``) or, for a file, its extension (``.urdf``; ``.xml``/``.mjcf``).
+
+:meth:`Hand.fingerprint` is a short digest of the kinematics (joint names, types, axes and the placement of
+every link at the neutral configuration) that a contacts file can record (``hand:``) to be warned when it is
+used on another hand, e.g. the left Allegro hand instead of the right (same names, mirrored geometry).
 """
 
 from __future__ import annotations
@@ -18,9 +29,33 @@ from typing import Iterator, Mapping, Sequence
 import numpy as np
 
 from .errors import InputError, excerpt, suggest
-from .urdf_xml import UrdfInfo, read_urdf_xml
+from .urdf_xml import MAX_URDF_BYTES, UrdfInfo, parse_urdf_xml, read_urdf_xml
 
-__all__ = ["Hand", "JointInfo", "MIMIC_TOL", "one_line_cpp"]
+__all__ = ["Hand", "JointInfo", "MIMIC_TOL", "MJCF_SUFFIXES", "one_line_cpp", "xml_root"]
+
+MJCF_SUFFIXES = (".xml", ".mjcf")
+"""File extensions read as MJCF (MuJoCo) when the root element does not decide (``.urdf`` is read as URDF)."""
+
+_XML_SKIP = re.compile(r"\s*(<\?.*?\?>|<!--.*?-->|<!DOCTYPE[^>]*>)", re.S)
+_XML_TAG = re.compile(r"\s*<\s*([A-Za-z_][\w.:-]*)")
+_NAME_ATTR = re.compile(r"""\b(?:name|model)\s*=\s*(?:"([^"]*)"|'([^']*)')""")
+
+
+def xml_root(text: str) -> tuple[str | None, str]:
+    """The root element's tag of XML text (``robot``, ``mujoco``; ``None`` when not XML) and its ``name``/``model``
+    attribute (``""`` when absent); declarations and comments before it are skipped."""
+    pos = 0
+    while True:
+        m = _XML_SKIP.match(text, pos)
+        if not m or m.end() == pos:
+            break
+        pos = m.end()
+    m = _XML_TAG.match(text, pos)
+    if m is None:
+        return None, ""
+    end = text.find(">", m.end())
+    attrs = _NAME_ATTR.search(text, m.end(), end if end >= 0 else len(text))
+    return m.group(1), (attrs.group(1) or attrs.group(2) or "") if attrs else ""
 
 
 @dataclass(frozen=True)
@@ -33,6 +68,8 @@ class JointInfo:
         idx_q: Index in the configuration vector.
         idx_v: Index in the velocity vector (column of the full Jacobian).
         lower, upper: Position limits (``-inf``/``inf`` when absent).
+        effort: The URDF's ``<limit effort>`` [force*length or force] (Pinocchio's ``effortLimit``; ``inf``
+            without a ``<limit>`` element).
     """
 
     name: str
@@ -41,6 +78,7 @@ class JointInfo:
     idx_v: int
     lower: float
     upper: float
+    effort: float = math.inf
 
 
 def _joint_kind(jmodel) -> str | None:
@@ -111,6 +149,24 @@ def _stderr_captured() -> Iterator[list[str]]:
             out.append(tmp.read(65536).decode("utf-8", errors="replace"))
 
 
+def _build_mjcf(path: str, source: str):
+    """Pinocchio's model of an MJCF file, its refusal as one InputError line; ``(model, warnings)``."""
+    import pinocchio as pin
+
+    err: Exception | None = None
+    with _stderr_captured() as captured:
+        try:
+            model = pin.buildModelFromMJCF(path)
+        except Exception as exc:  # Pinocchio raises ValueError/RuntimeError on a bad MJCF
+            err = exc
+    logged = captured[0] if captured else ""
+    if err is not None:
+        raise InputError(f"MJCF does not parse: {one_line_cpp(str(err)) or type(err).__name__}", file=source,
+                         field="mjcf")
+    warns = [f"{source}: MJCF: {one_line_cpp(ln)}" for ln in logged.splitlines() if ln.strip()]
+    return model, warns
+
+
 def _build_model(info: UrdfInfo):
     """Pinocchio's model of the checked URDF text, with urdfdom's reasons as one line when it refuses.
 
@@ -142,11 +198,16 @@ class Hand:
         source: Where it came from (for messages).
     """
 
-    def __init__(self, model, source: str = "<model>", urdf: UrdfInfo | None = None, warnings: Sequence[str] = ()):
+    def __init__(self, model, source: str = "<model>", urdf: UrdfInfo | None = None, warnings: Sequence[str] = (),
+                 robot_name: str | None = None, source_format: str = "urdf"):
         import pinocchio as pin
 
         self._pin = pin
         self.model = model
+        self.name: str = robot_name if robot_name is not None else (urdf.name if urdf is not None else str(model.name))
+        """The robot's name (URDF ``<robot name>``, MJCF ``<mujoco model>``)."""
+        self.kind = source_format
+        """``urdf`` or ``mjcf``: the format the hand was read from."""
         self.data = model.createData()
         self.source = source
         joints = []
@@ -160,7 +221,7 @@ class Hand:
                 continue
             lo = float(model.lowerPositionLimit[jm.idx_q]) if kind != "continuous" else -math.inf
             hi = float(model.upperPositionLimit[jm.idx_q]) if kind != "continuous" else math.inf
-            joints.append(JointInfo(name, kind, jm.idx_q, jm.idx_v, lo, hi))
+            joints.append(JointInfo(name, kind, jm.idx_q, jm.idx_v, lo, hi, float(model.effortLimit[jm.idx_v])))
         if unsupported:
             name, short = unsupported[0]
             raise InputError(
@@ -197,28 +258,131 @@ class Hand:
         model, warnings = _build_model(info)
         return cls(model, source=str(path), urdf=info, warnings=warnings)
 
+    @classmethod
+    def from_urdf_string(cls, text: str, source: str = "<robot_description>") -> "Hand":
+        """The hand of URDF text, e.g. ROS's ``robot_description`` parameter (same checks as a file).
+
+        ``package://`` meshes are found through ``ROS_PACKAGE_PATH``/``AMENT_PREFIX_PATH``
+        (:func:`powergrasp.resources.resolve_uri`); relative mesh paths cannot be (there is no file).
+        """
+        if len(text.encode("utf-8", errors="replace")) > MAX_URDF_BYTES:
+            raise InputError(f"is larger than {MAX_URDF_BYTES:,} bytes: not a URDF", file=source, field="urdf")
+        info = parse_urdf_xml(text, source=source)
+        model, warnings = _build_model(info)
+        return cls(model, source=source, urdf=info, warnings=warnings)
+
+    @classmethod
+    def from_mjcf(cls, path: str | os.PathLike) -> "Hand":
+        """The hand of an MJCF (MuJoCo) file: Pinocchio's ``buildModelFromMJCF`` (kinematics only).
+
+        The file is first checked as the URDF files are (size, binary, UTF-8) and must have a ``<mujoco>`` root.
+        """
+        from .files import read_text
+
+        src = str(path)
+        text = read_text(path, kind="MJCF XML file", max_bytes=MAX_URDF_BYTES, field="mjcf")
+        tag, name = xml_root(text)
+        if tag != "mujoco":
+            raise InputError(f"MJCF does not parse: top element <{str(tag)[:60]}> is not <mujoco>", file=src,
+                             field="mjcf")
+        model, warnings = _build_mjcf(os.fspath(path), src)
+        return cls(model, source=src, warnings=warnings, robot_name=name or Path(src).stem, source_format="mjcf")
+
+    @classmethod
+    def from_file(cls, path: str | os.PathLike) -> "Hand":
+        """A URDF or an MJCF file, told apart by the root element (``<robot>``/``<mujoco>``), else the extension."""
+        from .files import read_text
+
+        text = read_text(path, kind="URDF or MJCF XML file", max_bytes=MAX_URDF_BYTES, field="urdf")
+        tag, _name = xml_root(text)
+        if tag == "mujoco" or (tag != "robot" and Path(path).suffix.lower() in MJCF_SUFFIXES):
+            return cls.from_mjcf(path)
+        info = parse_urdf_xml(text, source=str(path))  # the text just read: what from_urdf would read again
+        model, warnings = _build_model(info)
+        return cls(model, source=str(path), urdf=info, warnings=warnings)
+
+    @classmethod
+    def from_xml(cls, text: str, source: str = "<robot_description>") -> "Hand":
+        """The hand of URDF or MJCF *text* (by its root element; an MJCF is handed to Pinocchio as a temporary file,
+        so it may not include other files by relative path)."""
+        tag, name = xml_root(text)
+        if tag != "mujoco":
+            return cls.from_urdf_string(text, source=source)
+        with tempfile.TemporaryDirectory(prefix="powergrasp-mjcf-") as tmp:
+            f = Path(tmp) / "model.xml"
+            f.write_text(text, encoding="utf-8")
+            model, warnings = _build_mjcf(str(f), source)
+        return cls(model, source=source, warnings=warnings, robot_name=name or source, source_format="mjcf")
+
+    def stamp(self) -> dict[str, str]:
+        """What ``powergrasp contacts`` records as a contacts file's ``hand:``: the name and the :meth:`fingerprint`."""
+        return {"name": self.name, "fingerprint": self.fingerprint()}
+
+    def fingerprint(self) -> str:
+        """A digest of the kinematics: joint names, types and axes in model order, every link's name and placement
+        at the neutral configuration (6 significant digits of the hand's size). Equal for the same hand in URDF or
+        MJCF, different for a mirrored hand with the same names (left vs right); meshes and limits do not count."""
+        import hashlib
+
+        pin = self._pin
+        q = pin.neutral(self.model)
+        pin.forwardKinematics(self.model, self.data, q)
+        pin.updateFramePlacements(self.model, self.data)
+        frames = [(f.name, self.data.oMf[k]) for k, f in enumerate(self.model.frames) if f.type == pin.FrameType.BODY]
+        scale = max([float(np.abs(M.translation).max()) for _, M in frames] + [1e-12])
+
+        def num(x: float, unit: float) -> str:
+            v = round(float(x) / unit, 5)
+            return "0" if v == 0 else f"{v:.5f}"
+
+        parts = []
+        for j in self.joints:  # the motion subspace S (linear; angular) in world axes: the joint's axis and kind
+            jid = self.model.getJointId(j.name)
+            S = np.asarray(self.data.joints[jid].S, dtype=float).reshape(6)
+            R = np.asarray(self.data.oMi[jid].rotation)
+            parts.append(f"J {j.name} {j.kind} " + " ".join(num(a, 1.0) for a in (*(R @ S[:3]), *(R @ S[3:]))))
+        for name, M in sorted(frames, key=lambda t: t[0]):
+            parts.append(f"L {name} " + " ".join(num(t, scale) for t in M.translation)
+                         + " " + " ".join(num(r, 1.0) for r in np.asarray(M.rotation).ravel()))
+        return "sha256:" + hashlib.sha256("\n".join(parts).encode("utf-8")).hexdigest()[:16]
+
+    def _frames_below(self, link: str) -> set[int]:
+        """Ids of the frames whose chain of parent frames reaches the link's frame (the frame itself included)."""
+        top = self._frame_id(link)
+        frames = self.model.frames
+        below: set[int] = set()
+        for k in range(len(frames)):
+            f, seen = k, 0
+            while seen <= len(frames):
+                if f == top:
+                    below.add(k)
+                    break
+                parent = int(frames[f].parentFrame)
+                if parent == f:
+                    break
+                f, seen = parent, seen + 1
+        return below
+
     def joints_below(self, link: str) -> tuple[str, ...]:
         """Names of the 1-DOF joints below ``link`` (those that move it relative to ``link``), model order."""
         self.check_link(link, field="root")
         if self.urdf is not None and link in self.urdf.links:
             below = {j.name for j in self.urdf.subtree_joints(link)}
             return tuple(j.name for j in self.joints if j.name in below)
-        # link created by Pinocchio only: joints whose support contains the link's parent joint
-        fid = self._frame_id(link)
-        parent = self.model.frames[fid].parentJoint
-        out = []
-        for j in self.joints:
-            jid = self.model.getJointId(j.name)
-            if parent in list(self.model.supports[jid]) and jid != parent:
-                out.append(j.name)
-        return tuple(out)
+        # no URDF tree (MJCF) or a link created by Pinocchio only: the joint frames below the link's frame
+        pin = self._pin
+        names = {self.model.frames[k].name for k in self._frames_below(link)
+                 if self.model.frames[k].type == pin.FrameType.JOINT}
+        return tuple(j.name for j in self.joints if j.name in names)
 
     def links_below(self, link: str) -> tuple[str, ...]:
         """``link`` and every link below it (its subtree)."""
         self.check_link(link, field="root")
         if self.urdf is not None and link in self.urdf.links:
             return tuple(self.urdf.subtree_links(link))
-        return tuple(self.links)
+        pin = self._pin
+        below = self._frames_below(link)
+        return tuple(f.name for k, f in enumerate(self.model.frames) if k in below and f.type == pin.FrameType.BODY)
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -345,3 +509,4 @@ class Hand:
         """Update forward kinematics and frame placements for ``q`` (helper for drawing)."""
         self._pin.forwardKinematics(self.model, self.data, q)
         self._pin.updateFramePlacements(self.model, self.data)
+

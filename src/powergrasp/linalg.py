@@ -10,6 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .blas import qr_pivots
+
 __all__ = [
     "RankDecision",
     "rank_split",
@@ -19,6 +21,8 @@ __all__ = [
     "subspace_sin",
     "skew",
     "readable_basis",
+    "decide",
+    "stiffness_blocks",
 ]
 
 
@@ -41,7 +45,8 @@ class RankDecision:
     gap: float
 
 
-def _decide(s: np.ndarray, tol: float, ref: float | None = None) -> RankDecision:
+def decide(s: np.ndarray, tol: float, ref: float | None = None) -> RankDecision:
+    """The rank decision on singular values ``s`` (descending): ``s_i > tol * (ref or s_max)``, and its gap."""
     if s.size == 0 or s[0] == 0.0:
         return RankDecision(0, tol, s, float("inf"))
     r = int(np.sum(s > tol * (s[0] if ref is None else ref)))
@@ -70,12 +75,25 @@ def rank_split(M: np.ndarray, tol: float, ref: float | None = None):
         Vt = np.eye(M.shape[1])
         return U, np.zeros(0), Vt, RankDecision(0, tol, np.zeros(0), float("inf"))
     U, s, Vt = np.linalg.svd(M, full_matrices=True)
-    return U, s, Vt, _decide(s, tol, ref)
+    return U, s, Vt, decide(s, tol, ref)
 
 
-def range_basis(M: np.ndarray, tol: float, ref: float | None = None) -> tuple[np.ndarray, RankDecision]:
-    """Orthonormal basis of the range of ``M`` (columns) and the rank decision (``ref``: see :func:`rank_split`)."""
-    U, _, _, d = rank_split(M, tol, ref)
+def range_basis(M: np.ndarray, tol: float, ref: float | None = None,
+                thin: bool = False) -> tuple[np.ndarray, RankDecision]:
+    """Orthonormal basis of the range of ``M`` (columns) and the rank decision (``ref``: see :func:`rank_split`).
+
+    ``thin``: from the thin SVD (a tall ``M`` never builds a square factor). Its columns span the same range but
+    may differ from the full SVD's in sign (LAPACK takes another path), so callers whose basis is reported without
+    a canonical orientation (:func:`powergrasp.analysis.orient_basis`) keep the full one.
+    """
+    if not thin:
+        U, _, _, d = rank_split(M, tol, ref)
+        return U[:, : d.rank].copy(), d
+    M = np.atleast_2d(np.asarray(M, dtype=float))
+    if M.size == 0:
+        return np.zeros((M.shape[0], 0)), RankDecision(0, tol, np.zeros(0), float("inf"))
+    U, s, _ = np.linalg.svd(M, full_matrices=False)
+    d = decide(s, tol, ref)
     return U[:, : d.rank].copy(), d
 
 
@@ -117,7 +135,16 @@ def subspace_sin(U: np.ndarray, W: np.ndarray) -> float:
     if U.shape[1] == 0:
         return 0.0
     R = U - W @ (W.T @ U)
-    return min(1.0, float(np.linalg.norm(R, 2)))
+    if U.shape[1] <= _GRAM_SIN:
+        return min(1.0, float(np.linalg.norm(R, 2)))
+    # ||R||_2 from the small Gram R^T R (k x k) of R itself (not a difference of Grams): relative accuracy kept,
+    # an eigenvalue problem instead of an SVD of the tall R
+    return min(1.0, float(np.sqrt(max(float(np.linalg.eigvalsh(R.T @ R)[-1]), 0.0))))
+
+
+_GRAM_SIN = 64
+"""Above this many columns :func:`subspace_sin` takes the largest eigenvalue of R^T R (the same value to
+round-off); up to it the SVD of R as always (the same digits as earlier versions printed)."""
 
 
 def skew(v: np.ndarray) -> np.ndarray:
@@ -139,14 +166,42 @@ def readable_basis(M: np.ndarray) -> np.ndarray:
     Chooses h well-conditioned pivot rows by column-pivoted QR of ``M^T`` and
     returns ``M @ inv(M[pivots])``: column k is 1 at pivot row k and 0 at the
     other pivots (like a reduced echelon form; the paper prints E this way).
-    """
-    from scipy.linalg import qr
 
+    The pivots are LAPACK's ``dgeqp3`` from numpy's own OpenBLAS (:func:`powergrasp.blas.qr_pivots`: no scipy
+    import), else from ``scipy.linalg.qr``: the same routine, the same pivots.
+    """
     M = np.asarray(M, dtype=float)
     if M.shape[1] == 0:
         return M.copy()
-    _, _, piv = qr(M.T, pivoting=True, mode="economic")
+    piv = qr_pivots(M.T)
+    if piv is None:  # numpy links another BLAS: the same LAPACK routine through scipy
+        from scipy.linalg import qr
+
+        _, _, piv = qr(M.T, pivoting=True, mode="economic")
     rows = np.sort(piv[: M.shape[1]])
     R = M @ np.linalg.inv(M[rows])
     R[np.abs(R) < 1e-12 * max(1.0, np.abs(R).max())] = 0.0
     return R
+
+
+def stiffness_blocks(K: np.ndarray) -> np.ndarray | None:
+    """The 3 x 3 diagonal blocks (n, 3, 3) of K when K is block-diagonal (one block per contact), else None.
+
+    Reads K in row slabs (no (3n)^2 temporary). Every stiffness powergrasp builds from a contacts file is
+    block-diagonal; a coupled K (any nonzero outside the blocks) is then applied as the dense matrix.
+    """
+    K = np.asarray(K)
+    n3 = K.shape[0]
+    n = n3 // 3
+    if n == 0 or K.shape != (3 * n, 3 * n):
+        return None
+    idx = np.arange(n)
+    blocks = K.reshape(n, 3, n, 3)[idx, :, idx, :]  # (n, 3, 3): [i, a, b] = K[3i + a, 3i + b]
+    inside = int(np.count_nonzero(blocks))
+    total = 0
+    step = max(3, (1 << 18) // max(1, n3) // 3 * 3)
+    for i0 in range(0, n3, step):
+        total += int(np.count_nonzero(K[i0 : i0 + step]))
+        if total > inside:
+            return None
+    return blocks

@@ -12,24 +12,30 @@ Besides points, normals, D and K this applies, in order:
   the product of the multipliers (:class:`~powergrasp.urdf_xml.MimicChain`).
 * ``transmission:`` a (joints x actuators) matrix S: D becomes D S, the
   columns of D are the actuators, the torques are actuator efforts.
+* ``torque_limits:`` ``urdf`` (each actuated joint's ``<limit effort>``) or a mapping column of D -> limit: the
+  grasp's ``tau_max`` (:func:`_torque_limits`).
 * ``snap: true`` on a contact: its point moves onto the link's surface and
   its normal becomes the surface's outward normal (into the object).
+* ``hand_pose:`` the root link placed in the world: links (and ``frame: link`` contacts) move with it, the
+  rows of D are in world axes; ``frame: world`` points, the object and the load are in that world.
 """
 
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import InputError, excerpt
+from .errors import InputError, escape, excerpt, suggest
 from .grasp import Grasp
 from .hand import Hand, JointInfo
 from .resources import resolve_uri
 from .spec import GraspSpec, read_spec
 
-__all__ = ["LoadedGrasp", "build_grasp", "load_grasp", "load_hand", "missing_meshes"]
+__all__ = ["LoadedGrasp", "build_grasp", "load_grasp", "load_hand", "hand_mismatch", "missing_meshes", "hand_pose_matrix",
+           "column_names"]
 
 
 def _block_diag(blocks) -> np.ndarray:
@@ -76,15 +82,18 @@ def build_grasp(hand: Hand, spec: GraspSpec) -> LoadedGrasp:
     (:func:`_transmission`).
     """
     q, warnings = _configuration(hand, spec)
-    warnings = list(hand.warnings) + list(spec.warnings) + warnings
+    warnings = list(hand.warnings) + list(spec.warnings) + hand_mismatch(hand, getattr(spec, "hand", None),
+                                                                         spec.source) + warnings
     below, links_ok = _hand_part(hand, spec)
     mimic = {f: v for f, v in hand.mimic.items() if f in below}
     actuated = _actuated_joints(hand, spec, below, mimic)
-    points, normals = _contact_points(hand, spec, q, links_ok, warnings)
+    T_hand = hand_pose_matrix(spec)
+    points, normals = _contact_points(hand, spec, q, links_ok, warnings, T_hand)
     links = [c.link for c in spec.contacts]
-    J = hand.point_jacobians(q, links, points)
+    J = _world_jacobians(hand, q, links, points, T_hand)
     D = _joint_columns(hand, J, actuated, mimic)
     D, S, joint_names = _transmission(spec, D, [j.name for j in actuated])
+    tau_max = _torque_limits(spec, actuated, joint_names, warnings)
     K = _block_diag([c.stiffness for c in spec.contacts])
     grasp = Grasp.from_arrays(
         points,
@@ -100,8 +109,63 @@ def build_grasp(hand: Hand, spec: GraspSpec) -> LoadedGrasp:
         links=links,
         joint_names=joint_names,
         meta={"urdf": hand.source, "contacts": spec.source, "root": spec.root},
+        tau_max=tau_max,
     )
     return LoadedGrasp(grasp, hand, spec, q, tuple(warnings), S, tuple(j.name for j in actuated))
+
+
+def _torque_limits(spec: GraspSpec, actuated: list[JointInfo], columns: list[str],
+                   warnings: list[str]) -> np.ndarray | None:
+    """The torque limit of each column of D from ``torque_limits:`` (``inf`` where none), or ``None`` without the key.
+
+    ``urdf``: each actuated joint's ``<limit effort>`` (a joint without an effort > 0 is not limited, with a
+    warning); not with a ``transmission:`` (its columns are actuators, not URDF joints). A mapping names columns
+    of D: the actuated joints, or the transmission's actuators. A limited column may not share a contact's name
+    (the margins report both by name).
+    """
+    tl = spec.torque_limits
+    if tl is None:
+        return None
+    f = "torque_limits"
+    if isinstance(tl, str):  # "urdf" (the reader accepts no other string)
+        if spec.transmission is not None:
+            raise spec.error(f, "'urdf' gives the joints' efforts, but with a transmission the columns of D are "
+                             f"actuators ({', '.join(columns)})", "give a mapping actuator: limit")
+        eff = np.array([j.effort for j in actuated], dtype=float)
+        ok = np.isfinite(eff) & (eff > 0)
+        if not ok.any():
+            raise spec.error(f, "'urdf': no actuated joint has an effort limit > 0 in the URDF",
+                             "give a mapping joint: limit")
+        if not ok.all():
+            bad = [j.name for j, o in zip(actuated, ok) if not o]
+            warnings.append(escape(f"{spec.source}: {f}: urdf: no effort limit > 0 in the URDF for "
+                                   f"{', '.join(bad)}: not limited"))
+        tau = np.where(ok, eff, np.inf)
+    else:
+        col = {c: k for k, c in enumerate(columns)}
+        what = "actuator" if spec.transmission is not None else "actuated joint"
+        tau = np.full(len(columns), np.inf)
+        for name, value in tl.items():
+            if name not in col:
+                raise spec.error(f"{f}.{name}", f"{excerpt(name)} is not an {what} (a column of D: "
+                                 f"{', '.join(columns) or 'none'})", suggest(name, columns))
+            tau[col[name]] = value
+    contacts = {c.name for c in spec.contacts}
+    for k in np.flatnonzero(np.isfinite(tau)):
+        if columns[k] in contacts:
+            raise spec.error(f, f"the limited joint {excerpt(columns[k])} has the name of a contact: rename the contact")
+    return tau
+
+
+def column_names(hand: Hand, spec: GraspSpec) -> tuple[str, ...]:
+    """The names of D's columns (``Grasp.joint_names``) for a spec on a hand, without its contacts: the actuated
+    joints, or the transmission's actuators."""
+    below, _links = _hand_part(hand, spec)
+    mimic = {f: v for f, v in hand.mimic.items() if f in below}
+    names = [j.name for j in _actuated_joints(hand, spec, below, mimic)]
+    if spec.transmission is not None:
+        return tuple(spec.transmission.actuators)
+    return tuple(names)
 
 
 def _hand_part(hand: Hand, spec: GraspSpec) -> tuple[set[str], set[str]]:
@@ -141,11 +205,34 @@ def _actuated_joints(
     return actuated
 
 
+def hand_pose_matrix(spec: GraspSpec) -> np.ndarray | None:
+    """The 4x4 placement of the hand's root link in the world (``hand_pose:``), ``None`` for the identity."""
+    if spec.hand_pose is None:
+        return None
+    from .urdf_xml import origin_matrix
+
+    return origin_matrix(spec.hand_pose[:3], spec.hand_pose[3:])
+
+
+def _world_jacobians(hand: Hand, q: np.ndarray, links: list[str], points: np.ndarray,
+                     T_hand: np.ndarray | None) -> np.ndarray:
+    """Point Jacobians (3n, nv) in world axes; with ``hand_pose`` T: the points taken back to the root frame,
+    each 3-row block rotated by T's rotation (the root link is fixed in the world)."""
+    if T_hand is None:
+        return hand.point_jacobians(q, links, points)
+    R, t = T_hand[:3, :3], T_hand[:3, 3]
+    J = hand.point_jacobians(q, links, (np.asarray(points, dtype=float) - t) @ R)
+    n = len(links)
+    return np.einsum("ij,njv->niv", R, J.reshape(n, 3, -1)).reshape(3 * n, -1)
+
+
 def _contact_points(
-    hand: Hand, spec: GraspSpec, q: np.ndarray, links_ok: set[str], warnings: list[str]
+    hand: Hand, spec: GraspSpec, q: np.ndarray, links_ok: set[str], warnings: list[str],
+    T_hand: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """World points and normals of the contacts (``frame: link`` moved with the link, ``snap:`` applied).
 
+    ``T_hand``: the placement of the root link in the world (``hand_pose:``; ``None``: the identity).
     Warnings met while snapping (a mesh that cannot be read) are appended to ``warnings``.
     """
     n = len(spec.contacts)
@@ -162,6 +249,8 @@ def _contact_points(
                 f"contacts[{i}].link", f"link {excerpt(c.link)} is not part of the hand below root {excerpt(spec.root)}"
             )
         R, p = hand.link_placement(q, c.link)
+        if T_hand is not None:
+            R, p = T_hand[:3, :3] @ R, T_hand[:3, :3] @ p + T_hand[:3, 3]
         if c.frame == "link":
             points[i] = R @ np.asarray(c.point) + p
             normals[i] = R @ np.asarray(c.normal)
@@ -246,20 +335,44 @@ def missing_meshes(hand: Hand) -> list[str]:
 
 
 def load_hand(hand: str | os.PathLike) -> Hand:
-    """A :class:`Hand` from a URDF path or an example-robot-data model name."""
+    """A :class:`Hand` from a URDF or MJCF path, URDF or MJCF XML text (ROS's ``robot_description``: a string
+    starting with ``<``), or an example-robot-data model name."""
+    if isinstance(hand, str) and hand.lstrip().startswith("<"):
+        return Hand.from_xml(hand)
     from .models import resolve_hand
 
-    return Hand.from_urdf(resolve_hand(hand))
+    return Hand.from_file(resolve_hand(hand))
 
 
-def load_grasp(urdf: str | os.PathLike, contacts: str | os.PathLike, mesh_warnings: bool = True) -> LoadedGrasp:
-    """Load a hand (URDF path or model name) and a contacts YAML into a :class:`LoadedGrasp`.
+def hand_mismatch(hand: Hand, stamp: object, source: str) -> list[str]:
+    """Warnings when a contacts file's ``hand:`` record (``{name, fingerprint}``, written by ``powergrasp contacts``)
+    does not match the hand it is used on: another robot name, or the same names with other kinematics
+    (:meth:`Hand.fingerprint`: e.g. the left Allegro hand for a file written on the right one)."""
+    if not isinstance(stamp, Mapping):
+        return []
+    out = []
+    name, fp = stamp.get("name"), stamp.get("fingerprint")
+    if name is not None and str(name) != hand.name:
+        out.append(f"{source}: hand: written for the hand {excerpt(name)} but used on {excerpt(hand.name)}")
+    if fp is not None and str(fp) != hand.fingerprint():
+        out.append(f"{source}: hand.fingerprint: the kinematics of {excerpt(hand.name)} ({hand.source}) differ from"
+                   f" those the file was written for (another or mirrored hand?); check its contacts")
+    return [escape(w) for w in out]
 
+
+def load_grasp(
+    urdf: str | os.PathLike | Hand, contacts: str | os.PathLike | GraspSpec, mesh_warnings: bool = True
+) -> LoadedGrasp:
+    """Load a hand and a contacts YAML into a :class:`LoadedGrasp`.
+
+    ``urdf``: what :func:`load_hand` accepts (a URDF or MJCF path, URDF/MJCF XML text, a model name) or a
+    :class:`Hand`; ``contacts``: a path or an already read :class:`~powergrasp.spec.GraspSpec`
+    (:func:`~powergrasp.spec.parse_spec` of text from elsewhere, e.g. standard input).
     ``mesh_warnings=False`` leaves out the warning about mesh files that cannot be
     found (for callers that draw the hand and report each missing mesh themselves).
     """
-    spec = read_spec(contacts)
-    hand = load_hand(urdf)
+    spec = contacts if isinstance(contacts, GraspSpec) else read_spec(contacts)
+    hand = urdf if isinstance(urdf, Hand) else load_hand(urdf)
     loaded = build_grasp(hand, spec)
     mw = missing_meshes(hand) if mesh_warnings else []
     if mw:

@@ -162,7 +162,8 @@ def resolve_hand(arg: str | os.PathLike, field: str = "HAND") -> Path:
     looks_like_path = os.sep in s or s.endswith(".urdf")
     if not models:
         raise InputError(
-            "file not found (and example-robot-data is not installed, so no model names are known)", file=s, field=field
+            "file not found (and example-robot-data is not installed, so no model names are known)", file=s, field=field,
+            hint="pip install 'powergrasp[models]' for the hand models by name",
         )
     hint = suggest(key, list(models)) or "run 'powergrasp models' to list the hand models"
     what = "file not found" if looks_like_path else "neither a URDF file nor an example-robot-data model name"

@@ -26,12 +26,13 @@ the constraints that cannot be met together.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from dataclasses import field as dc_field
 
 import numpy as np
 
 from .analysis import Analysis
 from .conic import ConicResult, max_load_multiple, max_min_margin
-from .cost import CONSTRAINTS, ForceCost, Weights, cost_for
+from .cost import CONSTRAINTS, TORQUE, ForceCost, Weights, cost_for
 from .errors import InfeasibleError, InputError, excerpt
 from .grasp import Grasp
 from .kernels import Method, Phase1Status, Status
@@ -47,6 +48,8 @@ __all__ = [
     "check_start",
     "robustness",
     "describe_constraints",
+    "constraint_names",
+    "constraint_pairs",
     "use_barrier",
     "PHASE1_KAPPA",
     "PHASE1_MU",
@@ -100,6 +103,9 @@ class ForceSolution:
         start_from: Where the start came from (:data:`START_FROM`): ``"y0"`` (given), ``"previous"`` (the
             previous optimum of this grasp, ``warm=True``), ``"particular"`` (y = 0, -G_K^R w itself, strictly
             feasible), ``"phase1"`` (a phase-1 point, ``phase1`` says which).
+        joint_margins: sigma of each torque-limited joint (l,), ``(F / tau_max,k) (|tau_k| - tau_max,k)``
+            [force] (the larger of its two one-sided constraints); all < 0. Empty without torque limits.
+        limited_joints: The columns of D (indices into ``grasp.joint_names``) of ``joint_margins``.
     """
 
     feasible: bool
@@ -120,14 +126,22 @@ class ForceSolution:
     events: tuple[str, ...] = ()
     phase1: str = ""
     start_from: str = ""
+    joint_margins: np.ndarray = dc_field(default_factory=lambda: np.zeros(0))
+    limited_joints: tuple[int, ...] = ()
 
     @property
     def min_margin(self) -> float:
-        """Smallest margin ``min_ij -sigma_ij`` [force] (load-independent robustness of the optimum)."""
-        return float(-self.margins.max()) if self.margins.size else float("inf")
+        """Smallest margin ``min -sigma`` over the contacts' and the torque-limited joints' constraints [force]
+        (load-independent robustness of the optimum)."""
+        m = float(-self.margins.max()) if self.margins.size else float("inf")
+        if self.joint_margins.size:
+            m = min(m, float(-self.joint_margins.max()))
+        return m
 
     def limiting(self, grasp: Grasp) -> tuple[str, str]:
-        """(contact name, constraint) of the smallest margin."""
+        """(contact or joint name, constraint) of the smallest margin (a joint: ``(joint, "torque")``)."""
+        if self.joint_margins.size and (not self.margins.size or self.joint_margins.max() > self.margins.max()):
+            return grasp.joint_names[self.limited_joints[int(np.argmax(self.joint_margins))]], TORQUE
         i, j = np.unravel_index(int(np.argmax(self.margins)), self.margins.shape)
         return grasp.contact_names[i], CONSTRAINTS[j]
 
@@ -141,7 +155,7 @@ class Robustness:
         base: Load always present (6,).
         s_max: Largest s with ``base + s d`` resistible [units of d]; 0 when
             d cannot be resisted at all, ``nan`` when even ``base`` is not.
-        limiting: ``(contact, constraint)`` pairs that bound s_max.
+        limiting: ``(contact, constraint)`` pairs that bound s_max (``(joint, "torque")`` for a joint).
         message: Explanation.
     """
 
@@ -152,9 +166,20 @@ class Robustness:
     message: str
 
 
+def constraint_names(grasp: Grasp, active) -> tuple[str, ...]:
+    """``("c2.friction", "joint_1.torque")`` from ``(index, name)`` pairs: the index is a contact's, or for
+    :data:`~powergrasp.cost.TORQUE` a column of D (a joint)."""
+    return tuple(f"{grasp.joint_names[i] if c == TORQUE else grasp.contact_names[i]}.{c}" for i, c in active)
+
+
+def constraint_pairs(grasp: Grasp, active) -> tuple[tuple[str, str], ...]:
+    """``(contact or joint name, constraint)`` pairs from ``(index, name)`` pairs (see :func:`constraint_names`)."""
+    return tuple((grasp.joint_names[i] if c == TORQUE else grasp.contact_names[i], c) for i, c in active)
+
+
 def describe_constraints(grasp: Grasp, active) -> str:
-    """``c2.friction, c3.friction`` from ``(index, name)`` pairs."""
-    return ", ".join(f"{grasp.contact_names[i]}.{c}" for i, c in active)
+    """``c2.friction, c3.friction, joint_1.torque`` from ``(index, name)`` pairs (see :func:`constraint_names`)."""
+    return ", ".join(constraint_names(grasp, active))
 
 
 def _resolve(grasp, analysis, load, weights, backend=None) -> tuple[ForceCost, np.ndarray]:
@@ -176,17 +201,31 @@ def barrier_start(cost: ForceCost, w) -> ConicResult | None:
                                                      PHASE1_CENTERED, PHASE1_MAX_NEWTON, STRICT_MARGIN)
     if status != Phase1Status.FOUND:
         return None
-    sig = cost.kernels.state(y, P0, pn0, cost.K)[1]
-    if not _strict(s, sig):
+    P, sig = cost.kernels.state(y, P0, pn0, cost.K)
+    sig_t = _joint_sigma(cost, P)
+    if not _strict(s, sig, sig_t):
         return None
-    margin = cost.kernels.min_margin(sig, cost.force_scale)  # >= s (s is a lower bound of the margins)
+    margin = _margin(cost, sig, sig_t)  # >= s (s is a lower bound of the margins)
     return ConicResult(True, f"barrier phase 1: {steps} Newton steps, s_max <= {s + bound:.4g}", margin, y,
                        np.zeros((cost.n, 3)), (), s_upper=float(s + bound), method="barrier")
 
 
-def _strict(s: float, sig: np.ndarray) -> bool:
-    """The acceptance test of a phase-1 point (barrier or Clarabel): ``s >`` :data:`STRICT_MARGIN`, every sigma < 0."""
-    return bool(s > STRICT_MARGIN and np.all(sig < 0))
+def _strict(s: float, sig: np.ndarray, sig_t: np.ndarray | None = None) -> bool:
+    """The acceptance test of a phase-1 point (barrier or Clarabel): ``s >`` :data:`STRICT_MARGIN`, every sigma < 0
+    (the torque-limited joints' ``sig_t`` too)."""
+    return bool(s > STRICT_MARGIN and np.all(sig < 0) and (sig_t is None or np.all(sig_t < 0)))
+
+
+def _joint_sigma(cost: ForceCost, P: np.ndarray) -> np.ndarray | None:
+    """sigma (l, 2) of the torque-limited joints under the contact forces P (n, 3); ``None`` without limits."""
+    return cost.kernels.joint_state(np.ascontiguousarray(P[None]), cost.K)[0] if cost.n_limited else None
+
+
+def _margin(cost: ForceCost, sig: np.ndarray, sig_t: np.ndarray | None) -> float:
+    """The smallest normalised margin of the contacts' sigma and the joints' sig_t (kernel ``min_margin``)."""
+    if sig_t is None:
+        return cost.kernels.min_margin(sig, cost.force_scale)
+    return cost.kernels.min_margin(sig, cost.force_scale, sig_t, cost.t_lim)
 
 
 def use_barrier(cost: ForceCost, phase1: str = "auto") -> bool:
@@ -261,17 +300,22 @@ def _conic_start(cost: ForceCost, w: np.ndarray) -> tuple[np.ndarray, ConicResul
             file=_source(grasp), field=field, load=w if loaded else None,
         )
     y = res.y
-    if not _strict(res.s, cost.sigma(y, w)):
-        active = tuple(f"{grasp.contact_names[i]}.{c}" for i, c in res.active)
+    P, sig = cost.state(y, w)
+    if not _strict(res.s, sig, _joint_sigma(cost, P)):
+        active = constraint_names(grasp, res.active)
         names = ", ".join(active[:8]) or "(none identified)"
         what = f"{_load_text(w)} cannot be resisted" if loaded else "no strictly feasible grasp forces"
+        joints = any(c == TORQUE for _, c in res.active)
+        whose = "of the contacts and joints" if joints else "of the contacts"
+        scale = "x f_max or x tau_max" if cost.n_limited else "x f_max"
         raise InfeasibleError(
-            f"{what}: the constraints {names} of the contacts cannot be met together "
-            f"(best smallest margin {res.s:.4g} x f_max; it must be > {STRICT_MARGIN:g})",
+            f"{what}: the constraints {names} {whose} cannot be met together "
+            f"(best smallest margin {res.s:.4g} {scale}; it must be > {STRICT_MARGIN:g})",
             file=_source(grasp),
             field=field,
-            hint="raise f_max or mu, lower f_min, or reduce the load" if loaded
-            else "raise f_max or mu, or lower f_min, of these contacts",
+            hint=("raise f_max or mu, lower f_min, or reduce the load" if loaded
+                  else "raise f_max or mu, or lower f_min, of these contacts")
+            + (", or raise the torque limits (torque_limits:)" if joints else ""),
             load=w if loaded else None,
             active=active,
             best_margin=float(res.s),
@@ -299,7 +343,7 @@ def quick_start(cost: ForceCost, w, *, phase1: str = "auto") -> tuple[np.ndarray
             P0, pn0 = cost.load_terms(w)
             y, s, status, steps, _ = cost.kernels.phase1(P0, pn0, cost.K, cost.force_scale, PHASE1_KAPPA, PHASE1_MU,
                                                          PHASE1_CENTERED, PHASE1_MAX_NEWTON, STRICT_MARGIN, True)
-            if status == Phase1Status.FOUND and s > STRICT_MARGIN:  # s: the smallest margin of y (all sigma < 0)
+            if status == Phase1Status.FOUND and s > STRICT_MARGIN:  # s: the smallest margin of y (all sigma < 0, joints too)
                 return y, ("particular" if steps == 0 else "phase1"), "barrier"
     return _conic_start(cost, w)[0], "phase1", "clarabel"
 
@@ -320,15 +364,19 @@ def check_start(cost: ForceCost, y0, w, *, field: str = "y0", file: str | None =
     is added to the message (`` at t = 0``). A phase-1 start must do more: :data:`STRICT_MARGIN`."""
     y0 = start_vector(cost, y0, field=field, file=file)
     P0, pn0 = cost.load_terms(w)
-    sig = cost.kernels.state(y0, P0, pn0, cost.K)[1]
-    margin = cost.kernels.min_margin(sig, cost.force_scale)
+    P, sig = cost.kernels.state(y0, P0, pn0, cost.K)
+    sig_t = _joint_sigma(cost, P)
+    margin = _margin(cost, sig, sig_t)
     if margin > 0:  # every sigma < 0 (and no nan)
         return y0, margin
     if not np.all(np.isfinite(y0)):
         raise InputError("must be finite", file=file, field=field)
-    bad = np.argwhere(sig >= 0)
+    bad = [(int(i), CONSTRAINTS[int(j)], float(sig[i, j])) for i, j in np.argwhere(sig >= 0)]
+    if sig_t is not None:
+        st = cost.joint_margins(sig_t)
+        bad += [(int(cost.joints[k]), TORQUE, float(st[k])) for k in np.flatnonzero(st >= 0)]
     names = ", ".join(
-        f"{cost.grasp.contact_names[i]}.{CONSTRAINTS[j]} (sigma = {sig[i, j]:.4g})" for i, j in bad[:8]
+        f"{constraint_names(cost.grasp, [(i, c)])[0]} (sigma = {v:.4g})" for i, c, v in bad[:8]
     )
     raise InputError(f"the given y0 is not strictly feasible{when}: {names}", file=file, field=field, hint=hint)
 
@@ -468,6 +516,7 @@ def optimize(
     if out is None:
         out = cost.kernels.solve_from(start, *args)
     start_margin, Y, Vs, fb, status, it, g, H, slope, forces, margins, min_eig = out
+    sig_t = _joint_sigma(cost, forces)
     if status == Status.NOT_FEASIBLE:
         check_start(cost, start, w)  # raises, naming the violated constraints
         raise InputError("the start is not strictly feasible", field="y0")  # pragma: no cover (nan margins)
@@ -497,6 +546,8 @@ def optimize(
         events=tuple(events),
         phase1=how,
         start_from=origin,
+        joint_margins=np.zeros(0) if sig_t is None else cost.joint_margins(sig_t),
+        limited_joints=tuple(int(k) for k in cost.joints),
     )
 
 
@@ -517,5 +568,5 @@ def robustness(grasp: Grasp, direction, analysis: Analysis | None = None, *, bas
     res = max_load_multiple(cost, d, b)
     if not res.ok:
         return Robustness(d, b, float("nan"), (), f"no s makes the load resistible ({res.status})")
-    lim = tuple((grasp.contact_names[i], c) for i, c in res.active)
+    lim = constraint_pairs(grasp, res.active)
     return Robustness(d, b, float(res.s), lim, "limited by " + ", ".join(f"{a}.{c}" for a, c in lim[:8]))

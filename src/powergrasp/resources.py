@@ -2,7 +2,9 @@
 
 No network, no environment setup needed: ``package://NAME/rest`` is looked up
 in the URDF file's ancestor folders, in the models shipped by the
-``example-robot-data`` package and in ``ROS_PACKAGE_PATH``.
+``example-robot-data`` package, in ``ROS_PACKAGE_PATH`` (ROS 1: folders that hold packages) and in
+``AMENT_PREFIX_PATH`` (ROS 2: install prefixes; package NAME is ``PREFIX/share/NAME``).
+A URDF given as text (``robot_description``, source ``<...>``) has no folder: only the last three apply.
 """
 
 from __future__ import annotations
@@ -40,6 +42,8 @@ def example_robot_data_dir() -> Path | None:
 def package_dirs_for(urdf_path: str | os.PathLike | None, extra: Sequence[str | os.PathLike] = ()) -> list[Path]:
     """Folders in which ``package://NAME`` is looked up, most specific first."""
     dirs: list[Path] = [Path(d) for d in extra]
+    if urdf_path is not None and os.fspath(urdf_path).startswith("<"):  # text, not a file: "<robot_description>"
+        urdf_path = None
     if urdf_path is not None:
         p = Path(urdf_path).resolve().parent
         dirs += [p, *p.parents]
@@ -49,6 +53,9 @@ def package_dirs_for(urdf_path: str | os.PathLike | None, extra: Sequence[str | 
     for entry in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep):
         if entry:
             dirs.append(Path(entry))
+    for entry in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):  # ROS 2: PREFIX/share/NAME
+        if entry:
+            dirs.append(Path(entry) / "share")
     seen: set[Path] = set()
     out: list[Path] = []
     for d in dirs:
@@ -79,6 +86,8 @@ def resolve_uri(
         p = Path(unquote(urlparse(uri).path))
         return p if p.is_file() else None
     p = Path(uri)
+    if not p.is_absolute() and urdf_path is not None and os.fspath(urdf_path).startswith("<"):
+        return None  # a relative path in URDF text: there is no file to be relative to
     if not p.is_absolute() and urdf_path is not None:
         p = Path(urdf_path).resolve().parent / p
     return p if p.is_file() else None

@@ -40,7 +40,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from .controller import COMPENSATIONS, EVENT_KINDS, MAX_EVENTS, MAX_STEPS, METHODS, Controller, LoadEvent, LoadHistory
-from .cost import CONSTRAINTS, Weights
+from .cost import WEIGHT_KINDS, Weights
 from .errors import InputError, escape, got
 from .spec import GraspSpec, _Reader
 
@@ -128,7 +128,7 @@ def parse_controller(raw: Any, source: str, h: int | None = None, *, max_steps: 
     if kw.get("dt", 0.01) > kw.get("duration", 1.0):
         raise rd.err("controller.dt", "must not exceed controller.duration")
     if "weights" in raw:
-        wr = rd.mapping(raw["weights"], "controller.weights", CONSTRAINTS, required=True)
+        wr = rd.mapping(raw["weights"], "controller.weights", WEIGHT_KINDS, required=True)
         kw["weights"] = Weights(**{k: rd.number(v, f"controller.weights.{k}", positive=True) for k, v in wr.items()})
     if "y0" in raw and raw["y0"] != "auto":
         if h is not None:

@@ -8,6 +8,9 @@ Schema (see README for the full description)::
     transmission: [[...], ...]             # joints x actuators (or {matrix, joints, actuators})
     object: {origin: [x, y, z],            # reference point of moments
              shape: cylinder|sphere|box, size: [...], pose: [x, y, z, roll, pitch, yaw]}  # optional, for drawing
+             # or a mesh: {mesh: file.obj, scale: s, pose: [...]}  (path relative to the file's folder)
+    hand_pose: [x, y, z, roll, pitch, yaw] # places the URDF root link in the world (default: identity)
+    torque_limits: urdf | {joint: limit}   # |tau_k| <= limit, tau = D^T t (actuators with a transmission)
     defaults: {mu, f_min, f_max, stiffness}
     contacts:
       - {name, link, point, normal, frame: link|world, mu, f_min, f_max, stiffness, snap}
@@ -38,7 +41,7 @@ from .yamlio import load_yaml, read_text, read_yaml
 
 __all__ = [
     "ContactSpec", "GraspSpec", "ObjectSpec", "TransmissionSpec", "read_spec", "parse_spec", "DEFAULTS", "OBJECT_SIZES",
-    "MAX_NUMBER", "MAX_CONTACTS", "suggest", "read_configuration",
+    "MAX_NUMBER", "MAX_CONTACTS", "suggest", "read_configuration", "parse_document",
 ]
 
 MAX_NUMBER = 1e15
@@ -50,21 +53,27 @@ overflow the geometry (squares, SVDs) and cannot be a hand's dimensions in any u
 
 _MAX_TEXT = "1e15"  # MAX_NUMBER as messages write it
 
-MAX_CONTACTS = 500
-"""The most contacts a file may list (the analysis builds dense 3n x 3n matrices)."""
+MAX_CONTACTS = 2000
+"""The most contacts a file may list.
+
+The analysis takes O(n (m + 6)^2) time and O(n (m + 6)) memory beyond the grasp itself (``powergrasp.analysis``:
+2,000 contacts on a 16-joint hand in about 0.15-0.6 s); the grasp keeps K as a dense (3n)^2 array (288 MB at this
+bound), and ``powergrasp analyze --json`` also writes the (3n)^2-sized A, Q, B and uncontrollable bases."""
 
 DEFAULTS = {"mu": 0.7, "f_min": 0.1, "f_max": 10.0, "stiffness": 1.0}
 """Defaults used when neither ``defaults:`` nor the contact give a value."""
 
 TOP_KEYS = (
     "configuration", "actuated", "root", "transmission", "object", "defaults", "contacts", "load", "history", "controller",
+    "hand_pose", "torque_limits", "hand",
 )
 CONTACT_KEYS = ("name", "link", "point", "normal", "frame", "mu", "f_min", "f_max", "stiffness", "snap")
 TRANSMISSION_KEYS = ("matrix", "joints", "actuators")
 DEFAULT_KEYS = ("mu", "f_min", "f_max", "stiffness")
-OBJECT_KEYS = ("origin", "shape", "size", "pose")
+OBJECT_KEYS = ("origin", "shape", "size", "pose", "mesh", "scale")
 OBJECT_SIZES = {"cylinder": ("radius", "length"), "sphere": ("radius",), "box": ("x", "y", "z")}
 """The ``object.size`` components of each shape (cylinder: axis = the object's z; box: full sizes)."""
+HAND_KEYS = ("name", "fingerprint")
 LOAD_KEYS = ("force", "at", "moment", "wrench")
 
 
@@ -103,19 +112,25 @@ class TransmissionSpec:
 
 @dataclass(frozen=True)
 class ObjectSpec:
-    """The grasped object's shape, as described in ``object:`` (for drawing; the analysis never uses it).
+    """The grasped object's shape, as described in ``object:`` (for drawing and the contact search; the analysis
+    never uses it).
 
     Attributes:
-        shape: ``cylinder``, ``sphere`` or ``box``.
+        shape: ``cylinder``, ``sphere``, ``box``, or ``mesh`` (``object.mesh``: a file).
         size: See :data:`OBJECT_SIZES` [length]: cylinder (radius, length
             along the object's z axis); sphere (radius,); box full (x, y, z).
         pose: ``(x, y, z, roll, pitch, yaw)`` of the object's frame in the
             world [length, rad], URDF rpy convention (R = Rz(yaw) Ry(pitch) Rx(roll)).
+        mesh: The mesh file (``shape == "mesh"``), relative paths resolved against the contacts file's folder
+            (a batch table's folder).
+        scale: The mesh's scale factors (x, y, z) about the mesh origin (one number in the file: all three).
     """
 
     shape: str
     size: tuple[float, ...]
     pose: tuple[float, float, float, float, float, float]
+    mesh: str | None = None
+    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
 
     @property
     def matrix(self) -> np.ndarray:
@@ -127,7 +142,11 @@ class ObjectSpec:
 
 @dataclass(frozen=True)
 class GraspSpec:
-    """A validated contacts file. ``source`` is the file path (for messages)."""
+    """A validated contacts file. ``source`` is the file path (for messages).
+
+    ``hand_pose``: ``(x, y, z, roll, pitch, yaw)`` of the URDF root link in the world (``None``: the identity);
+    world points, normals, the object, the origin and the load are then in that world.
+    """
 
     source: str
     contacts: tuple[ContactSpec, ...]
@@ -140,6 +159,13 @@ class GraspSpec:
     transmission: TransmissionSpec | None = None
     object: ObjectSpec | None = None
     raw: Mapping[str, Any] = field(default_factory=dict, repr=False)
+    hand_pose: tuple[float, float, float, float, float, float] | None = None
+    hand: Mapping[str, str] | None = None
+    """``hand:``: ``{name, fingerprint}`` of the hand the file was written for (by ``powergrasp contacts``); a file
+    used on a hand with another fingerprint gets a warning (:func:`powergrasp.loading.hand_mismatch`)."""
+    torque_limits: str | Mapping[str, float] | None = None
+    """``torque_limits:``: ``"urdf"`` (the URDF's ``<limit effort>`` of every column of D), a mapping column of D
+    (joint, or actuator under ``transmission:``) -> limit > 0 [force*length or force], or ``None`` (no limit)."""
 
     def error(self, fieldname: str, message: str, hint: str | None = None) -> InputError:
         """An :class:`InputError` about ``fieldname`` of this file."""
@@ -264,6 +290,19 @@ class _Reader:
             raise self.err(fieldname, f"must have {length} names (one per {per} of the matrix), got {len(value)}")
         return tuple(value)
 
+    def torque_limits(self, value: Any) -> str | dict[str, float]:
+        """``torque_limits:``: ``urdf``, or a mapping joint (actuator) -> limit > 0 (the names are checked against the
+        columns of D when the grasp is built, :mod:`powergrasp.loading`)."""
+        f = "torque_limits"
+        if isinstance(value, str):
+            if value != "urdf":
+                raise self.err(f, f"must be 'urdf' or a mapping joint: limit, got {got(value)}", suggest(value, ("urdf",)))
+            return value
+        if not isinstance(value, dict) or not value:
+            raise self.err(f, f"must be 'urdf' or a non-empty mapping joint: limit, got {value_kind(value)}")
+        lim = self.mapping(value, f, _AnyKey())
+        return {str(k): self.number(v, f"{f}.{key_text(k)}", positive=True) for k, v in lim.items()}
+
     def transmission(self, value) -> TransmissionSpec:
         if isinstance(value, list):
             value = {"matrix": value}
@@ -294,8 +333,43 @@ class _Reader:
         S.setflags(write=False)
         return TransmissionSpec(S, joints, acts)
 
-    def object_shape(self, obj: dict, origin: np.ndarray) -> ObjectSpec | None:
-        """``object.shape/size/pose`` (all absent: ``None``); the pose defaults to ``object.origin``, world axes."""
+    def pose(self, value: Any, fieldname: str) -> tuple[float, float, float, float, float, float]:
+        """A pose ``[x, y, z]`` or ``[x, y, z, roll, pitch, yaw]`` (URDF rpy, rad) as 6 numbers."""
+        if not isinstance(value, (list, tuple)) or len(value) not in (3, 6):
+            given = f"{len(value)}" if isinstance(value, (list, tuple)) else excerpt(value)
+            raise self.err(fieldname, f"needs 3 (x, y, z) or 6 (x, y, z, roll, pitch, yaw) numbers, got {given}")
+        v = [self.number(x, f"{fieldname}[{i}]") for i, x in enumerate(value)] + [0.0] * (6 - len(value))
+        return (v[0], v[1], v[2], v[3], v[4], v[5])
+
+    def object_mesh(self, obj: dict, origin: np.ndarray, base: str | None) -> ObjectSpec:
+        """``object.mesh/scale/pose``: a mesh file (relative to ``base``), its scale, its pose (default: origin)."""
+        for k in ("shape", "size"):
+            if k in obj:
+                raise self.err(f"object.{k}", "not with 'mesh': give either a mesh or a primitive shape")
+        path = obj["mesh"]
+        if not isinstance(path, str) or not path.strip():
+            raise self.err("object.mesh", f"must be a mesh file name, got {got(path)}")
+        if base is not None and not os.path.isabs(path):
+            path = os.path.join(base, path)
+        scale_raw = obj.get("scale", 1.0)
+        if isinstance(scale_raw, (list, tuple)):
+            sc = self.vector(scale_raw, "object.scale", 3)
+            if np.any(sc <= 0):
+                raise self.err("object.scale", f"must be > 0 in every axis, got {excerpt(scale_raw)}")
+            scale = (float(sc[0]), float(sc[1]), float(sc[2]))
+        else:
+            factor = self.number(scale_raw, "object.scale", positive=True)
+            scale = (factor, factor, factor)
+        pose = self.pose(obj["pose"], "object.pose") if "pose" in obj else (*map(float, origin), 0.0, 0.0, 0.0)
+        return ObjectSpec("mesh", (), pose, mesh=path, scale=scale)  # type: ignore[arg-type]
+
+    def object_shape(self, obj: dict, origin: np.ndarray, base: str | None = None) -> ObjectSpec | None:
+        """``object.shape/size/pose`` or ``object.mesh/scale/pose`` (all absent: ``None``); the pose defaults to
+        ``object.origin``, world axes."""
+        if "mesh" in obj:
+            return self.object_mesh(obj, origin, base)
+        if "scale" in obj:
+            raise self.err("object.scale", "scales a mesh: give 'mesh' too", "a primitive takes 'size'")
         if "shape" not in obj:
             extra = [k for k in ("size", "pose") if k in obj]
             if extra:
@@ -314,21 +388,16 @@ class _Reader:
             raise self.err("object.size", f"{need}, got {given}")
         size = tuple(self.number(v, f"object.size[{i}]", positive=True) for i, v in enumerate(size))
         if "pose" in obj:
-            pose = obj["pose"]
-            if not isinstance(pose, (list, tuple)) or len(pose) not in (3, 6):
-                given = f"{len(pose)}" if isinstance(pose, (list, tuple)) else excerpt(pose)
-                raise self.err("object.pose", f"needs 3 (x, y, z) or 6 (x, y, z, roll, pitch, yaw) numbers, got {given}")
-            pose = [self.number(v, f"object.pose[{i}]") for i, v in enumerate(pose)] + [0.0] * (6 - len(pose))
+            pose = self.pose(obj["pose"], "object.pose")
         else:
-            pose = [float(x) for x in origin] + [0.0, 0.0, 0.0]
-        x, y, z, roll, pitch, yaw = pose
-        return ObjectSpec(shape, size, (x, y, z, roll, pitch, yaw))
+            pose = (float(origin[0]), float(origin[1]), float(origin[2]), 0.0, 0.0, 0.0)
+        return ObjectSpec(shape, size, pose)
 
 
 def read_spec(path: str | os.PathLike[str]) -> GraspSpec:
     """Read and validate a contacts YAML file (UTF-8, at most :data:`powergrasp.yamlio.MAX_FILE_BYTES` bytes)."""
     src = str(path)
-    return parse_spec(read_text(path, src), source=src)
+    return parse_spec(read_text(path, src), source=src, base=os.path.dirname(os.path.abspath(src)))
 
 
 def read_configuration(path: str | os.PathLike[str]) -> dict[str, float]:
@@ -347,22 +416,38 @@ def read_configuration(path: str | os.PathLike[str]) -> dict[str, float]:
     return {k: rd.number(v, f"configuration.{key_text(k)}") for k, v in conf.items()}
 
 
-def parse_spec(text: str, source: str = "<contacts>") -> GraspSpec:
-    """Parse and validate the YAML text of a contacts file (each section by its own step, one reader)."""
+def parse_spec(text: str, source: str = "<contacts>", base: str | None = None) -> GraspSpec:
+    """Parse and validate the YAML text of a contacts file (each section by its own step, one reader).
+
+    ``base``: the folder relative mesh paths (``object.mesh``) are resolved against (``None``: the current one).
+    """
+    return parse_document(_document(text, source), source, base)
+
+
+def parse_document(doc: dict, source: str = "<contacts>", base: str | None = None, *,
+                   contacts_required: bool = True) -> GraspSpec:
+    """Validate a contacts document already read (a mapping: a YAML file's top level, a batch row merged with its
+    settings). ``contacts_required=False`` accepts a document without ``contacts:`` (``contacts`` is then ``()``:
+    they are found from the object)."""
     rd = _Reader(source)
-    doc = _document(text, source)
     rd.mapping(doc, "", TOP_KEYS)
     conf_raw = rd.mapping(doc.get("configuration"), "configuration", _AnyKey())
     configuration = {str(k): rd.number(v, f"configuration.{key_text(k)}") for k, v in conf_raw.items()}
     actuated, root, transmission = _joints(rd, doc)
     obj = rd.mapping(doc.get("object"), "object", OBJECT_KEYS)
     origin = rd.vector(obj["origin"], "object.origin", 3) if "origin" in obj else np.zeros(3)
-    object_spec = rd.object_shape(obj, origin)
+    object_spec = rd.object_shape(obj, origin, base)
+    hand_pose = rd.pose(doc["hand_pose"], "hand_pose") if doc.get("hand_pose") is not None else None
+    torque_limits = rd.torque_limits(doc["torque_limits"]) if doc.get("torque_limits") is not None else None
     dflt, k_default = _defaults(rd, doc.get("defaults"))
-    contacts = _contacts(rd, doc.get("contacts"), dflt, k_default)
+    if contacts_required or doc.get("contacts") is not None:
+        contacts = _contacts(rd, doc.get("contacts"), dflt, k_default)
+    else:
+        contacts = ()
     load = None
     if doc.get("load") is not None:
         load = rd.wrench(rd.mapping(doc["load"], "load", LOAD_KEYS), "load", origin)
+    hand = _hand_stamp(rd, doc.get("hand"))
     return GraspSpec(
         source=source,
         contacts=contacts,
@@ -375,7 +460,21 @@ def parse_spec(text: str, source: str = "<contacts>") -> GraspSpec:
         root=root,
         transmission=transmission,
         object=object_spec,
+        hand_pose=hand_pose,
+        hand=hand,
+        torque_limits=torque_limits,
     )
+
+
+def _hand_stamp(rd: _Reader, raw: Any) -> dict[str, str] | None:
+    """``hand: {name, fingerprint}`` (non-empty strings), or ``None`` when absent."""
+    if raw is None:
+        return None
+    hm = rd.mapping(raw, "hand", HAND_KEYS)
+    for key, v in hm.items():
+        if not isinstance(v, str) or not v:
+            raise rd.err(f"hand.{key}", f"must be a non-empty string, got {got(v)}")
+    return {str(key): v for key, v in hm.items()}
 
 
 def _document(text: str, source: str) -> dict:

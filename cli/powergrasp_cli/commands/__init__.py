@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     import typer
 
-COMMANDS = ("analyze", "optimize", "simulate", "view", "contacts", "models")
+COMMANDS = ("analyze", "optimize", "quality", "simulate", "view", "contacts", "models", "examples", "batch")
 """The subcommands, in the order of ``powergrasp --help`` (each is the module ``commands/<name>.py``)."""
 
 

@@ -8,8 +8,8 @@ import typer
 from powergrasp.analysis import DEFAULT_TOL, Analysis, analyze
 from powergrasp.linalg import readable_basis
 
-from ..common import HAND_HELP, Table, fmt_vec, load, out, print_json, styled
-from ._args import finite
+from ..common import CONTACTS_HELP, HAND_HELP, Table, fmt_vec, load, note, out, print_json, styled, timed
+from ._args import JSON, QUIET, VERBOSE, finite
 
 
 def register(app: typer.Typer) -> None:
@@ -18,9 +18,14 @@ def register(app: typer.Typer) -> None:
 
 def analyze_cmd(
     hand: str = typer.Argument(..., help=HAND_HELP),
-    contacts: str = typer.Argument(..., help="Contacts YAML file."),
-    json_out: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
+    contacts: str = typer.Argument(..., help=CONTACTS_HELP),
+    json_out: bool = JSON,
     tol: float = typer.Option(DEFAULT_TOL, "--tol", callback=finite, help="Relative tolerance of the rank decisions (SVD)."),
+    full: bool = typer.Option(
+        False, "--full", help="Print the whole basis of R(E) (split to fit the terminal), not a summary when it is wide."
+    ),
+    quiet: bool = QUIET,
+    verbose: bool = VERBOSE,
 ) -> None:
     """Analyse a grasp: which internal forces the hand can control, and which not."""
     from powergrasp.errors import InputError
@@ -28,16 +33,18 @@ def analyze_cmd(
     if not (0 < tol < 1):
         raise InputError(f"must lie in (0, 1), got {tol:g}", field="--tol")
     loaded = load(hand, contacts)
-    a = analyze(loaded.grasp, tol=tol)
+    with timed("analysis"):
+        a = analyze(loaded.grasp, tol=tol)
+    note(f"tolerances: rank decisions relative {a.tol:g}; E check sin angle {a.E_angle_sin:.1e}")
     if json_out:
         d = a.to_dict()
         d["warnings"] = list(loaded.warnings)
         d["degenerate"] = degenerate_notes(a)
         print_json(d)
     else:
-        render_analysis(a)
-        for note in degenerate_notes(a):
-            out.print(styled(("Note:", "bold"), f" {note}"))
+        render_analysis(a, full=full)
+        for line in degenerate_notes(a):
+            out.print(styled(("Note:", "bold"), f" {line}"))
     eq = None if a.grasp.load is None else a.equilibrium(a.grasp.load)
     if eq is not None and not eq.ok:
         from powergrasp.errors import InfeasibleError
@@ -80,7 +87,7 @@ def _num(x: float) -> str:
     return "0" if abs(x) < 1e-12 else f"{x:.4g}"
 
 
-def render_analysis(a: Analysis) -> None:
+def render_analysis(a: Analysis, full: bool = False) -> None:
     """Readable tables of an analysis on stdout."""
     gr = a.grasp
     t = Table(title="Contacts", title_justify="left")
@@ -118,14 +125,7 @@ def render_analysis(a: Analysis) -> None:
     out.print(s)
 
     if a.h:
-        Er = readable_basis(a.E)
-        e = Table(title="Controllable internal forces: a basis of R(E), one column per mode", title_justify="left")
-        e.add_column("contact")
-        for k in range(a.h):
-            e.add_column(f"e{k + 1}")
-        for i in range(gr.n):
-            e.add_row(gr.contact_names[i], *[fmt_vec(Er[3 * i : 3 * i + 3, k], 3) for k in range(a.h)])
-        out.print(e)
+        render_basis(a, full)
 
     if a.g - a.h:
         u = Table(title="Internal forces that are NOT controllable", title_justify="left")
@@ -163,3 +163,57 @@ def render_analysis(a: Analysis) -> None:
         eq = a.equilibrium(gr.load)
         if not eq.ok:
             out.print(styled(("The load is not in R(G)", "bold red"), f": {eq.describe()}"))
+
+
+def _basis_table(names: list[str], Er: np.ndarray, cols: range, title: str) -> Table:
+    e = Table(title=title, title_justify="left")
+    e.add_column("contact", no_wrap=True)
+    for k in cols:
+        e.add_column(f"e{k + 1}", no_wrap=True)
+    for i, name in enumerate(names):
+        e.add_row(name, *[fmt_vec(Er[3 * i : 3 * i + 3, k], 3) for k in cols])
+    return e
+
+
+def _fits(table: Table) -> bool:
+    """The table's natural width (unconstrained: rich would otherwise shrink the cells to "(0.…") fits the terminal."""
+    return out.measure(table, options=out.options.update_width(1 << 20)).maximum <= out.width
+
+
+def render_basis(a: Analysis, full: bool = False) -> None:
+    """The basis of R(E): one column per mode when it fits the terminal (or with ``--full``, split into blocks of
+    columns that fit); otherwise one row per mode: the contacts it squeezes and how much of it is along the normals."""
+    gr = a.grasp
+    names = list(gr.contact_names)
+    Er = readable_basis(a.E)
+    title = "Controllable internal forces: a basis of R(E), one column per mode"
+    whole = _basis_table(names, Er, range(a.h), title)
+    if _fits(whole):
+        out.print(whole)
+        return
+    if full:
+        start = 0
+        while start < a.h:
+            stop = start + 1
+            while stop < a.h and _fits(_basis_table(names, Er, range(start, stop + 1), title)):
+                stop += 1
+            out.print(_basis_table(names, Er, range(start, stop), f"{title} (e{start + 1}..e{stop} of {a.h})"))
+            start = stop
+        return
+    s = Table(title=f"Controllable internal forces: {a.h} modes, a basis of R(E) (--full prints every column)",
+              title_justify="left")
+    s.add_column("mode", no_wrap=True)
+    s.add_column("contacts it loads (share of |e|^2)")
+    s.add_column("along normals", justify="right", no_wrap=True)
+    for k in range(a.h):
+        col = Er[:, k].reshape(gr.n, 3)
+        energy = np.einsum("ij,ij->i", col, col)
+        total = float(energy.sum()) or 1.0
+        share = energy / total
+        order = [i for i in np.argsort(-share, kind="stable") if share[i] >= 0.005]
+        shown = ", ".join(f"{names[i]} {100 * share[i]:.0f}%" for i in order[:4])
+        if len(order) > 4:
+            shown += f", +{len(order) - 4} more"
+        normal = float(np.einsum("ij,ij->i", col, gr.normals) @ np.einsum("ij,ij->i", col, gr.normals)) / total
+        s.add_row(f"e{k + 1}", shown, f"{100 * normal:.0f}%")
+    out.print(s)

@@ -13,8 +13,8 @@ from powergrasp.errors import InputError, excerpt
 from powergrasp.loading import load_hand, missing_meshes
 from powergrasp.output import write_output
 
-from ..common import HAND_HELP, check_output, err, warn_all
-from ._args import finite
+from ..common import HAND_HELP, STDIN, check_output, err, print_json, timed, warn_all
+from ._args import JSON, QUIET, VERBOSE, finite
 
 
 def register(app: typer.Typer) -> None:
@@ -68,11 +68,12 @@ def _configuration(text: str | None) -> dict[str, float]:
 
 def contacts_cmd(
     hand: str = typer.Argument(..., help=HAND_HELP),
-    obj: str = typer.Option(..., "--object", help="Object primitive: cylinder, sphere or box."),
+    obj: str = typer.Option(..., "--object", help="Object primitive (cylinder, sphere, box) or a mesh file (OBJ, STL, ...)."),
     size: str = typer.Option(
-        ..., "--size",
+        None, "--size",
         help="cylinder: 'radius length' (axis = object z); sphere: 'radius'; box: 'x y z'. URDF length unit."
     ),
+    scale: str = typer.Option("1", "--scale", help="Mesh scale: 's' or 'sx sy sz', about the mesh origin."),
     pose: str = typer.Option("0 0 0", "--pose", help="Object pose in the world: 'x y z' or 'x y z roll pitch yaw' (rad)."),
     configuration: str = typer.Option(None, "--configuration", help="Joint positions: 'joint=value,...' or a YAML file."),
     tol: float = typer.Option(
@@ -81,20 +82,38 @@ def contacts_cmd(
     ),
     links: str = typer.Option(None, "--links", help="Only these links (comma-separated)."),
     root: str = typer.Option(None, "--root", help="Write 'root: LINK' (hand on an arm)."),
-    output: str = typer.Option(..., "-o", "--output", help="Contacts YAML file to write."),
+    output: str = typer.Option(..., "-o", "--output", help="Contacts YAML file to write ('-': standard output)."),
     overwrite: bool = typer.Option(False, "--overwrite", "--force", help="Overwrite the output file if it exists."),
+    json_out: bool = JSON,
+    quiet: bool = QUIET,
+    verbose: bool = VERBOSE,
 ) -> None:
-    """Find the links touching an object primitive and write a contacts file (points, inward normals, links)."""
-    if obj not in OBJECT_SIZES:
-        raise InputError(f"must be one of {', '.join(OBJECT_SIZES)}, got {obj!r}", field="--object")
-    n = len(OBJECT_SIZES[obj])
-    sz = _numbers(size, "--size", (n,))
-    if any(s <= 0 for s in sz):
-        raise InputError(f"must be > 0 ({' '.join(OBJECT_SIZES[obj])}), got {size!r}", field="--size")
+    """Find the links touching an object (primitive or mesh) and write a contacts file (points, inward normals, links)."""
+    from powergrasp.mesh import MESH_SUFFIXES
+
+    is_mesh = Path(obj).suffix.lower() in MESH_SUFFIXES
+    if is_mesh:
+        sc = _numbers(scale, "--scale", (1, 3))
+        if any(s <= 0 for s in sc):
+            raise InputError(f"must be > 0, got {scale!r}", field="--scale")
+    else:
+        if size is None:
+            raise InputError("missing: the primitive's size", field="--size")
+        if obj not in OBJECT_SIZES:
+            raise InputError(f"must be one of {', '.join(OBJECT_SIZES)} or a mesh file ({', '.join(MESH_SUFFIXES)}), "
+                             f"got {obj!r}", field="--object")
+        sz = _numbers(size, "--size", (len(OBJECT_SIZES[obj]),))
+        if any(s <= 0 for s in sz):
+            raise InputError(f"must be > 0 ({' '.join(OBJECT_SIZES[obj])}), got {size!r}", field="--size")
     ps = _numbers(pose, "--pose", (3, 6))
     if not (np.isfinite(tol) and tol >= 0):
         raise InputError(f"must be >= 0, got {tol:g}", field="--tol")
-    check_output(output, "-o", overwrite, suffix=(".yaml", ".yml"))
+    to_stdout = output == STDIN
+    if to_stdout and json_out:
+        raise InputError("'-o -' writes the contacts file on standard output, where --json would write too",
+                         field="--json", hint="give -o FILE.yaml with --json")
+    if not to_stdout:
+        check_output(output, "-o", overwrite, suffix=(".yaml", ".yml"))
     conf = _configuration(configuration)
     h = load_hand(hand)
     warn_all(list(h.warnings) + missing_meshes(h))
@@ -108,17 +127,42 @@ def contacts_cmd(
         h.check_link(root, field="--root")
         below = set(h.links_below(root))
         link_list = [lk for lk in (link_list or h.links) if lk in below]
-    prim = Primitive(obj, tuple(sz), pose_matrix(ps))
-    found, w2, nearest = find_contacts(h, q, prim, tol, links=link_list, tol_name="--tol")
+    if is_mesh:  # exact distances to the mesh's triangles, normals of its surface
+        from powergrasp.mesh import MeshObject, mesh_shape
+
+        shape = mesh_shape(obj, sc[0] if len(sc) == 1 else sc, field="--object")
+        warn_all(shape.warnings)
+        target: Primitive | MeshObject = MeshObject(shape, pose_matrix(ps))
+        what = f"--scale '{scale}'"
+        described = f"mesh {obj} x {scale}"
+    else:
+        target = Primitive(obj, tuple(sz), pose_matrix(ps))
+        what = f"--size '{size}'"
+        described = f"{obj} {dict(zip(OBJECT_SIZES[obj], sz))}"
+    with timed("contact search"):
+        found, w2, nearest = find_contacts(h, q, target, tol, links=link_list, tol_name="--tol")
     warn_all(warnings + w2)
     if not found:
         where = f" (nearest: link {nearest[0]} at {nearest[1]:.4g})" if nearest else ""
         raise InputError(f"no link surface within {tol:g} of the object{where}", field="--pose",
                          hint="move the object or raise --tol")
     header = (
-        f"Written by: powergrasp contacts {hand} --object {obj} --size '{size}' --pose '{pose}' --tol {tol:g}\n"
-        f"Object: {obj} {dict(zip(OBJECT_SIZES[obj], sz))}, pose {ps}. Normals point into the object."
+        f"Written by: powergrasp contacts {hand} --object {obj} {what} --pose '{pose}' --tol {tol:g}\n"
+        f"Object: {described}, pose {ps}. Normals point into the object."
     )
-    text = contacts_document(found, prim, conf, root=root, header=header)
-    write_output(output, text, option="-o", overwrite=overwrite)
-    err.print(f"{len(found)} contacts written to {output}: " + ", ".join(c.link for c in found))
+    text = contacts_document(found, target, conf, root=root, header=header, hand=h.stamp())
+    if to_stdout:
+        import sys
+
+        sys.stdout.write(text)
+        sys.stdout.flush()
+    else:
+        write_output(output, text, option="-o", overwrite=overwrite)
+    if json_out:
+        print_json({"written": output, "contacts": [{"link": c.link, "point": c.point, "normal": c.normal, "gap": c.distance}
+                                                  for c in found],
+                    "warnings": list(h.warnings) + missing_meshes(h) + list(warnings) + list(w2)})
+    else:
+        err.print(f"{len(found)} contacts written to {'standard output' if to_stdout else output}: "
+                  + ", ".join(c.link for c in found))
+

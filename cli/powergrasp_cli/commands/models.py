@@ -8,13 +8,14 @@ from powergrasp.models import hand_models
 from powergrasp.resources import example_robot_data_dir
 
 from ..common import Table, out, print_json
+from ._args import JSON, QUIET, VERBOSE
 
 
 def register(app: typer.Typer) -> None:
     app.command("models")(models_cmd)
 
 
-def models_cmd(json_out: bool = typer.Option(False, "--json", help="Print one JSON object on stdout.")) -> None:
+def models_cmd(json_out: bool = JSON, quiet: bool = QUIET, verbose: bool = VERBOSE) -> None:
     """List the hand models found in example-robot-data (names work as the HAND argument)."""
     models = hand_models()
     if json_out:

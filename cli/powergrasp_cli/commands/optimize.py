@@ -7,12 +7,12 @@ import typer
 from rich import box
 
 from powergrasp.analysis import analyze
-from powergrasp.cost import CONSTRAINTS
+from powergrasp.cost import CONSTRAINTS, TORQUE
 from powergrasp.errors import InfeasibleError, InputError
 from powergrasp.optimize import ForceSolution, optimize, robustness
 
-from ..common import HAND_HELP, Table, fmt_vec, load, out, print_json, styled
-from ._args import finite, parse_vector, parse_weights
+from ..common import HAND_HELP, Table, fmt_vec, load, note, out, print_json, styled, timed
+from ._args import QUIET, VERBOSE, finite, parse_vector, parse_weights
 
 
 def register(app: typer.Typer) -> None:
@@ -21,16 +21,18 @@ def register(app: typer.Typer) -> None:
 
 def optimize_cmd(
     hand: str = typer.Argument(..., help=HAND_HELP),
-    contacts: str = typer.Argument(..., help="Contacts YAML file (its 'load' is the wrench to resist)."),
+    contacts: str = typer.Argument(..., help="Contacts YAML file (its 'load' is the wrench to resist; '-': stdin)."),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
     method: str = typer.Option("newton", "--method", help="newton (eq. 34) or gradient (eq. 31)."),
-    weights: str = typer.Option(None, "--weights", help="Weights of max_force,min_normal,friction: '1,1,1' or 'friction=2'."),
+    weights: str = typer.Option(None, "--weights", help="Weights max_force,min_normal,friction[,torque]: '1,1,1' or 'torque=2'."),
     y0: str = typer.Option(None, "--y0", help="Strictly feasible start y0 (h comma-separated values); default: phase 1."),
     tol: float = typer.Option(1e-8, "--tol", callback=finite, help="Stop when ||dV/dy|| * max f_max / V <= tol."),
     max_iter: int = typer.Option(200, "--max-iter", help="Iteration limit."),
     max_load: str = typer.Option(
         None, "--max-load", help="Load direction d = 'fx,fy,fz,mx,my,mz' (or 'load'): largest s with s*d resistible."
     ),
+    quiet: bool = QUIET,
+    verbose: bool = VERBOSE,
 ) -> None:
     """Optimal grasp forces: minimise V over the controllable internal forces, from a strictly feasible start."""
     if method not in ("newton", "gradient"):
@@ -53,7 +55,10 @@ def optimize_cmd(
         else:
             direction = np.array(parse_vector(max_load, "--max-load", 6))
     try:
-        sol = optimize(grasp, a, method=method, weights=wts, y0=y0v, tol=tol, max_iter=max_iter)
+        note(f"tolerances: stop at ||dV/dy|| * max f_max / V <= {tol:g} ({method}, at most {max_iter} iterations);"
+             f" rank decisions relative {a.tol:g}")
+        with timed("optimisation"):
+            sol = optimize(grasp, a, method=method, weights=wts, y0=y0v, tol=tol, max_iter=max_iter)
     except InfeasibleError as exc:
         if json_out:
             print_json({"feasible": False, "converged": False, "error": exc.one_line(), "g": a.g, "q": a.q, "h": a.h})
@@ -93,13 +98,18 @@ def solution_dict(grasp, a, sol: ForceSolution, rob=None) -> dict:
         "normal_force": {c: float(normal[i]) for i, c in enumerate(names)},
         "tangential_force": {c: float(np.linalg.norm(tang[i])) for i, c in enumerate(names)},
         "torques": {j: float(sol.torques[k]) for k, j in enumerate(grasp.joint_names)},
-        "margins": {c: {k: float(sol.margins[i, j]) for j, k in enumerate(CONSTRAINTS)} for i, c in enumerate(names)},
+        "margins": {
+            **{c: {k: float(sol.margins[i, j]) for j, k in enumerate(CONSTRAINTS)} for i, c in enumerate(names)},
+            **{grasp.joint_names[k]: {TORQUE: float(v)} for k, v in zip(sol.limited_joints, sol.joint_margins)},
+        },
         "min_margin": {"value": sol.min_margin, "contact": lim[0], "constraint": lim[1]},
         "g": a.g,
         "q": a.q,
         "h": a.h,
         "events": list(sol.events),
     }
+    if sol.limited_joints:
+        d["torque_limits"] = {grasp.joint_names[k]: float(grasp.torque_limits[k]) for k in sol.limited_joints}
     if rob is not None:
         d["max_load"] = {
             "direction": rob.direction,
@@ -138,9 +148,17 @@ def render(grasp, a, sol: ForceSolution, rob=None) -> None:
     tq = Table(box=box.SIMPLE_HEAD)
     tq.add_column("joint")
     tq.add_column("torque", justify="right")
-    for j, v in zip(grasp.joint_names, sol.torques):
-        tq.add_row(j, _num(v))
+    sig_t = dict(zip(sol.limited_joints, sol.joint_margins))
+    if sig_t:
+        tq.add_column("limit", justify="right")
+        tq.add_column("s_tau", justify="right")
+    for jc, (j, v) in enumerate(zip(grasp.joint_names, sol.torques)):
+        extra = ([_num(float(grasp.torque_limits[jc])), _num(float(sig_t[jc]))] if jc in sig_t
+                 else (["-", "-"] if sig_t else []))
+        tq.add_row(j, _num(v), *extra)
     out.print(tq)
+    if sig_t:
+        out.print("  s_tau = (F / limit) (|tau| - limit) (< 0, force units, F = largest f_max): the joint's margin")
     c, k = sol.limiting(grasp)
     out.print(f"V = {sol.V:.8g}   y = {fmt_vec(sol.y, 6)}")
     out.print(f"smallest margin {sol.min_margin:.5g} at {c}.{k}")

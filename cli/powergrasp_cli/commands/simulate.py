@@ -18,8 +18,8 @@ from powergrasp.errors import InfeasibleError, InputError
 from powergrasp.optimize import optimize
 from powergrasp.scenario import scenario_from_spec, scenario_warnings
 
-from ..common import HAND_HELP, check_outputs, err, fmt_vec, load, out, print_json, warn_all
-from ._args import finite, parse_vector, parse_weights
+from ..common import HAND_HELP, check_outputs, err, fmt_vec, load, note, out, print_json, require, timed, warn_all
+from ._args import QUIET, VERBOSE, finite, parse_vector, parse_weights
 
 
 def register(app: typer.Typer) -> None:
@@ -28,7 +28,7 @@ def register(app: typer.Typer) -> None:
 
 def simulate_cmd(
     hand: str = typer.Argument(..., help=HAND_HELP),
-    contacts: str = typer.Argument(..., help="Contacts YAML file (load, history:, controller:)."),
+    contacts: str = typer.Argument(..., help="Contacts YAML file (load, history:, controller:; '-': stdin)."),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
     csv_file: str = typer.Option(None, "--csv", help="Write the histories to this CSV file."),
     plot_file: str = typer.Option(None, "--plot", help="Write plots (torques, y, V, smallest margin) to this PNG."),
@@ -45,13 +45,17 @@ def simulate_cmd(
         None, "--delay", callback=finite,
         help="Sensor delay of the measured load, in s (implies measured)."
     ),
-    weights: str = typer.Option(None, "--weights", help="Weights of max_force,min_normal,friction."),
+    weights: str = typer.Option(None, "--weights", help="Weights of max_force,min_normal,friction[,torque]."),
     max_steps: int = typer.Option(
         MAX_STEPS, "--max-steps", help="The most time steps (duration / dt) a run may have; raise it for long, fine runs."
     ),
+    quiet: bool = QUIET,
+    verbose: bool = VERBOSE,
 ) -> None:
     """Simulate the grasp-force controller (quasi-static, discrete time) under the file's load history."""
     check_outputs([(csv_file, "--csv", None), (plot_file, "--plot", ".png")], overwrite)
+    if plot_file is not None:
+        require("matplotlib", "--plot")
     loaded = load(hand, contacts)
     grasp = loaded.grasp
     a = analyze(grasp)
@@ -100,7 +104,10 @@ def simulate_cmd(
     for s in starts:
         c = dataclasses.replace(ctrl, y0=s)
         try:
-            runs.append(_run(grasp, a, hist, c))
+            note(f"controller: {c.method}, zeta = {c.zeta:g} 1/s, dt = {c.dt:g} s, duration = {c.duration:g} s,"
+                 f" {c.steps} steps; rank decisions relative {a.tol:g}")
+            with timed("simulation"):
+                runs.append(_run(grasp, a, hist, c))
         except InputError as exc:
             if exc.field == "controller.y0" and y0:
                 raise InputError(exc.message, field="--y0", hint=exc.hint) from None
@@ -159,6 +166,9 @@ def to_json(runs, a, opt, reference) -> dict:
         out_d.update(dicts[0])
     else:
         out_d["runs"] = dicts
+    if runs[0].limited_joints:
+        lims = runs[0].torque_limits
+        out_d["torque_limits"] = {j: float(v) for j, v in zip(runs[0].limited_joints, lims)}
     if opt is not None:
         out_d["optimum_final_load"] = {"y": opt.y, "V": opt.V, "torques": dict(zip(runs[0].joint_names, opt.torques))}
     if reference is not None:
@@ -182,6 +192,9 @@ def render(runs, grasp, a, opt, reference) -> None:
         out.print(f"{lab}y0 = {fmt_vec(h.y[0], 6)}; {h.message}")
         out.print(f"  final y = {fmt_vec(h.y[-1], 6)}  V = {h.V[-1]:.8g}  smallest margin {h.min_margin[-1]:.5g}")
         out.print("  final torques: " + ", ".join(f"{j} = {v:.5g}" for j, v in zip(h.joint_names, h.torques[-1])))
+        if h.limited_joints and h.joint_margins is not None:
+            out.print("  final joint margins (sigma = (F / limit)(|tau| - limit), < 0): " + ", ".join(
+                f"{j} = {v:.5g}" for j, v in zip(h.limited_joints, h.joint_margins[-1])))
         for e in h.events:
             out.print(f"  event: {e}")
     if opt is not None:
@@ -207,6 +220,7 @@ def write_csv(path: str, runs, grasp, *, overwrite: bool = False) -> None:
     header = ["run", "time"] + [f"w_{c}" for c in ("fx", "fy", "fz", "mx", "my", "mz")]
     header += [f"y{k + 1}" for k in range(h)] + [f"tau_{j}" for j in grasp.joint_names] + ["V", "min_margin"]
     header += [f"sigma_{c}_{k}" for c in grasp.contact_names for k in CONSTRAINTS]
+    header += [f"sigma_{j}_torque" for j in runs[0].limited_joints]
     with open_output(path, option="--csv", overwrite=overwrite, text=True, newline="") as fh:
         wr = csv.writer(fh)
         wr.writerow(header)
@@ -217,6 +231,8 @@ def write_csv(path: str, runs, grasp, *, overwrite: bool = False) -> None:
                 row += [f"{x:.12g}" for x in H.y[k]] + [f"{x:.12g}" for x in H.torques[k]]
                 row += [f"{H.V[k]:.12g}" if np.isfinite(H.V[k]) else "inf", f"{mm[k]:.12g}"]
                 row += [f"{x:.12g}" for x in H.margins[k].ravel()]
+                if H.limited_joints and H.joint_margins is not None:
+                    row += [f"{x:.12g}" for x in H.joint_margins[k]]
                 wr.writerow(row)
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from typing import Any
 
@@ -10,9 +11,9 @@ import typer
 from powergrasp.errors import InputError
 from powergrasp.controller import MAX_STEPS
 
-from ..common import HAND_HELP, check_outputs, load, out, warn_all
+from ..common import HAND_HELP, check_outputs, load, out, print_json, require, timed, warn_all
 from ..live import DEFAULT_HOST
-from ._args import finite, parse_vector
+from ._args import QUIET, VERBOSE, finite, parse_vector
 
 
 def register(app: typer.Typer) -> None:
@@ -30,7 +31,7 @@ def _parse_dir(text: str) -> tuple[float, float, float]:
 
 def view_cmd(
     hand: str = typer.Argument(..., help=HAND_HELP),
-    contacts: str = typer.Argument(..., help="Contacts YAML file."),
+    contacts: str = typer.Argument(..., help="Contacts YAML file ('-': read it from standard input)."),
     html: str = typer.Option(None, "--html", help="Write one self-contained, offline HTML file (meshcat scene)."),
     png: str = typer.Option(None, "--png", help="Write a matplotlib 3-D picture (contacts, normals, cones, forces, link boxes)."),
     serve: bool = typer.Option(False, "--serve", help="Open a live meshcat viewer (starts a local server; Ctrl-C stops it)."),
@@ -62,7 +63,15 @@ def view_cmd(
         True, "--object/--no-object",
         help="Draw the object when the contacts file describes its shape (object: shape, size, pose)."
     ),
+    quality: bool = typer.Option(
+        False, "--quality",
+        help="In the scene, draw the pure forces at the object origin this hand can resist (surface) and those "
+        "every internal force could (wireframe), on top of the file's load (see 'powergrasp quality')."
+    ),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace existing output files."),
+    json_out: bool = typer.Option(False, "--json", help="Print one JSON object on stdout: the files written, the warnings."),
+    quiet: bool = QUIET,
+    verbose: bool = VERBOSE,
 ) -> None:
     """Show a grasp: hand, contacts, normals, friction cones and (with --solve) the optimal forces."""
     from powergrasp.analysis import analyze
@@ -77,13 +86,21 @@ def view_cmd(
     if max_faces < 12:
         raise InputError(f"must be at least 12, got {max_faces}", field="--max-faces")
     vdir = _parse_dir(view_dir)
+    if quality and html is None and not serve:
+        raise InputError("draws in the meshcat scene only", field="--quality", hint="add --html OUT.html or --serve")
     check_outputs([(html, "--html", (".html", ".htm")), (png, "--png", ".png")], overwrite)
+    for needed, option, wanted in (("meshcat", "--html", html), ("meshcat", "--serve", serve),
+                                   ("umsgpack", "--html", html or serve), ("matplotlib", "--png", png)):
+        if wanted:
+            require(needed, option)
     if not serve and (host != DEFAULT_HOST or port is not None):
         raise InputError("only with --serve", field="--host" if host != DEFAULT_HOST else "--port")
     if port is not None and not 0 <= port <= 65535:
         raise InputError(f"must be a port number 0..65535, got {port}", field="--port")
 
     loaded = load(hand, contacts, mesh_warnings=False)  # the scene names each missing mesh itself
+    warnings = list(loaded.warnings)  # for --json; each is also printed on stderr where it arises
+    written: list[dict[str, Any]] = []
     analysis = analyze(loaded.grasp)
     solution = history = None
     if solve:
@@ -98,7 +115,9 @@ def view_cmd(
         if max_steps < 1:
             raise InputError(f"must be at least 1, got {max_steps}", field="--max-steps")
         hist, ctrl = scenario_from_spec(loaded.spec, analysis.h, max_steps=max_steps)
-        warn_all(scenario_warnings(hist, ctrl, contacts))
+        sw = list(scenario_warnings(hist, ctrl, contacts))
+        warn_all(sw)
+        warnings += sw
         history = run_simulation(loaded.grasp, analysis, history=hist, controller=ctrl)
     opts = SceneOptions(
         force_scale=force_scale, cone_height=cone_height, uncontrollable=uncontrollable, max_faces=max_faces, view_dir=vdir,
@@ -106,16 +125,28 @@ def view_cmd(
     )
     scene = None
     if html or serve:
-        scene = build_scene(loaded, solution, history, analysis, options=opts)
+        with timed("scene"):
+            scene = build_scene(loaded, solution, history, analysis, options=opts)
+        if quality:
+            from powergrasp.quality import force_set
+            from powergrasp.view.quality import add_force_sets
+
+            add_force_sets(scene, force_set(loaded.grasp, analysis), loaded.grasp.origin)
         warn_all(scene.warnings)
+        warnings += list(scene.warnings)
     if html:
         size = scene.save_html(html, overwrite=overwrite, option="--html")
         i = scene.info
         extra = f", {i['meshes_stored']} meshes stored for {i['mesh_instances']} uses" if i["mesh_instances"] else ""
         anim = f", animation of {i['animation']['samples']} samples" if i.get("animation") else ""
-        out.print(f"wrote {html} ({size / 1e6:.2f} MB; {i['contacts']} contacts{extra}{anim})")
-        for line in scene.legend.get("scales", []):
-            out.print(f"  {line}")
+        written.append({"path": html, "kind": "html", "bytes": size, "contacts": i["contacts"],
+                        "meshes_stored": i["meshes_stored"], "mesh_instances": i["mesh_instances"],
+                        "animation_samples": (i.get("animation") or {}).get("samples"),
+                        "scales": list(scene.legend.get("scales", []))})
+        if not json_out:
+            out.print(f"wrote {html} ({size / 1e6:.2f} MB; {i['contacts']} contacts{extra}{anim})")
+            for line in scene.legend.get("scales", []):
+                out.print(f"  {line}")
     if png:
         from powergrasp.view import plot_grasp
 
@@ -123,20 +154,31 @@ def view_cmd(
                        option="--png")
         if scene is None:
             warn_all(r["warnings"])
-        out.print(f"wrote {png}" + (f" (1 force unit = {r['force_scale']:g} length units)" if r["force_scale"] else ""))
+            warnings += list(r["warnings"])
+        written.append({"path": png, "kind": "png", "bytes": os.path.getsize(png), "force_scale": r["force_scale"]})
+        if not json_out:
+            out.print(f"wrote {png}" + (f" (1 force unit = {r['force_scale']:g} length units)" if r["force_scale"] else ""))
     if history is not None and history.stopped:  # as `powergrasp simulate`: the run up to the stop is shown, exit 3
         from powergrasp.errors import InfeasibleError
 
         stop = InfeasibleError(history.message, file=contacts, field="history")
         if not serve:
+            if json_out:
+                print_json({"written": written, "warnings": warnings, "error": stop.one_line()})
             raise stop
         warn_all([f"{stop.one_line()}; the animation ends there"])
+        warnings.append(f"{stop.one_line()}; the animation ends there")
     if serve:
-        _serve(scene, host, port)
+        _serve(scene, host, port, {"written": written, "warnings": warnings} if json_out else None)
+    elif json_out:
+        print_json({"written": written, "warnings": warnings})
 
 
-def _serve(scene: Any, host: str, port: int | None) -> None:
-    """Serve the scene in a live meshcat viewer on ``host`` only, until Ctrl-C or SIGTERM."""
+def _serve(scene: Any, host: str, port: int | None, report: dict[str, Any] | None = None) -> None:
+    """Serve the scene in a live meshcat viewer on ``host`` only, until Ctrl-C or SIGTERM.
+
+    ``report``: with ``--json``, the object printed (with the viewer's address added) instead of the text line.
+    """
     import signal
     import time
 
@@ -152,7 +194,11 @@ def _serve(scene: Any, host: str, port: int | None) -> None:
             scene.send(live.visualizer())
             bound = ", ".join(f"[{a}]:{p}" if ":" in a else f"{a}:{p}" for a, p in live.addresses)
             reach = "this machine only" if all(is_loopback(a) for a, _ in live.addresses) else "REACHABLE FROM THE NETWORK"
-            out.print(f"meshcat viewer listening at {live.url} (bound to {bound}: {reach}; Ctrl-C to stop)")
+            if report is not None:
+                print_json({**report, "serving": {"url": live.url, "bound": [list(a) for a in live.addresses],
+                                                  "loopback_only": all(is_loopback(a) for a, _ in live.addresses)}})
+            else:
+                out.print(f"meshcat viewer listening at {live.url} (bound to {bound}: {reach}; Ctrl-C to stop)")
             sys.stdout.flush()
             while True:
                 time.sleep(1.0)

@@ -15,6 +15,15 @@ order of :data:`powergrasp.cost.CONSTRAINTS`): ``||p_i|| - f_max,i`` (maximum fo
 ``f_min,i - p_i.n_i`` (minimum normal force), ``alpha_i ||p_i|| - p_i.n_i`` (friction), and
 ``V = sum_ij w_j / (2 sigma_ij^2)`` where every sigma < 0 (``inf`` elsewhere).
 
+Joint torque limits (``|tau_k| <= tau_max,k``, tau = D^T t) add two one-sided constraints per limited joint k, in
+force units like the contacts' (the rows ``TD`` of :class:`Packed` are ``(F / tau_max,k) D_k^T``, F the force scale,
+``t_lim = F``): ``sigma_k^+ = TD_k t - t_lim,k`` and ``sigma_k^- = -TD_k t - t_lim,k`` (columns of every joint sigma
+array, :func:`joint_state`), normalised margin ``-sigma / t_lim,k`` = ``1 - |tau_k| / tau_max,k``, and the term
+``w_torque (1/(2 (sigma_k^+)^2) + 1/(2 (sigma_k^-)^2))`` of V. Every kernel that evaluates V, its derivatives, a
+margin or phase 1 includes them; with no limited joint (l = 0) the arrays are empty and the kernels do no extra work.
+In the kernels of a point y, ``TD_k t = TD_k t_hat + TE_k y`` (``TE = TD E``; ``TD_k t_hat`` once per call); from
+given forces (:func:`forces_state`, :func:`joint_state`) ``TD_k t``.
+
 A new kernel (a constraint kind, a contact model) is a change here (the name in :data:`KERNELS`, its
 signature in :class:`Kernels`), one function per backend and one case in the contract test.
 
@@ -31,10 +40,10 @@ from typing import NamedTuple, Protocol
 import numpy as np
 
 __all__ = [
-    "Packed", "pack_arrays", "Method", "Status", "StepReason", "Phase1Status", "Kernels", "KERNELS",
+    "Packed", "pack_arrays", "no_joints", "Method", "Status", "StepReason", "Phase1Status", "Kernels", "KERNELS",
     "ARMIJO", "V_ROUNDOFF", "BACKTRACK_HALVINGS", "STATIONARY", "V_TINY",
     "PHASE1_NU", "PHASE1_ARMIJO", "PHASE1_HALVINGS", "PHASE1_T_MIN", "PHASE1_S_OFFSET",
-    "PHASE1_EARLY_LAM", "PHASE1_EARLY_T",
+    "PHASE1_EARLY_LAM", "PHASE1_EARLY_T", "PHASE1_NU_JOINT",
 ]
 
 
@@ -47,10 +56,14 @@ class Packed(NamedTuple):
         f_max: Maximum contact forces, (n,).
         f_min: Minimum normal forces, (n,).
         alpha: Friction coefficients ``1/sqrt(1 + mu_i^2)``, (n,).
-        weights: Constraint weights w_j (3,), columns max_force, min_normal, friction.
+        weights: Constraint weights w_j (4,), columns max_force, min_normal, friction, torque.
         normals: Contact normals n_i, (n, 3).
         EtE: ``E_i^T E_i`` flattened, (n, h*h): read by the numpy backend's Hessians only; the compiled
             backend, whose loops do not need it, packs it empty (0, 0) (n h^2 floats per grasp saved).
+        TD: The l torque-limited joints' rows of D^T, each scaled to force units: ``(F / tau_max,k) D_k^T``,
+            (l, 3n); (0, 3n) without limits.
+        TE: ``TD E``, (l, h): the joint torques' derivative in y (scaled).
+        t_lim: The scaled limits, (l,) (``F`` each): ``sigma_k^+- = +-TD_k t - t_lim,k``.
     """
 
     E3: np.ndarray
@@ -61,16 +74,40 @@ class Packed(NamedTuple):
     weights: np.ndarray
     normals: np.ndarray
     EtE: np.ndarray
+    TD: np.ndarray
+    TE: np.ndarray
+    t_lim: np.ndarray
 
 
-def pack_arrays(E3, NE, f_max, f_min, alpha, weights, normals, *, gram: bool) -> Packed:
-    """A :class:`Packed` of contiguous float64 arrays; ``gram``: build ``EtE`` (else empty)."""
+def no_joints(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(TD (0, 3n), t_lim (0,))``: no torque-limited joint."""
+    return np.zeros((0, 3 * n)), np.zeros(0)
+
+
+def pack_arrays(E3, NE, f_max, f_min, alpha, weights, normals, TD=None, t_lim=None, *, gram: bool) -> Packed:
+    """A :class:`Packed` of contiguous float64 arrays; ``gram``: build ``EtE`` (else empty).
+
+    ``weights``: (3,) (the torque weight is then 1) or (4,). ``TD`` (l, 3n) and ``t_lim`` (l,): the scaled torque
+    rows and limits (``None``: no limited joint); ``TE = TD E`` is built here.
+    """
     c = np.ascontiguousarray
     E3 = c(E3, dtype=float)
     n, _, h = E3.shape
     EtE = np.einsum("nih,nik->nhk", E3, E3).reshape(n, h * h) if gram else np.empty((0, 0))
+    wv = np.asarray(weights, dtype=float).ravel()
+    if wv.shape == (3,):
+        wv = np.append(wv, 1.0)
+    if wv.shape != (4,):
+        raise ValueError(f"weights must have 3 or 4 entries, got shape {np.shape(weights)}")
+    if TD is None:
+        TD, t_lim = no_joints(n)
+    TD = c(np.asarray(TD, dtype=float).reshape(-1, 3 * n))
+    t_lim = c(np.asarray(t_lim, dtype=float).ravel())
+    if t_lim.shape != (TD.shape[0],):
+        raise ValueError(f"t_lim must have one entry per row of TD ({TD.shape[0]}), got shape {t_lim.shape}")
+    TE = c(TD @ E3.reshape(3 * n, h)) if TD.shape[0] else np.zeros((0, h))
     return Packed(E3, c(NE, dtype=float), c(f_max, dtype=float), c(f_min, dtype=float), c(alpha, dtype=float),
-                  c(weights, dtype=float), c(normals, dtype=float), EtE)
+                  c(wv), c(normals, dtype=float), EtE, TD, TE, t_lim)
 
 
 class Method(IntEnum):
@@ -145,6 +182,8 @@ PHASE1_HALVINGS = 40
 """Step halvings tried by a phase-1 Newton step before it counts as a numerical failure."""
 PHASE1_T_MIN = 1e-8
 """Floor of the initial barrier weight t of phase 1."""
+PHASE1_NU_JOINT = 2.0
+"""Barrier parameter of phase 1 per torque-limited joint (two half-lines: ``+-tau_k <= tau_max,k``)."""
 PHASE1_S_OFFSET = 1.0
 """Phase 1 starts at y = 0 with s this far below the smallest normalised margin there."""
 PHASE1_EARLY_LAM = 2.0
@@ -163,8 +202,9 @@ class Kernels(Protocol):
 
     BACKEND: str
 
-    def pack(self, E3, NE, f_max, f_min, alpha, weights, normals) -> Packed:
-        """The per-grasp record (``EtE`` built only where the backend reads it)."""
+    def pack(self, E3, NE, f_max, f_min, alpha, weights, normals, TD=None, t_lim=None) -> Packed:
+        """The per-grasp record (``EtE`` built only where the backend reads it; ``TD``, ``t_lim``: the torque
+        limits, see :class:`Packed`)."""
 
     def particular(self, w, G3, normals) -> tuple[np.ndarray, np.ndarray]:
         """``(P0 (n, 3), pn0 (n,))``: ``-G_K^R w`` per contact and its normal parts; G3 is G_K^R as (n, 3, 6)."""
@@ -182,10 +222,16 @@ class Kernels(Protocol):
         """``(P (n, 3), sigma (n, 3))``: the contact forces at y and their constraint values."""
 
     def forces_state(self, P, K: Packed) -> tuple[np.ndarray, np.ndarray]:
-        """``(sigma (k, n, 3), V (k,))`` of k sets of contact forces P (k, n, 3) (V inf where some sigma >= 0)."""
+        """``(sigma (k, n, 3), V (k,))`` of k sets of contact forces P (k, n, 3) (V inf where some sigma >= 0, the
+        joints' included)."""
 
-    def min_margin(self, sig, Fs) -> float:
-        """Smallest normalised margin ``min_ij -sigma_ij / Fs_i`` (inf for n = 0; nan propagates)."""
+    def joint_state(self, P, K: Packed) -> np.ndarray:
+        """``sigma (k, l, 2)`` of the torque-limited joints under k sets of contact forces P (k, n, 3): columns
+        ``TD_k t - t_lim,k`` (upper) and ``-TD_k t - t_lim,k`` (lower)."""
+
+    def min_margin(self, sig, Fs, sig_t=None, t_lim=None) -> float:
+        """Smallest normalised margin ``min_ij -sigma_ij / Fs_i`` (inf for n = 0; nan propagates); with the
+        joints' ``sig_t`` (l, 2) and ``t_lim`` (l,) also ``min_k -sig_t,k / t_lim,k``."""
 
     def min_eig(self, H) -> float:
         """Smallest eigenvalue of the symmetric part of H (inf for h = 0, nan if H is not finite)."""
@@ -201,7 +247,7 @@ class Kernels(Protocol):
         """Check y0, :func:`minimize` from it and evaluate the result, in one call.
 
         Returns ``(m0, Y, Vs, hess_fallback, status, k, g, H, slope, P, sigma, min_eig)``; m0 the smallest
-        normalised margin of y0 (when not > 0: status NOT_FEASIBLE, P and sigma those of y0).
+        normalised margin of y0, the joints' included (when not > 0: status NOT_FEASIBLE, P and sigma those of y0).
         """
 
     def controller_step(self, y, P0, pn0, K: Packed, F, method, Z, step_scale, max_reductions,
@@ -210,7 +256,9 @@ class Kernels(Protocol):
         hess_fallback)``."""
 
     def phase1(self, P0, pn0, K: Packed, Fs, kappa, mu, lam_center, max_newton, s_floor, early=False) -> tuple:
-        """Barrier phase 1 on (y, s). Returns ``(y, s, status (:class:`Phase1Status`), newton_steps, bound)``.
+        """Barrier phase 1 on (y, s) (s: the smallest normalised margin, the joints' included).
+
+        Returns ``(y, s, status (:class:`Phase1Status`), newton_steps, bound)``.
 
         With ``early`` it starts with t :data:`PHASE1_EARLY_T` times larger and also stops (FOUND, ``bound = inf``) at
         the first point whose smallest normalised margin m > s_floor passes the test of :data:`PHASE1_EARLY_LAM`,
@@ -218,6 +266,6 @@ class Kernels(Protocol):
         s_max)."""
 
 
-KERNELS = ("pack", "particular", "value", "values", "derivatives", "state", "forces_state", "min_margin", "min_eig",
-           "minimize", "solve_from", "controller_step", "phase1")
+KERNELS = ("pack", "particular", "value", "values", "derivatives", "state", "forces_state", "joint_state", "min_margin",
+           "min_eig", "minimize", "solve_from", "controller_step", "phase1")
 """The public kernels of every backend (with ``BACKEND``, a backend module's ``__all__``)."""

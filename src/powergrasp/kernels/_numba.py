@@ -7,7 +7,8 @@ this module imports numba and loads (or, on the first run, compiles and caches o
 Every public function has the signature and the meaning given in :class:`powergrasp.kernels.Kernels`;
 the numbers agree with the numpy backend to round-off (``tests/test_kernels_contract.py``).
 The sigma rule is :func:`_sigma3`, the V terms :func:`_vterms` (both inlined into their callers, so that
-the callers' floating-point flags apply).
+the callers' floating-point flags apply); the torque-limited joints' scaled torque at y is :func:`_torque`
+(``TD t_hat + TE y``), their terms are added after the contacts' loop (a loop over zero joints without limits).
 The loops run over contacts and over the entries of y; nothing allocates inside the per-contact loop.
 One difference of method: the Newton direction is solved by Cholesky here (H is positive definite on the
 strictly feasible set, V being convex; a failed Cholesky means a gradient step), by LU in numpy
@@ -37,12 +38,13 @@ from numba import njit  # noqa: E402
 
 from . import (  # noqa: E402
     ARMIJO, BACKTRACK_HALVINGS, PHASE1_ARMIJO, PHASE1_EARLY_LAM, PHASE1_EARLY_T, PHASE1_HALVINGS, PHASE1_NU,
-    PHASE1_S_OFFSET, PHASE1_T_MIN, STATIONARY, V_ROUNDOFF, V_TINY, Method, Packed, Phase1Status, Status, StepReason,
-    pack_arrays,
+    PHASE1_NU_JOINT, PHASE1_S_OFFSET, PHASE1_T_MIN, STATIONARY, V_ROUNDOFF, V_TINY, Method, Packed, Phase1Status,
+    Status, StepReason, pack_arrays,
 )
 
-__all__ = ["BACKEND", "pack", "particular", "value", "values", "derivatives", "state", "forces_state", "min_margin",
-           "min_eig", "minimize", "solve_from", "controller_step", "phase1"]  # = KERNELS + BACKEND (a literal: mypy reads it)
+__all__ = ["BACKEND", "pack", "particular", "value", "values", "derivatives", "state", "forces_state", "joint_state",
+           "min_margin", "min_eig", "minimize", "solve_from", "controller_step", "phase1"]
+# __all__ = KERNELS + BACKEND (a literal: mypy reads it)
 
 BACKEND = "numba"
 
@@ -83,6 +85,18 @@ def _contact(i, y, P0, pn0, E3, NE, p):
     for j in range(h):
         pn += NE[i, j] * y[j]
     return pn
+
+
+@njit(inline="always")
+def _torque(k, y, P0, TD, TE):
+    """The scaled torque ``TD_k t`` of limited joint k at y: ``TD_k t_hat + TE_k y`` (P0 = t_hat as (n, 3))."""
+    n = P0.shape[0]
+    T = 0.0
+    for i in range(n):
+        T += TD[k, 3 * i] * P0[i, 0] + TD[k, 3 * i + 1] * P0[i, 1] + TD[k, 3 * i + 2] * P0[i, 2]
+    for j in range(TE.shape[1]):
+        T += TE[k, j] * y[j]
+    return T
 
 
 @njit(inline="always")
@@ -134,7 +148,7 @@ def _add_ETME(H, Ei, M, B, h):
 
 
 @njit(cache=True, fastmath=_FM)
-def _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, want, g, H):
+def _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, want, g, H):
     """V at y; with ``want`` also fills g (h,) and H (h, h) (zeroed here). Returns inf when infeasible.
 
     Per contact the gradient is ``E_i^T (k_r u - (c2 + c3) n)`` and the Hessian ``E_i^T M_i E_i`` with the
@@ -195,6 +209,26 @@ def _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, want, g, H):
             _add_ETME(H, Ei, M, B, h)
     if gemm:
         _add_gemm(H, E3, Ball, h)
+    for k in range(tl.shape[0]):  # the torque-limited joints: sigma^+- = +-T - t_lim, dT/dy = TE_k
+        T = _torque(k, y, P0, TD, TE)
+        sp = T - tl[k]
+        sm = -T - tl[k]
+        if sp >= 0.0 or sm >= 0.0:
+            return np.inf
+        ip = 1.0 / sp
+        im = 1.0 / sm
+        qp = wv[3] * (ip * ip)
+        qm = wv[3] * (im * im)
+        V += qp + qm
+        if not want:
+            continue
+        ct = qm * im - qp * ip  # dV/dT = dV/dsigma^+ - dV/dsigma^-, dV/dsigma = -w / sigma^3
+        dt = 3.0 * (qp * (ip * ip) + qm * (im * im))  # d2V/dT2 = 3 w / sigma^4, both sides
+        for j in range(h):
+            tj = TE[k, j]
+            g[j] += ct * tj
+            for l in range(j, h):
+                H[j, l] += dt * tj * TE[k, l]
     if want:
         for j in range(h):
             for l in range(j):
@@ -203,12 +237,12 @@ def _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, want, g, H):
 
 
 @njit(cache=True)
-def _derivatives(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn):
+def _derivatives(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl):
     """(V, grad (h,), hess (h, h)); (inf, nan, nan) outside the strictly feasible set."""
     h = E3.shape[2]
     g = np.empty(h)
     H = np.empty((h, h))
-    V = _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, True, g, H)
+    V = _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, True, g, H)
     if not np.isfinite(V):
         g[:] = np.nan
         H[:, :] = np.nan
@@ -216,11 +250,11 @@ def _derivatives(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn):
 
 
 @njit(cache=True)
-def _value(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn):
+def _value(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl):
     """V at y (inf outside the strictly feasible set)."""
     dummy_g = np.empty(0)
     dummy_H = np.empty((0, 0))
-    return _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, False, dummy_g, dummy_H)
+    return _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, False, dummy_g, dummy_H)
 
 
 @njit(cache=True)
@@ -236,8 +270,31 @@ def _state(y, P0, pn0, E3, NE, fmax, fmin, a):
 
 
 @njit(cache=True)
-def _forces_state(P, fmax, fmin, a, wv, Nn):
-    """(sigma (k, n, 3), V (k,)) of k sets of contact forces P (k, n, 3)."""
+def _forces_torque(P, t, q, TD):
+    """The scaled torque ``TD_q t`` of limited joint q under the contact forces P[t] (n, 3)."""
+    T = 0.0
+    for i in range(P.shape[1]):
+        T += TD[q, 3 * i] * P[t, i, 0] + TD[q, 3 * i + 1] * P[t, i, 1] + TD[q, 3 * i + 2] * P[t, i, 2]
+    return T
+
+
+@njit(cache=True)
+def _joint_state(P, TD, tl):
+    """sigma (k, l, 2) of the torque-limited joints under k sets of contact forces P (k, n, 3)."""
+    k = P.shape[0]
+    nl = tl.shape[0]
+    out = np.empty((k, nl, 2))
+    for t in range(k):
+        for q in range(nl):
+            T = _forces_torque(P, t, q, TD)
+            out[t, q, 0] = T - tl[q]
+            out[t, q, 1] = -T - tl[q]
+    return out
+
+
+@njit(cache=True)
+def _forces_state(P, fmax, fmin, a, wv, Nn, TD, TE, tl):
+    """(sigma (k, n, 3), V (k,)) of k sets of contact forces P (k, n, 3) (V with the joints' terms)."""
     k = P.shape[0]
     n = P.shape[1]
     sig = np.empty((k, n, 3))
@@ -257,19 +314,29 @@ def _forces_state(P, fmax, fmin, a, wv, Nn):
             elif v < np.inf:
                 q = _vterms(s1, s2, s3, wv)
                 v += q[3] + q[4] + q[5]
+        for kq in range(tl.shape[0]):
+            if not v < np.inf:
+                break
+            T = _forces_torque(P, t, kq, TD)
+            sp = T - tl[kq]
+            sm = -T - tl[kq]
+            if sp >= 0.0 or sm >= 0.0:
+                v = np.inf
+            else:
+                v += wv[3] * (1.0 / (sp * sp)) + wv[3] * (1.0 / (sm * sm))
         V[t] = 0.5 * v
     return sig, V
 
 
 @njit(cache=True)
-def _values(Y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn):
+def _values(Y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl):
     """V at the rows of Y (k, h)."""
     k = Y.shape[0]
     out = np.empty(k)
     g0 = np.empty(0)
     H0 = np.empty((0, 0))
     for t in range(k):
-        out[t] = _eval(Y[t], P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, False, g0, H0)
+        out[t] = _eval(Y[t], P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, False, g0, H0)
     return out
 
 
@@ -320,7 +387,7 @@ def _jacobi_min_eig(H):
 
 
 @njit(cache=True)
-def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, F, tol, max_iter, method, Z, roundoff):
+def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, F, tol, max_iter, method, Z, roundoff):
     """Damped Newton (Method.NEWTON) or metric-gradient minimisation of V from a strictly feasible y0.
 
     Returns ``(Y (k+1, h) iterates, Vs (k+1,), hess_fallback (k,), status (Status), k, g, H, slope)``.
@@ -334,7 +401,7 @@ def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, F, tol, max_iter, meth
     H = np.empty((h, h))
     gn_ = np.empty(h)
     Hn_ = np.empty((h, h))
-    V = _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, True, g, H)
+    V = _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, True, g, H)
     Y[0] = y
     Vs[0] = V
     if not np.isfinite(V):
@@ -371,7 +438,7 @@ def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, F, tol, max_iter, meth
             break
         for j in range(h):
             yn[j] = y[j] + alpha0 * d[j]
-        Vn = _eval(yn, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, True, gn_, Hn_)
+        Vn = _eval(yn, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, True, gn_, Hn_)
         if not Vn <= V + ARMIJO * alpha0 * slope:
             if -alpha0 * slope <= roundoff * V:
                 # V cannot resolve the predicted decrease: take the step if V does not grow and the
@@ -393,14 +460,14 @@ def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, F, tol, max_iter, meth
                 fr *= 0.5
                 for j in range(h):
                     yn[j] = y[j] + fr * d[j]
-                Vk = _eval(yn, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, False, gn_, Hn_)
+                Vk = _eval(yn, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, False, gn_, Hn_)
                 if Vk <= V + ARMIJO * fr * slope:
                     found = True
                     break
             if not found:
                 status = Status.ROUNDOFF if -alpha0 * slope <= roundoff * V else Status.LINE_SEARCH_FAILED
                 break
-            Vn = _eval(yn, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, True, gn_, Hn_)
+            Vn = _eval(yn, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, True, gn_, Hn_)
         y[:] = yn
         V = Vn
         g[:] = gn_
@@ -412,7 +479,7 @@ def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, F, tol, max_iter, meth
 
 
 @njit(cache=True)
-def _controller_step(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, F, method, Z, step_scale, max_reductions, v_roundoff):
+def _controller_step(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, F, method, Z, step_scale, max_reductions, v_roundoff):
     """One discrete controller step (Newton law when ``method == Method.NEWTON``, else the gradient law).
 
     Returns ``(y_new, V, frac, reason (StepReason), hess_fallback)``.
@@ -420,7 +487,7 @@ def _controller_step(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, F, method, Z, st
     h = E3.shape[2]
     g = np.empty(h)
     H = np.empty((h, h))
-    V = _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, True, g, H)
+    V = _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, True, g, H)
     if not np.isfinite(V) or h == 0:
         return y.copy(), V, 0.0, StepReason.NOT_MOVED, False
     if np.sqrt(np.dot(g, g)) * F <= STATIONARY * V:
@@ -441,7 +508,7 @@ def _controller_step(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, F, method, Z, st
     for _ in range(max_reductions + 1):
         for j in range(h):
             yn[j] = y[j] + frac * step[j]
-        Vn = _eval(yn, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, False, g[:0], H[:0, :0])
+        Vn = _eval(yn, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, False, g[:0], H[:0, :0])
         if Vn <= V * (1.0 + v_roundoff):
             done = True
             break
@@ -463,7 +530,7 @@ def _controller_step(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, F, method, Z, st
 
 # ------------------------------------------------------------------------------------------ phase 1 (log barrier)
 @njit(cache=True, fastmath=_FM)
-def _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Nn, Fs, t, want, g, H):
+def _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, Fs, t, want, g, H):
     """f_t(x) = -t s + phi(x), phi the log barrier of the phase-1 cones; inf outside. Fills g, H when want.
 
     The y-block of the Hessian of contact i is ``E_i^T M_i E_i`` (M_i 3 x 3) and its (y, s) column
@@ -532,6 +599,28 @@ def _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Nn, Fs, t, want, g, H):
             _add_ETME(H, Ei, M, B, h)
     if gemm:
         _add_gemm(H, E3, Ball, h)
+    for k in range(tl.shape[0]):  # the joints' half-lines t_lim (1 - s) -+ T > 0, rows (-+TE_k, -t_lim,k)
+        T = _torque(k, x, P0, TD, TE)
+        ut = tl[k] * (1.0 - s)
+        bp = ut - T
+        bm = ut + T
+        if bp <= 0.0 or bm <= 0.0:
+            return np.inf
+        f -= np.log(bp) + np.log(bm)
+        if not want:
+            continue
+        ip = 1.0 / bp
+        im = 1.0 / bm
+        ip2 = ip * ip
+        im2 = im * im
+        for j in range(h):
+            tj = TE[k, j]
+            g[j] += (ip - im) * tj
+            for l in range(j, h):
+                H[j, l] += (ip2 + im2) * tj * TE[k, l]
+            H[j, h] += (ip2 - im2) * tl[k] * tj
+        g[h] += (ip + im) * tl[k]
+        H[h, h] += (ip2 + im2) * tl[k] * tl[k]
     if want:
         for j in range(h + 1):
             for l in range(j):
@@ -572,21 +661,21 @@ def _chol_solve(H, b):
 
 
 @njit(cache=True)
-def _phase1(P0, pn0, E3, NE, fmax, fmin, a, Nn, Fs, kappa, mu, lam_center, max_newton, s_floor, early):
+def _phase1(P0, pn0, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, Fs, kappa, mu, lam_center, max_newton, s_floor, early):
     """Barrier phase 1 (see :func:`powergrasp.kernels._numpy.phase1`). Returns ``(y, s, status, newton, bound)``."""
     n = E3.shape[0]
     h = E3.shape[2]
-    nu = PHASE1_NU * n
+    nu = PHASE1_NU * n + PHASE1_NU_JOINT * tl.shape[0]
     x = np.zeros(h + 1)
     # start: y = 0, s PHASE1_S_OFFSET below the smallest normalised margin at y = 0
     sig0 = _state(x[:h], P0, pn0, E3, NE, fmax, fmin, a)[1]
-    x[h] = _min_margin(sig0, Fs) - PHASE1_S_OFFSET
+    x[h] = _margin_y(x, P0, sig0, Fs, TD, TE, tl) - PHASE1_S_OFFSET
     g = np.empty(h + 1)
     H = np.empty((h + 1, h + 1))
     g2 = np.empty(0)
     H2 = np.empty((0, 0))
     # t0: the s-component of grad phi at the start (so the start is nearly centred in s)
-    _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Nn, Fs, 0.0, True, g, H)
+    _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, Fs, 0.0, True, g, H)
     t_base = max(g[h], PHASE1_T_MIN)
     t = t_base * (PHASE1_EARLY_T if early else 1.0)
     newton = 0
@@ -594,14 +683,14 @@ def _phase1(P0, pn0, E3, NE, fmax, fmin, a, Nn, Fs, kappa, mu, lam_center, max_n
     m_prev = -np.inf
     xn = np.empty(h + 1)
     while newton < max_newton:
-        f = _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Nn, Fs, t, True, g, H)
+        f = _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, Fs, t, True, g, H)
         dx, ok = _chol_solve(H, -g)
         if not ok:
             return x[:h].copy(), x[h], Phase1Status.NUMERICAL, newton, bound
         lam2 = -np.dot(g, dx)
         lam = np.sqrt(max(lam2, 0.0))
         if early:
-            m = _min_margin(_state(x[:h], P0, pn0, E3, NE, fmax, fmin, a)[1], Fs)
+            m = _margin_y(x, P0, _state(x[:h], P0, pn0, E3, NE, fmax, fmin, a)[1], Fs, TD, TE, tl)
             if m > s_floor:
                 lam_e = lam
                 if newton == 0 and m_prev == -np.inf and t != t_base:
@@ -628,7 +717,7 @@ def _phase1(P0, pn0, E3, NE, fmax, fmin, a, Nn, Fs, kappa, mu, lam_center, max_n
         for _ in range(PHASE1_HALVINGS):
             for j in range(h + 1):
                 xn[j] = x[j] + step * dx[j]
-            fn = _barrier(xn, P0, pn0, E3, NE, fmax, fmin, a, Nn, Fs, t, False, g2, H2)
+            fn = _barrier(xn, P0, pn0, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, Fs, t, False, g2, H2)
             if fn <= f + PHASE1_ARMIJO * step * np.dot(g, dx):
                 accepted = True
                 break
@@ -641,14 +730,15 @@ def _phase1(P0, pn0, E3, NE, fmax, fmin, a, Nn, Fs, kappa, mu, lam_center, max_n
 
 
 # ------------------------------------------------------------------------------------------ Python entry points
-def pack(E3, NE, f_max, f_min, alpha, weights, normals) -> Packed:
+def pack(E3, NE, f_max, f_min, alpha, weights, normals, TD=None, t_lim=None) -> Packed:
     """The per-grasp record; ``EtE`` empty (the loops assemble the Hessians without it)."""
-    return pack_arrays(E3, NE, f_max, f_min, alpha, weights, normals, gram=False)
+    return pack_arrays(E3, NE, f_max, f_min, alpha, weights, normals, TD, t_lim, gram=False)
 
 
 def _arrays(K: Packed):
-    """The arrays of K the compiled loops take, in their argument order (E3, NE, f_max, f_min, alpha, weights, normals)."""
-    return K.E3, K.NE, K.f_max, K.f_min, K.alpha, K.weights, K.normals
+    """The arrays of K the compiled loops take, in their argument order (E3, NE, f_max, f_min, alpha, weights, normals,
+    TD, TE, t_lim)."""
+    return K.E3, K.NE, K.f_max, K.f_min, K.alpha, K.weights, K.normals, K.TD, K.TE, K.t_lim
 
 
 def derivatives(y, P0, pn0, K: Packed):
@@ -668,7 +758,12 @@ def state(y, P0, pn0, K: Packed):
 
 
 def forces_state(P, K: Packed):
-    return _forces_state(np.ascontiguousarray(P, dtype=float), K.f_max, K.f_min, K.alpha, K.weights, K.normals)
+    return _forces_state(np.ascontiguousarray(P, dtype=float), K.f_max, K.f_min, K.alpha, K.weights, K.normals, K.TD,
+                         K.TE, K.t_lim)
+
+
+def joint_state(P, K: Packed):
+    return _joint_state(np.ascontiguousarray(P, dtype=float), K.TD, K.t_lim)
 
 
 @njit(cache=True)
@@ -683,8 +778,41 @@ def _min_margin(sig, Fs):
     return m
 
 
-def min_margin(sig, Fs):
-    return float(_min_margin(sig, Fs))
+@njit(cache=True)
+def _min_margin_t(sig_t, tl):
+    """Smallest normalised margin ``min_k -sigma_k / t_lim,k`` of the joints' sigma (l, 2) (nan propagates)."""
+    m = np.inf
+    for k in range(sig_t.shape[0]):
+        for j in range(2):
+            v = -sig_t[k, j] / tl[k]
+            if v != v:
+                return np.nan
+            m = min(m, v)
+    return m
+
+
+@njit(cache=True)
+def _margin_y(y, P0, sig, Fs, TD, TE, tl):
+    """The smallest normalised margin at y, the joints' included (sig: the contacts' sigma at y)."""
+    m = _min_margin(sig, Fs)
+    if m != m:
+        return m
+    for k in range(tl.shape[0]):
+        T = _torque(k, y, P0, TD, TE)
+        v1 = -(T - tl[k]) / tl[k]
+        v2 = -(-T - tl[k]) / tl[k]
+        if v1 != v1 or v2 != v2:
+            return np.nan
+        m = min(m, min(v1, v2))
+    return m
+
+
+def min_margin(sig, Fs, sig_t=None, t_lim=None):
+    m = float(_min_margin(sig, Fs))
+    if sig_t is not None and np.size(sig_t):
+        mt = float(_min_margin_t(np.ascontiguousarray(sig_t, dtype=float), np.ascontiguousarray(t_lim, dtype=float)))
+        m = mt if mt != mt else min(m, mt)
+    return m
 
 
 @njit(cache=True)
@@ -788,15 +916,15 @@ def minimize(y0, P0, pn0, K: Packed, F, tol, max_iter, method, Z, roundoff):
 
 
 @njit(cache=True)
-def _solve_from(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, Fs, F, tol, max_iter, method, Z, roundoff):
+def _solve_from(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, Fs, F, tol, max_iter, method, Z, roundoff):
     P, sig = _state(y0, P0, pn0, E3, NE, fmax, fmin, a)
-    m0 = _min_margin(sig, Fs)
+    m0 = _margin_y(y0, P0, sig, Fs, TD, TE, tl)
     h = E3.shape[2]
     if not m0 > 0.0:
         e = np.empty((0, h))
         return (m0, e, np.empty(0), np.zeros(0, dtype=np.bool_), Status.NOT_FEASIBLE, 0, np.empty(h), np.empty((h, h)),
                 0.0, P, sig, np.nan)
-    Y, Vs, fb, status, it, g, H, slope = _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, F, tol, max_iter,
+    Y, Vs, fb, status, it, g, H, slope = _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, F, tol, max_iter,
                                                    method, Z, roundoff)
     Pf, sigf = _state(Y[Y.shape[0] - 1], P0, pn0, E3, NE, fmax, fmin, a)
     return m0, Y, Vs, fb, status, it, g, H, slope, Pf, sigf, _min_eig(H)
@@ -811,5 +939,5 @@ def controller_step(y, P0, pn0, K: Packed, F, method, Z, step_scale, max_reducti
 
 
 def phase1(P0, pn0, K: Packed, Fs, kappa, mu, lam_center, max_newton, s_floor, early=False):
-    return _phase1(P0, pn0, K.E3, K.NE, K.f_max, K.f_min, K.alpha, K.normals, Fs, kappa, mu, lam_center, max_newton,
-                   s_floor, bool(early))
+    return _phase1(P0, pn0, K.E3, K.NE, K.f_max, K.f_min, K.alpha, K.normals, K.TD, K.TE, K.t_lim, Fs, kappa, mu,
+                   lam_center, max_newton, s_floor, bool(early))

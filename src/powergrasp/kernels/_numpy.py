@@ -14,7 +14,8 @@ Every kernel is vectorised over the contacts; the arguments and outputs are thos
 * :func:`controller_step`: one discrete step of the controller of Section 5 (eqs. 31, 34).
 * :func:`phase1`: log-barrier phase 1 on (y, s): maximise the smallest normalised margin s.
 
-The sigma rule is :func:`_constraints`, the V rule :func:`_V_rows`; everything else reads them.
+The sigma rule is :func:`_constraints` (the joints': :func:`_joint_sigma`), the V rule :func:`_V_rows` (the
+joints': :func:`_V_joints`); everything else reads them. Every joint term is skipped when no joint is limited.
 """
 
 from __future__ import annotations
@@ -24,20 +25,21 @@ import math
 import numpy as np
 
 from . import (ARMIJO, BACKTRACK_HALVINGS, PHASE1_ARMIJO, PHASE1_EARLY_LAM, PHASE1_EARLY_T, PHASE1_HALVINGS,
-               PHASE1_NU, PHASE1_S_OFFSET, PHASE1_T_MIN, STATIONARY, V_ROUNDOFF, V_TINY, Method, Packed, Phase1Status, Status,
-               StepReason, pack_arrays)
+               PHASE1_NU, PHASE1_NU_JOINT, PHASE1_S_OFFSET, PHASE1_T_MIN, STATIONARY, V_ROUNDOFF, V_TINY, Method, Packed,
+               Phase1Status, Status, StepReason, pack_arrays)
 
-__all__ = ["BACKEND", "pack", "particular", "value", "values", "derivatives", "state", "forces_state", "min_margin",
-           "min_eig", "minimize", "solve_from", "controller_step", "phase1"]  # = KERNELS + BACKEND (a literal: mypy reads it)
+__all__ = ["BACKEND", "pack", "particular", "value", "values", "derivatives", "state", "forces_state", "joint_state",
+           "min_margin", "min_eig", "minimize", "solve_from", "controller_step", "phase1"]
+# __all__ = KERNELS + BACKEND (a literal: mypy reads it)
 
 BACKEND = "numpy"
 
 _BACKTRACK = 0.5 ** np.arange(1, BACKTRACK_HALVINGS + 1)  # step fractions tried after a rejected full step
 
 
-def pack(E3, NE, f_max, f_min, alpha, weights, normals) -> Packed:
+def pack(E3, NE, f_max, f_min, alpha, weights, normals, TD=None, t_lim=None) -> Packed:
     """The per-grasp record, with ``EtE`` (read by the Hessians of :func:`derivatives` and :func:`phase1`)."""
-    return pack_arrays(E3, NE, f_max, f_min, alpha, weights, normals, gram=True)
+    return pack_arrays(E3, NE, f_max, f_min, alpha, weights, normals, TD, t_lim, gram=True)
 
 
 def particular(w, G3, normals):
@@ -62,15 +64,35 @@ def _V_rows(sig, wv) -> np.ndarray | float:
     """The V rule: ``sum_ij w_j / (2 sigma_ij^2)`` of sigma (..., 3, n) (rows: the constraints); no feasibility test."""
     q = 1.0 / sig
     q *= q
-    return 0.5 * (q.sum(axis=-1) @ wv)
+    return 0.5 * (q.sum(axis=-1) @ wv[:3])
 
 
-def _V_many(sig, wv) -> np.ndarray:
-    """:func:`_V_rows` of sigma (k, 3, n), inf where some sigma >= 0."""
+def _joint_sigma(T, K: Packed) -> np.ndarray:
+    """The joints' sigma rule: (..., 2, l) from the scaled torques T = TD t (..., l): ``T - t_lim``, ``-T - t_lim``."""
+    return np.stack([T - K.t_lim, -T - K.t_lim], axis=-2)
+
+
+def _V_joints(sig_t, wv) -> np.ndarray | float:
+    """The joints' V terms ``w_torque sum_k 1/(2 sigma_k^2)`` of sigma (..., 2, l); no feasibility test."""
+    q = 1.0 / sig_t
+    q *= q
+    return 0.5 * wv[3] * q.sum(axis=(-2, -1))
+
+
+def _T_of_y(y, P0, K: Packed):
+    """The scaled joint torques at the point(s) y (h,) or (k, h): ``TD t_hat + TE y`` -> (l,) or (k, l)."""
+    return K.TD @ P0.ravel() + y @ K.TE.T
+
+
+def _V_many(sig, wv, sig_t=None) -> np.ndarray:
+    """:func:`_V_rows` of sigma (k, 3, n) (plus :func:`_V_joints` of the joints' (k, 2, l)), inf where some sigma >= 0."""
     k = sig.shape[0]
     bad = (sig >= 0).reshape(k, -1).any(axis=1)
     with np.errstate(divide="ignore"):
         V = np.asarray(_V_rows(sig, wv), dtype=float).reshape(k)
+        if sig_t is not None and sig_t.shape[-1]:
+            V += _V_joints(sig_t, wv)
+            bad |= (sig_t >= 0).reshape(k, -1).any(axis=1)
     V[bad] = np.inf
     return V
 
@@ -91,7 +113,12 @@ def value(y, P0, pn0, K: Packed) -> float:
     sig = _sig(y, P0, pn0, K)[3]
     if sig.size and sig.max() >= 0:
         return float("inf")
-    return float(_V_rows(sig, K.weights))
+    if not K.t_lim.size:
+        return float(_V_rows(sig, K.weights))
+    sig_t = _joint_sigma(_T_of_y(y, P0, K), K)
+    if sig_t.max() >= 0:
+        return float("inf")
+    return float(_V_rows(sig, K.weights)) + float(_V_joints(sig_t, K.weights))
 
 
 def values(Y, P0, pn0, K: Packed) -> np.ndarray:
@@ -101,7 +128,8 @@ def values(Y, P0, pn0, K: Packed) -> np.ndarray:
     P = P0[None] + (Y @ _E(K).T).reshape(k, n, 3)
     r = np.sqrt(np.einsum("kni,kni->kn", P, P))
     pn = pn0[None] + Y @ K.NE.T
-    return _V_many(np.stack(_constraints(r, pn, K), axis=1), K.weights)
+    sig_t = _joint_sigma(_T_of_y(Y, P0, K), K) if K.t_lim.size else None
+    return _V_many(np.stack(_constraints(r, pn, K), axis=1), K.weights, sig_t)
 
 
 def forces_state(P, K: Packed) -> tuple[np.ndarray, np.ndarray]:
@@ -110,7 +138,15 @@ def forces_state(P, K: Packed) -> tuple[np.ndarray, np.ndarray]:
     r = np.sqrt(np.einsum("kni,kni->kn", P, P))
     pn = np.einsum("kni,ni->kn", P, K.normals)
     sig = np.stack(_constraints(r, pn, K), axis=1)  # (k, 3, n)
-    return np.ascontiguousarray(sig.transpose(0, 2, 1)), _V_many(sig, K.weights)
+    sig_t = _joint_sigma(P.reshape(P.shape[0], -1) @ K.TD.T, K) if K.t_lim.size else None
+    return np.ascontiguousarray(sig.transpose(0, 2, 1)), _V_many(sig, K.weights, sig_t)
+
+
+def joint_state(P, K: Packed) -> np.ndarray:
+    """``sigma (k, l, 2)`` of the torque-limited joints under k sets of contact forces P (k, n, 3)."""
+    P = np.asarray(P, dtype=float)
+    T = P.reshape(P.shape[0], -1) @ K.TD.T
+    return np.ascontiguousarray(_joint_sigma(T, K).transpose(0, 2, 1))
 
 
 def derivatives(y, P0, pn0, K: Packed):
@@ -128,7 +164,7 @@ def derivatives(y, P0, pn0, K: Packed):
         return float("inf"), np.full(h, np.nan), np.full((h, h), np.nan)
     inv = 1.0 / sig
     q = inv * inv
-    wq = wv[:, None] * q
+    wq = wv[:3, None] * q
     V = 0.5 * float(wq.sum())
     c = -wq * inv  # dV/dsigma = -w / sigma^3, (3, n)
     d = 3.0 * wq * q  # d2V/dsigma2 = 3 w / sigma^4
@@ -144,6 +180,17 @@ def derivatives(y, P0, pn0, K: Packed):
     D = np.concatenate([d[0] - kor, d[1], d[2]])
     H = (S.T * D) @ S
     H += (kor @ K.EtE).reshape(h, h)
+    if K.t_lim.size:  # the joints: sigma^+- = +-T - t_lim, dT/dy = TE
+        sig_t = _joint_sigma(_T_of_y(y, P0, K), K)
+        if sig_t.max() >= 0:
+            return float("inf"), np.full(h, np.nan), np.full((h, h), np.nan)
+        it = 1.0 / sig_t
+        qt = it * it
+        wqt = wv[3] * qt
+        V += 0.5 * float(wqt.sum())
+        ct = -wqt * it  # dV/dsigma, (2, l)
+        grad = grad + (ct[0] - ct[1]) @ K.TE
+        H += (K.TE.T * (3.0 * (wqt * qt).sum(axis=0))) @ K.TE
     return V, grad, H
 
 
@@ -153,9 +200,14 @@ def state(y, P0, pn0, K: Packed) -> tuple[np.ndarray, np.ndarray]:
     return P, np.ascontiguousarray(sig.T)
 
 
-def min_margin(sig, Fs):
-    """Smallest normalised margin ``min_ij -sigma_ij / F_i`` (inf for n = 0; nan propagates as not > 0)."""
-    return float(np.min(-sig / Fs[:, None])) if sig.size else float("inf")
+def min_margin(sig, Fs, sig_t=None, t_lim=None):
+    """Smallest normalised margin ``min_ij -sigma_ij / F_i`` (inf for n = 0; nan propagates as not > 0); with the
+    joints' sigma (l, 2) and their scaled limits t_lim (l,), also ``min_k -sigma_k / t_lim,k``."""
+    m = float(np.min(-sig / Fs[:, None])) if sig.size else float("inf")
+    if sig_t is not None and np.size(sig_t):
+        mt = float(np.min(-sig_t / t_lim[:, None]))
+        m = mt if mt != mt else min(m, mt)
+    return m
 
 
 def min_eig(H):
@@ -248,6 +300,13 @@ def minimize(y0, P0, pn0, K: Packed, F, tol, max_iter, method, Z, roundoff):
     return np.array(Y), np.array(Vs), np.array(fb, dtype=bool), status, it, g, H, slope
 
 
+def _margin_y(y, P0, sig, Fs, K: Packed) -> float:
+    """The smallest normalised margin at y, the joints' included (sig: the contacts' sigma at y)."""
+    if not K.t_lim.size:
+        return min_margin(sig, Fs)
+    return min_margin(sig, Fs, _joint_sigma(_T_of_y(y, P0, K), K).T, K.t_lim)
+
+
 def solve_from(y0, P0, pn0, K: Packed, Fs, F, tol, max_iter, method, Z, roundoff):
     """Check y0, minimise from it and evaluate the result, in one call.
 
@@ -257,7 +316,7 @@ def solve_from(y0, P0, pn0, K: Packed, Fs, F, tol, max_iter, method, Z, roundoff
     the smallest eigenvalue of its Hessian.
     """
     P, sig = state(y0, P0, pn0, K)
-    m0 = min_margin(sig, Fs)
+    m0 = _margin_y(y0, P0, sig, Fs, K)
     h = K.E3.shape[2]
     if not m0 > 0:
         return (m0, np.empty((0, h)), np.empty(0), np.zeros(0, bool), Status.NOT_FEASIBLE, 0, np.empty(h), np.empty((h, h)), 0.0,
@@ -314,7 +373,8 @@ def _barrier(x, P0, pn0, K: Packed, Fs, t, want):
 
     x = (y, s). Per contact i, with p = P0_i + E_i y and pn = n_i^T p:
     max-force cone ``-log((f_max - s F)^2 - |p|^2)``, friction cone ``-log((pn - s F)^2 - alpha^2 |p|^2)``,
-    minimum normal force ``-log(pn - f_min - s F)`` (barrier parameter nu = PHASE1_NU n). For a cone with
+    minimum normal force ``-log(pn - f_min - s F)`` (barrier parameter nu = PHASE1_NU n); per torque-limited joint
+    ``-log(t_lim (1 - s) - T) - log(t_lim (1 - s) + T)`` (T = TD t, nu += PHASE1_NU_JOINT l). For a cone with
     affine ``u(x)`` (gradient c_u) and ``v(x)`` (Jacobian J): ``grad = -(2/D) r``, ``hess = (4/D^2) r r^T
     + (2/D)(J^T J - c_u c_u^T)`` with ``D = u^2 - |v|^2``, ``r = u c_u - J^T v``.
     """
@@ -333,6 +393,14 @@ def _barrier(x, P0, pn0, K: Packed, Fs, t, want):
     if n and (u1.min() <= 0 or D1.min() <= 0 or u3.min() <= 0 or D3.min() <= 0 or l2.min() <= 0):
         return float("inf"), None, None
     f = -t * s - float(np.log(D1).sum() + np.log(D3).sum() + np.log(l2).sum())
+    joints = K.t_lim.size > 0
+    if joints:
+        T = _T_of_y(y, P0, K)
+        ut = K.t_lim * (1.0 - s)
+        bp, bm = ut - T, ut + T  # the two half-lines of each joint
+        if bp.min() <= 0 or bm.min() <= 0:
+            return float("inf"), None, None
+        f -= float(np.log(bp).sum() + np.log(bm).sum())
     if not want:
         return f, None, None
     Ep = np.einsum("nkh,nk->nh", E3, P)  # E_i^T p_i
@@ -351,12 +419,21 @@ def _barrier(x, P0, pn0, K: Packed, Fs, t, want):
     H = (R1.T * (k1 * k1)) @ R1 + (C3.T * (k3 * k3)) @ C3 + (Cl.T * (il * il - k3)) @ Cl
     H[:h, :h] += ((k1 + k3 * a2) @ K.EtE).reshape(h, h)
     H[h, h] -= float(k1 @ (Fs * Fs))
+    if joints:  # rows (dT, d s) of the half-lines: (-TE, -t_lim) and (TE, -t_lim)
+        l = K.t_lim.size
+        Ct = np.empty((2 * l, h + 1))
+        Ct[:l, :h] = -K.TE
+        Ct[l:, :h] = K.TE
+        Ct[:, h] = -np.concatenate([K.t_lim, K.t_lim])
+        ib = 1.0 / np.concatenate([bp, bm])
+        g -= ib @ Ct
+        H += (Ct.T * (ib * ib)) @ Ct
     return f, g, H
 
 
 def _early_margin(y, P0, pn0, K: Packed, Fs) -> float:
-    """The smallest normalised margin at y (the early-stopping test of :func:`phase1`)."""
-    return min_margin(state(y, P0, pn0, K)[1], Fs)
+    """The smallest normalised margin at y, the joints' included (the early-stopping test of :func:`phase1`)."""
+    return _margin_y(y, P0, state(y, P0, pn0, K)[1], Fs, K)
 
 
 def _particular_decrement(g, H, dt: float) -> float:
@@ -387,11 +464,11 @@ def phase1(P0, pn0, K: Packed, Fs, kappa, mu, lam_center, max_newton, s_floor, e
     Returns ``(y, s, status, newton_steps, bound)``, status a :class:`~powergrasp.kernels.Phase1Status`.
     """
     n, _, h = K.E3.shape
-    nu = PHASE1_NU * n
+    nu = PHASE1_NU * n + PHASE1_NU_JOINT * K.t_lim.size
     x = np.zeros(h + 1)
     r0 = np.sqrt((P0 * P0).sum(axis=1))
     sig0 = np.stack(_constraints(r0, pn0, K), axis=1)  # sigma at y = 0
-    x[h] = min_margin(sig0, Fs) - PHASE1_S_OFFSET
+    x[h] = _margin_y(x[:h], P0, sig0, Fs, K) - PHASE1_S_OFFSET
     _, g, _ = _barrier(x, P0, pn0, K, Fs, 0.0, True)
     t_base = max(float(g[h]), PHASE1_T_MIN)
     t = t_base * (PHASE1_EARLY_T if early else 1.0)

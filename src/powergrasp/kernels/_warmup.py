@@ -53,7 +53,8 @@ def exercise() -> None:
     from ..cost import ForceCost
     from ..optimize import optimize
 
-    for g in _grasps():
+    grasps = _grasps()
+    for g in grasps + [grasps[0].with_torque_limits(50.0)]:  # and one with torque limits (the same specialisations)
         sol = optimize(g, backend="numba")  # phase 1 (barrier), then solve_from
         optimize(g, backend="numba", y0=sol.y)  # from a given start
         optimize(g, backend="numba", method="gradient")
@@ -67,6 +68,8 @@ def exercise() -> None:
         c.derivatives(y, w)
         c.state(y, w)
         c.forces_state(c.forces(y, w)[None])
+        c.joint_state(c.forces(y, w)[None])
+        c.min_margin(y, w)
         k = c.kernels
         k.min_margin(c.sigma(y, w), c.force_scale)
         k.min_eig(np.eye(max(c.h, 1)))

@@ -33,7 +33,7 @@ def viewer_js() -> str:
 
     spec = importlib.util.find_spec("meshcat")
     if spec is None or not spec.submodule_search_locations:
-        raise RuntimeError("the meshcat package is not installed")
+        raise ModuleNotFoundError("the meshcat package is not installed: pip install 'powergrasp[viewer]'", name="meshcat")
     p = Path(list(spec.submodule_search_locations)[0]) / "viewer" / "dist" / "main.min.js"
     src = p.read_text(encoding="utf-8")
     if "</script" in src.lower():  # would end the inline script early

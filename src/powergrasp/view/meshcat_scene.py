@@ -188,7 +188,12 @@ def _hand_object(hand: HandGeometry) -> tuple[dict[str, Any], dict[str, int]]:
 def _add_object(b: Builder, obj: ObjectSpec) -> None:
     """The grasped object at ``ROOT/object``: node transform = its pose, geometry centred in its own frame,
     a translucent surface (``ROOT/object/<object>``) and its outline (``ROOT/object/edges``)."""
-    g, inner = three.solid(obj.shape, obj.size, {"box": 0, "cylinder": 48, "sphere": 32}[obj.shape])
+    if obj.shape == "mesh":
+        from .shapes import object_mesh
+
+        g, inner = three.buffer(*object_mesh(obj)), np.eye(4)
+    else:
+        g, inner = three.solid(obj.shape, obj.size, {"box": 0, "cylinder": 48, "sphere": 32}[obj.shape])
     mat = b.material(OBJECT_COLOR, OBJECT_OPACITY, depthWrite=False, flatShading=False)
     # renderOrder -1: first of three.js' transparent pass, so the glyphs (made transparent too, opacity 1) are drawn
     # over it and the force arrows inside the object are not dimmed by it.

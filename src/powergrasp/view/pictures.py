@@ -142,6 +142,14 @@ def _object_surfaces(obj: ObjectSpec, k: int = 32) -> list[tuple[np.ndarray, np.
 
 def _draw_object(ax: Any, obj: ObjectSpec) -> None:
     face, edge = css(OBJECT_COLOR), css(OBJECT_EDGE_COLOR)
+    if obj.shape == "mesh":
+        from .shapes import object_mesh
+
+        V, F = object_mesh(obj)
+        M = obj.matrix
+        W = V @ M[:3, :3].T + M[:3, 3]
+        ax.plot_trisurf(W[:, 0], W[:, 1], W[:, 2], triangles=F, color=face, alpha=0.18, linewidth=0, shade=False)
+        return
     for X, Y, Z in _object_surfaces(obj):
         ax.plot_surface(X, Y, Z, color=face, alpha=0.18, linewidth=0, shade=False)
     M = obj.matrix

@@ -7,7 +7,9 @@ the hand's visuals placed at the grasp's configuration (:func:`hand_geometry`).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, replace
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -19,7 +21,8 @@ if TYPE_CHECKING:
     from ..spec import ObjectSpec
     from ..visual import HandVisuals, VisualShape
 
-__all__ = ["HandGeometry", "hand_geometry", "object_corners", "object_description", "object_edges", "shape_corners"]
+__all__ = ["HandGeometry", "hand_geometry", "object_corners", "object_description", "object_edges", "object_mesh",
+           "shape_corners"]
 
 
 def _corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -36,16 +39,36 @@ def _half_extent(shape: str, size: Any) -> np.ndarray:
     return np.full(3, float(size[0]))
 
 
+@functools.lru_cache(maxsize=8)
+def _read_object_mesh(path: str, scale: tuple[float, float, float]) -> Any:
+    from ..mesh import read_mesh
+
+    return read_mesh(path, scale)
+
+
+def object_mesh(obj: ObjectSpec) -> tuple[np.ndarray, np.ndarray]:
+    """``(vertices, faces)`` of a mesh object (``object.mesh``, scaled) in its own frame (read once)."""
+    assert obj.mesh is not None
+    m = _read_object_mesh(obj.mesh, tuple(obj.scale))
+    return np.asarray(m.vertices, dtype=float), np.asarray(m.faces, dtype=np.int64)
+
+
 def object_corners(obj: ObjectSpec) -> np.ndarray:
     """The 8 world corners of the bounding box of an :class:`~powergrasp.spec.ObjectSpec` (for the extent)."""
-    hi = _half_extent(obj.shape, obj.size)
     M = obj.matrix
+    if obj.shape == "mesh":
+        V, _ = object_mesh(obj)
+        return _corners(V.min(axis=0), V.max(axis=0)) @ M[:3, :3].T + M[:3, 3]
+    hi = _half_extent(obj.shape, obj.size)
     return _corners(-hi, hi) @ M[:3, :3].T + M[:3, 3]
 
 
 def object_description(obj: ObjectSpec) -> str:
     """``cylinder radius 0.04, length 0.2 (along its z), centre (..), rpy (..)``: the object in words."""
-    if obj.shape == "cylinder":
+    if obj.shape == "mesh":
+        sc = obj.scale[0] if len(set(obj.scale)) == 1 else obj.scale
+        dims = f"{Path(obj.mesh or '').name} x {sc}"
+    elif obj.shape == "cylinder":
         dims = f"radius {obj.size[0]:.4g}, length {obj.size[1]:.4g} (along its z axis)"
     elif obj.shape == "sphere":
         dims = f"radius {obj.size[0]:.4g}"
@@ -63,6 +86,9 @@ def object_edges(obj: ObjectSpec, segments: int = 48) -> np.ndarray:
 
     def polyline(P: np.ndarray) -> np.ndarray:
         return np.stack([P[:-1], P[1:]], axis=1)
+
+    if obj.shape == "mesh":  # its surface is drawn, not an outline
+        return np.zeros((0, 2, 3))
 
     if obj.shape == "box":
         C = _corners(-_half_extent("box", obj.size), _half_extent("box", obj.size))
@@ -123,15 +149,24 @@ class HandGeometry:
 def hand_geometry(loaded: LoadedGrasp, max_faces: int = DEFAULT_MAX_FACES,
                   visuals: HandVisuals | None = None) -> HandGeometry:
     """Read the hand's visuals (unless given) and place them at the grasp's configuration."""
-    from ..visual import link_placements, load_visuals
+    from ..visual import HandVisuals, link_placements, load_visuals
 
     if visuals is None:
-        visuals = load_visuals(loaded.hand.source, max_faces=max_faces)
+        if loaded.hand.urdf is None:  # an MJCF hand: kinematics only, no link geometry is drawn
+            visuals = HandVisuals(loaded.hand.source, (), warnings=(
+                f"{loaded.hand.source}: a {loaded.hand.kind.upper()} hand: its link geometry is not drawn",))
+        else:
+            visuals = load_visuals(loaded.hand.source, max_faces=max_faces, urdf=loaded.hand.urdf)
     warnings = list(visuals.warnings)
     known = set(loaded.hand.links)
     missing = [lk for lk in visuals.links if lk not in known]
     if missing:
         warnings.append(f"{visuals.source}: links {missing} have no Pinocchio frame; not drawn")
     placements = link_placements(loaded.hand, loaded.q, [lk for lk in visuals.links if lk in known])
+    from ..loading import hand_pose_matrix
+
+    T_hand = hand_pose_matrix(loaded.spec)  # hand_pose: the root link placed in the world
+    if T_hand is not None:
+        placements = {lk: T_hand @ T for lk, T in placements.items()}
     shapes = tuple(s for s in visuals.shapes if s.link in placements)
     return HandGeometry(replace(visuals, shapes=shapes), placements, tuple(warnings))

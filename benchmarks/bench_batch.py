@@ -1,0 +1,163 @@
+"""Benchmark rows of ``powergrasp batch`` (issue 13): grasps per second per core, worker scaling, Dask vs local.
+
+    python benchmarks/bench_batch.py --quick     # prints the rows (the lead wires bench_batch() into run.py)
+
+* contacts given: the Allegro power grasp (``contacts/allegro_power.yaml``, its contacts as the row's) evaluated
+  row by row in one process (parse + D from Pinocchio + analysis + optimum + max load);
+* contacts from the mesh: the shared DexGraspNet rows (``../shared/datasets/dexgraspnet_shadow``), contact search on
+  the object mesh included;
+* 2 local workers vs 1, and Dask (a ``LocalCluster`` of 2 processes on 127.0.0.1) vs 2 local workers: the wall
+  time of the same batch, the engines interleaved per round (``timing.interleave``), the ratio paired per round.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(ROOT / "src"))
+DATASET = Path(os.environ.get("POWERGRASP_DEXGRASPNET", ROOT.parent / "shared" / "datasets" / "dexgraspnet_shadow"))
+SETTINGS = {"root": "robot0:palm", "defaults": {"mu": 0.5, "f_min": 0.1, "f_max": 10.0}, "load": {"force": [0, 0, -1]}}
+
+
+def _per_row(ctx, rows, repeats: int) -> tuple[float, float]:
+    """Median (wall, CPU) seconds per row over ``repeats`` passes (first pass untimed). The CPU time of this
+    process is the per-core cost when other programs share the cores."""
+    from powergrasp.batch.worker import evaluate_row
+
+    for i, r in enumerate(rows):
+        evaluate_row(ctx, r, i)
+    ts, cs = [], []
+    for _ in range(repeats):
+        t0, c0 = time.perf_counter(), time.process_time()
+        for i, r in enumerate(rows):
+            evaluate_row(ctx, r, i)
+        ts.append((time.perf_counter() - t0) / len(rows))
+        cs.append((time.process_time() - c0) / len(rows))
+    return statistics.median(ts), statistics.median(cs)
+
+
+def _allegro_rows(k: int) -> tuple[list[dict], dict]:
+    import yaml
+
+    doc = yaml.safe_load((ROOT / "contacts" / "allegro_power.yaml").read_text())
+    row = {"grasp_id": "allegro", "configuration": doc["configuration"], "contacts": doc["contacts"],
+           "object": {"origin": doc["object"]["origin"]}}
+    return [dict(row, grasp_id=f"allegro-{i}") for i in range(k)], {"load": {"force": [0, 0, -1]}}
+
+
+def _profile(ctx, row) -> str:
+    """Where one row's time goes (cProfile, the 6 largest cumulative entries of powergrasp)."""
+    import cProfile
+    import pstats
+
+    from powergrasp.batch.worker import evaluate_row
+
+    pr = cProfile.Profile()
+    pr.enable()
+    for _ in range(5):
+        evaluate_row(ctx, row, 0)
+    pr.disable()
+    st = pstats.Stats(pr)
+    items = []
+    for (fname, _line, func), (_cc, _nc, _tt, ct, _callers) in st.stats.items():  # type: ignore[attr-defined]
+        if "powergrasp" in fname and func not in ("evaluate_row", "<module>"):
+            items.append((ct / 5, f"{Path(fname).stem}.{func}"))
+    items.sort(reverse=True)
+    return ", ".join(f"{name} {1e3 * t:.2g} ms" for t, name in items[:6])
+
+
+def bench_batch(Row, quick: bool = True, backend: str = "auto") -> list:
+    """The rows (``Row`` is benchmarks/run.py's dataclass)."""
+    from powergrasp.batch import make_job, run
+    from powergrasp.batch.engines import DaskEngine, LocalEngine
+    from powergrasp.batch.rows import read_table, rows_table
+    from powergrasp.batch.worker import context
+    from timing import interleave, paired_ratio
+
+    rows_out = []
+    arows, asettings = _allegro_rows(20 if quick else 200)
+    table = rows_table(arows, str(ROOT))
+    for max_load in (True, False):
+        job = make_job("allegro_right_hand", asettings, folder=table.folder, backend=backend, max_load=max_load)
+        ctx = context(job)
+        t, c = _per_row(ctx, arows, 3 if quick else 10)
+        rows_out.append(Row("Allegro power (n=16)", f"[{backend}] batch row, contacts given (1 core)"
+                            + ("" if max_load else ", --no-max-load"), t,
+                            targets=[("≥ 1,000 grasps/s/core", 1.0 / c >= 1000)],
+                            note=f"{1 / t:,.0f} grasps/s wall, {1 / c:,.0f} per CPU second; profile: "
+                                 f"{_profile(ctx, arows[0])}"))
+    if not (DATASET / "grasps.jsonl").is_file():
+        return rows_out
+    tab = read_table(DATASET / "grasps.jsonl")
+    sample = tab.rows[:: 5 if quick else 1]
+    for max_load in (False, True):
+        dj = make_job(DATASET / "hand" / "shadow_hand_dexgraspnet.urdf", SETTINGS, folder=tab.folder,
+                      source=tab.source, tol=2e-3, backend=backend, max_load=max_load)
+        dctx = context(dj)
+        t, c = _per_row(dctx, sample, 1 if quick else 3)
+        rows_out.append(Row("DexGraspNet Shadow (m=22)", f"[{backend}] batch row, contacts from the mesh (1 core)"
+                            + ("" if max_load else ", --no-max-load"), t,
+                            targets=[("≥ 200 grasps/s/core", 1.0 / c >= 200)],
+                            note=f"{1 / t:,.0f} grasps/s wall, {1 / c:,.0f} per CPU second over {len(sample)} rows;"
+                                 f" profile: {_profile(dctx, sample[2])}"))
+    if "--rows-only" in sys.argv:
+        return rows_out
+    # engines: the same batch, wall time; pools kept warm across rounds (start-up is not per batch)
+    big = rows_table(tab.rows * (1 if quick else 4), tab.folder, tab.source)
+    one, two = LocalEngine(1), LocalEngine(2)
+    engines = {"1 worker": one, "2 workers": two}
+    dask_engine = None
+    cluster = None
+    try:
+        from distributed import LocalCluster
+
+        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                               dashboard_address=None)
+        dask_engine = DaskEngine(cluster.scheduler_address)
+        engines["dask 2 workers"] = dask_engine
+    except Exception as exc:  # noqa: BLE001 (the row says why)
+        print(f"no Dask cluster: {exc}", file=sys.stderr)
+
+    def batch(engine):
+        return lambda: run(big, dj, engine=engine, chunk_size=16)
+
+    with tempfile.TemporaryDirectory():
+        T = interleave({k: batch(e) for k, e in engines.items()}, 2 if quick else 5, warmup=1)
+    r12 = paired_ratio(T["2 workers"], T["1 worker"])
+    rows_out.append(Row("DexGraspNet Shadow", f"[{backend}] batch of {len(big.rows)} rows: 2 local workers vs 1",
+                        T["2 workers"].median, "1 worker", T["1 worker"].median, stats=r12,
+                        targets=[("≥ 1.8x", r12.median >= 1.8)], note=f"machine cores: {os.cpu_count()}"))
+    if dask_engine is not None:
+        rd = paired_ratio(T["dask 2 workers"], T["2 workers"])
+        rows_out.append(Row("DexGraspNet Shadow", f"[{backend}] batch of {len(big.rows)} rows: Dask (2 workers) vs local 2",
+                            T["dask 2 workers"].median, "local 2 workers", T["2 workers"].median, stats=rd,
+                            targets=[("Dask within 15 %", rd.median >= 1 / 1.15)],
+                            note="ratio = local time / Dask time"))
+        dask_engine.close()
+    if cluster is not None:
+        cluster.close()
+    return rows_out
+
+
+def main() -> None:
+    from run import Row  # benchmarks/run.py
+
+    quick = "--quick" in sys.argv
+    backend = "numpy" if "--numpy" in sys.argv else "auto"
+    for r in bench_batch(Row, quick=quick, backend=backend):
+        ratio = "" if r.stats is None else f" ratio {r.stats.median:.2f}"
+        print(json.dumps({"problem": r.problem, "task": r.task, "ours_s": r.ours, "theirs_s": r.theirs,
+                          "targets": r.targets, "note": r.note}) + ratio)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,302 @@
+"""Mesh objects: a triangle mesh file (OBJ, STL, PLY, glTF/GLB, DAE through trimesh) placed in the world.
+
+The reader module of object meshes: :func:`read_mesh` reads at most :data:`MAX_MESH_BYTES` bytes of the file
+(like :func:`powergrasp.files.read_text`: a missing, special, huge or unreadable file is one
+:class:`~powergrasp.errors.InputError` naming the file and field, exit code 2), parses it with trimesh and
+multiplies it by ``scale`` about the mesh origin. :class:`MeshShape` is the scaled mesh split into its connected
+bodies, each a coal collision geometry: a convex body (the pieces of a convex decomposition, a triangulated
+primitive) is a ``coal.Convex`` (GJK/EPA: exact signed distances); any other body a BVH of its triangles (exact
+distances; the penetration depth of a link that enters it is the distance to its nearest triangle).
+:class:`MeshObject` is a shape placed by a 4x4 pose.
+
+Distances are exact queries on the triangles: every link shape is tested against each body whose bounding box
+lies within the tolerance of the shape's bounding sphere (the others cannot be nearer). The contact point is the
+object's witness point (on the mesh surface); the normal is the surface normal there, pointing into the object:
+on a face the face's normal, at an edge or a vertex the direction from the link's witness point (which lies in
+the normal cone). A mesh that is not watertight has no inside: :attr:`MeshShape.warnings` says so (penetration
+depths and normals then follow the faces' winding).
+
+The bodies are tested separately: the surface of a union of overlapping bodies (a convex decomposition) is
+approximated by the bodies' own surfaces, so a link touching two pieces where they overlap gives the nearer one.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import files
+from .errors import InputError
+
+__all__ = ["MAX_MESH_BYTES", "MESH_SUFFIXES", "MeshShape", "MeshObject", "read_mesh", "mesh_shape", "half_extent"]
+
+MAX_MESH_BYTES = 256 * 1024 * 1024
+"""The largest object mesh file read [bytes]."""
+
+MESH_SUFFIXES = {".obj": "obj", ".stl": "stl", ".ply": "ply", ".gltf": "gltf", ".glb": "glb", ".dae": "dae",
+                 ".off": "off"}
+"""The mesh file types read (by the name's extension, case-insensitive)."""
+
+MAX_FACES = 2_000_000
+"""The most triangles an object mesh may have."""
+
+
+def _read_bytes(path: Path, shown: str, field: str | None) -> bytes:
+    """At most :data:`MAX_MESH_BYTES` bytes of a regular file (:func:`powergrasp.files.read_bytes`), not empty."""
+    data = files.read_bytes(path, kind="mesh file", max_bytes=MAX_MESH_BYTES, source=shown, field=field)
+    if not data.strip():
+        raise InputError("is empty: not a mesh", file=shown, field=field)
+    return data
+
+
+def read_mesh(path: str | os.PathLike[str], scale=1.0, *, field: str | None = "object.mesh",
+              source: str | None = None) -> Any:
+    """The ``trimesh.Trimesh`` of a mesh file (all its parts as one mesh), multiplied by ``scale``.
+
+    Args:
+        path: The file (its extension chooses the format: :data:`MESH_SUFFIXES`).
+        scale: A number or 3 numbers (per axis), about the mesh origin.
+        field: The field the messages name.
+        source: The file's name in messages (default ``str(path)``).
+
+    Raises:
+        InputError: missing, unreadable, too large, not a mesh trimesh can read, no triangles, non-finite vertices.
+    """
+    import trimesh
+
+    p = Path(path)
+    shown = str(path) if source is None else source
+    kind = MESH_SUFFIXES.get(p.suffix.lower())
+    if kind is None:
+        raise InputError(f"unknown mesh format '{p.suffix or '(no extension)'}'", file=shown, field=field,
+                         hint="valid: " + ", ".join(MESH_SUFFIXES))
+    data = _read_bytes(p, shown, field)
+    try:
+        resolver = trimesh.resolvers.FilePathResolver(str(p.parent))
+        mesh = trimesh.load(io.BytesIO(data), file_type=kind, force="mesh", resolver=resolver)
+    except Exception as exc:  # trimesh raises many kinds on unreadable files
+        raise InputError(f"not a readable {kind.upper()} mesh ({type(exc).__name__}: {exc})", file=shown,
+                         field=field) from None
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise InputError("has no triangles", file=shown, field=field)
+    if len(mesh.faces) > MAX_FACES:
+        raise InputError(f"has {len(mesh.faces):,} triangles; at most {MAX_FACES:,} are supported", file=shown,
+                         field=field)
+    if not np.all(np.isfinite(mesh.vertices)):
+        raise InputError("has vertices that are not finite numbers", file=shown, field=field)
+    s = np.broadcast_to(np.asarray(scale, dtype=float), (3,))
+    if not np.all(np.isfinite(s)) or np.any(s <= 0):
+        raise InputError(f"must be > 0, got {scale}", file=shown, field="object.scale")
+    mesh = mesh.copy()
+    mesh.apply_transform(np.diag([s[0], s[1], s[2], 1.0]))
+    return mesh
+
+
+@dataclass(frozen=True)
+class _Body:
+    """One connected body of a mesh: its coal geometry, bounding box (object frame) and whether it is convex."""
+
+    geometry: Any = field(repr=False)
+    lo: np.ndarray = field(repr=False)
+    hi: np.ndarray = field(repr=False)
+    convex: bool
+    mesh: Any = field(repr=False)
+
+
+def _coal_body(body: Any) -> Any:
+    """A coal geometry of one body: its convex hull when the body is convex, else a BVH of its triangles."""
+    import coal
+
+    if body.is_convex:
+        pts = coal.StdVec_Vec3s()
+        pts.extend([v for v in np.asarray(body.vertices, dtype=float)])
+        return coal.Convex.convexHull(pts, False, None), True
+    bvh = coal.BVHModelOBBRSS()
+    bvh.beginModel(len(body.faces), len(body.vertices))
+    bvh.addVertices(np.asarray(body.vertices, dtype=float))
+    bvh.addTriangles(np.asarray(body.faces, dtype=np.int64))
+    bvh.endModel()
+    return bvh, False
+
+
+@dataclass(frozen=True)
+class MeshShape:
+    """A scaled mesh in its own frame, split into bodies for exact distance queries.
+
+    Attributes:
+        source: The file (for messages).
+        mesh: The whole ``trimesh.Trimesh`` (scaled; drawing, watertightness).
+        bodies: Its connected bodies as coal geometries.
+        watertight: Every edge is shared by exactly two faces (the mesh has an inside).
+        warnings: Doubtful but usable content (not watertight).
+    """
+
+    source: str
+    mesh: Any = field(repr=False)
+    bodies: tuple[_Body, ...] = field(repr=False)
+    watertight: bool
+    warnings: tuple[str, ...] = ()
+    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    lo: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)), repr=False)  # (k, 3) the bodies' boxes
+    hi: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)), repr=False)
+
+    @classmethod
+    def from_trimesh(cls, mesh: Any, source: str = "<mesh>", scale=(1.0, 1.0, 1.0)) -> "MeshShape":
+        """Split ``mesh`` into bodies (outward normals made consistent where the mesh is closed)."""
+        mesh = mesh.copy()
+        watertight = bool(mesh.is_watertight)
+        warnings: list[str] = []
+        if watertight:
+            mesh.fix_normals()  # consistent winding, outward faces
+        else:
+            warnings.append(f"{source}: the mesh is not watertight (open edges): it has no inside, so penetration "
+                            "depths and the side the normals point to follow the faces' winding")
+        parts = mesh.split(only_watertight=False) if len(mesh.faces) else [mesh]
+        bodies = []
+        for part in parts or [mesh]:
+            geom, convex = _coal_body(part)
+            lo, hi = np.asarray(part.bounds, dtype=float)
+            bodies.append(_Body(geom, lo, hi, convex, part))
+        lo = np.array([b.lo for b in bodies]).reshape(-1, 3)
+        hi = np.array([b.hi for b in bodies]).reshape(-1, 3)
+        sc = tuple(float(x) for x in np.broadcast_to(np.asarray(scale, dtype=float), (3,)))
+        return cls(source, mesh, tuple(bodies), watertight, tuple(warnings), sc, lo, hi)  # type: ignore[arg-type]
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """(2, 3) bounding box of the mesh in its own frame."""
+        return np.asarray(self.mesh.bounds, dtype=float)
+
+
+def mesh_shape(path: str | os.PathLike[str], scale=1.0, *, field: str | None = "object.mesh",
+               source: str | None = None) -> MeshShape:
+    """:func:`read_mesh` then :meth:`MeshShape.from_trimesh`."""
+    shown = str(path) if source is None else source
+    return MeshShape.from_trimesh(read_mesh(path, scale, field=field, source=shown), shown, scale)
+
+
+def half_extent(kind: str, size, R: np.ndarray, vertices: np.ndarray | None = None) -> np.ndarray:
+    """Half sizes (3,) of the axis-aligned box around a shape centred at its origin and rotated by ``R``.
+
+    ``kind``/``size``: a URDF geometry (box full sizes, cylinder (radius, length) along its z, sphere (radius,));
+    a mesh gives its ``vertices`` (shape frame).
+    """
+    R = np.asarray(R, dtype=float)
+    if kind == "sphere":
+        return np.full(3, float(size[0]))
+    if kind == "box":
+        return np.abs(R) @ (0.5 * np.asarray(size, dtype=float))
+    if kind == "cylinder":
+        u = R[:, 2]
+        return 0.5 * float(size[1]) * np.abs(u) + float(size[0]) * np.sqrt(np.clip(1.0 - u * u, 0.0, 1.0))
+    if vertices is not None and len(vertices):
+        return np.abs(np.asarray(vertices, dtype=float) @ R.T).max(axis=0)
+    return np.full(3, np.inf)
+
+
+def _transform(R, t):
+    import coal
+
+    return coal.Transform3s(np.asarray(R, dtype=float), np.asarray(t, dtype=float))
+
+
+@dataclass(frozen=True)
+class MeshObject:
+    """A mesh placed in the world.
+
+    Attributes:
+        shape: The scaled mesh.
+        pose: 4x4 placement of the mesh frame in the world.
+    """
+
+    shape: MeshShape
+    pose: np.ndarray = field(repr=False)
+
+    kind = "mesh"
+
+    @property
+    def center(self) -> np.ndarray:
+        """The mesh frame's origin in the world."""
+        return np.asarray(self.pose, dtype=float)[:3, 3].copy()
+
+    def _local(self, point) -> np.ndarray:
+        T = np.asarray(self.pose, dtype=float)
+        return T[:3, :3].T @ (np.asarray(point, dtype=float) - T[:3, 3])
+
+    def nearest(self, geometry: Any, R: np.ndarray, t: np.ndarray, half: Any, reach: float):
+        """Exact distance from a shape (coal geometry placed at ``(R, t)`` in the world) to the mesh.
+
+        Args:
+            half: ``half(R_local)``: the half sizes (3,) of the shape's bounding box about ``t`` along the axes of
+                a frame in which the shape's rotation is ``R_local`` (:func:`half_extent`).
+            reach: Bodies whose bounding box is farther than this from the shape's are skipped (their distance
+                exceeds it).
+
+        Returns:
+            ``(distance, witness point on the shape, point on the mesh, unit normal into the object)`` in the
+            world (distance < 0: penetration), or ``None`` when every body is beyond ``reach``.
+        """
+        import coal
+
+        T = np.asarray(self.pose, dtype=float)
+        c = T[:3, :3].T @ (np.asarray(t, dtype=float) - T[:3, 3])  # the shape's centre in the mesh frame
+        a = np.asarray(half(T[:3, :3].T @ np.asarray(R, dtype=float)), dtype=float)
+        T_obj = _transform(T[:3, :3], T[:3, 3])
+        T_shape = _transform(R, t)
+        req = coal.DistanceRequest()
+        best = None
+        sh = self.shape
+        gaps = np.sqrt((np.maximum(0.0, np.maximum(sh.lo - (c + a), (c - a) - sh.hi)) ** 2).sum(axis=1))
+        for i in np.flatnonzero(gaps <= reach):
+            body = sh.bodies[i]
+            res = coal.DistanceResult()
+            d = float(coal.distance(geometry, T_shape, body.geometry, T_obj, req, res))
+            if best is None or d < best[0]:
+                best = (d, res, body)
+        if best is None:
+            return None
+        d, res, body = best
+        w_link = np.asarray(res.getNearestPoint1(), dtype=float)
+        w_obj = np.asarray(res.getNearestPoint2(), dtype=float)
+        if body.convex:
+            n_in = np.asarray(res.normal, dtype=float)  # coal: from the shape to the body, on both sides of contact
+        elif d > 0:
+            n_in = (w_obj - w_link) / max(float(np.linalg.norm(w_obj - w_link)), 1e-300)
+        else:  # a BVH in contact: the normal of the nearest triangle (coal's sign is not reliable there)
+            n_in = -self.face_normal(w_obj, body)
+        return d, w_link, w_obj, n_in / np.linalg.norm(n_in)
+
+    def face_normal(self, point, body: _Body | None = None) -> np.ndarray:
+        """The outward normal (world) of the triangle nearest to a world ``point``."""
+        import trimesh
+
+        mesh = self.shape.mesh if body is None else body.mesh
+        _, _, tri = trimesh.proximity.closest_point(mesh, self._local(point)[None, :])
+        n = np.asarray(mesh.face_normals[int(tri[0])], dtype=float)
+        return np.asarray(self.pose, dtype=float)[:3, :3] @ n
+
+    def surface(self, point) -> tuple[np.ndarray, np.ndarray, float]:
+        """Closest surface point, outward unit normal and signed distance (< 0 inside) of a world point.
+
+        Exact over all triangles (trimesh); the sign from the mesh's inside when it is watertight.
+        """
+        import trimesh
+
+        mesh = self.shape.mesh
+        p = self._local(point)
+        pts, dist, tri = trimesh.proximity.closest_point(mesh, p[None, :])
+        q = np.asarray(pts[0], dtype=float)
+        fn = np.asarray(mesh.face_normals[int(tri[0])], dtype=float)
+        d = float(dist[0])
+        if self.shape.watertight:
+            inside = bool(mesh.contains(p[None, :])[0])
+        else:
+            inside = float(np.dot(p - q, fn)) < 0
+        n = (p - q) / d * (-1.0 if inside else 1.0) if d > 1e-9 * max(1.0, float(mesh.scale)) else fn
+        T = np.asarray(self.pose, dtype=float)
+        return T[:3, :3] @ q + T[:3, 3], T[:3, :3] @ (n / np.linalg.norm(n)), -d if inside else d

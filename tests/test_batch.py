@@ -1,0 +1,222 @@
+"""``powergrasp batch`` and ``powergrasp.batch.evaluate``: bad rows, engines agreeing row by row, resume, outputs."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import ROOT
+
+pa = pytest.importorskip("pyarrow")
+pq = pytest.importorskip("pyarrow.parquet")
+
+DATASET = Path(os.environ.get("POWERGRASP_DEXGRASPNET", ROOT.parent / "shared" / "datasets" / "dexgraspnet_shadow"))
+HAND = DATASET / "hand" / "shadow_hand_dexgraspnet.urdf"
+TOL = 2e-3  # DexGraspNet leaves the links a few mm from the surface
+pytestmark = pytest.mark.skipif(not (DATASET / "grasps.jsonl").is_file(), reason="shared dataset not present")
+
+SETTINGS = "root: robot0:palm\ndefaults: {mu: 0.5, f_min: 0.1, f_max: 10}\nload: {force: [0, 0, -1]}\n"
+
+
+def dataset_rows(k: int, step: int = 7) -> list[dict]:
+    lines = (DATASET / "grasps.jsonl").read_text().splitlines()
+    return [json.loads(lines[i]) for i in range(0, step * k, step)][:k]
+
+
+def write_table(tmp: Path, rows: list[dict], name: str = "grasps.jsonl", raw_lines: tuple[str, ...] = ()) -> Path:
+    """The rows as JSON Lines in ``tmp`` with the dataset's objects linked beside (relative mesh paths)."""
+    (tmp / "objects").exists() or (tmp / "objects").symlink_to(DATASET / "objects")
+    path = tmp / name
+    path.write_text("\n".join([json.dumps(r) for r in rows] + list(raw_lines)) + "\n")
+    return path
+
+
+@pytest.fixture()
+def settings(tmp_path) -> Path:
+    p = tmp_path / "settings.yaml"
+    p.write_text(SETTINGS)
+    return p
+
+
+def _env() -> dict:
+    env = dict(os.environ)
+    env["POWERGRASP_BACKEND"] = "numpy"
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "src"), str(ROOT / "cli"), env.get("PYTHONPATH", "")])
+    return env
+
+
+def batch_cmd(*args) -> list[str]:
+    return [sys.executable, "-m", "powergrasp_cli", "batch", str(HAND), *map(str, args), "--backend", "numpy"]
+
+
+def without_time(table) -> list[dict]:
+    rows = table.to_pylist()
+    for r in rows:
+        r.pop("time_s")
+    return rows
+
+
+def test_bad_rows_are_input_errors_naming_the_field(tmp_path, settings):
+    from powergrasp.batch import evaluate
+
+    good = dataset_rows(2)
+    bad_joint = dict(good[0], grasp_id="bad-joint", configuration={**good[0]["configuration"], "robot0:XXJ9": 0.1})
+    bad_link = dict(good[0], grasp_id="bad-link",
+                    contacts=[{"link": "robot0:nolink", "point": [0, 0, 0], "normal": [1, 0, 0], "frame": "world"}])
+    bad_mesh = dict(good[0], grasp_id="bad-mesh", object={**good[0]["object"], "mesh": "objects/missing.obj"})
+    nan_pose = dict(good[0], grasp_id="nan-pose", hand_pose=[0, 0, 0, float("nan"), 0, 0])
+    no_conf = {k: v for k, v in good[0].items() if k != "configuration"} | {"grasp_id": "no-conf"}
+    rows = [good[0], bad_joint, bad_link, bad_mesh, nan_pose, no_conf, good[1]]
+    path = write_table(tmp_path, rows, raw_lines=("{not json",))
+    text = path.read_text().replace("NaN", "NaN")  # json.dumps writes NaN: the JSON Lines NaN token
+    path.write_text(text)
+    out = evaluate(path, hand=HAND, settings=settings, tol=TOL).to_pylist()
+    assert [r["grasp_id"] for r in out[:7]] == [r["grasp_id"] for r in rows]
+    status = [r["status"] for r in out]
+    assert status[0] in ("ok", "infeasible") and status[6] in ("ok", "infeasible")
+    assert status[1:6] == ["input_error"] * 5 and status[7] == "input_error"
+    msg = [r["message"] for r in out]
+    assert "row 1: configuration.robot0:XXJ9: unknown joint" in msg[1]
+    assert "contacts[0].link: unknown link 'robot0:nolink'" in msg[2]
+    assert "objects/missing.obj: object.mesh: file not found" in msg[3]
+    assert "hand_pose[3]: must be finite" in msg[4]
+    assert "row 5: configuration: missing" in msg[5]
+    assert "line 8: not JSON" in msg[7]
+    for r in out[1:6]:
+        assert r["n"] is None and r["V"] is None
+    # extra columns carried through (the dataset's own ids)
+    assert out[0]["source"]["object_code"] == good[0]["source"]["object_code"] and out[7]["source"] is None
+
+
+def test_engines_agree_row_by_row_and_parquet_input(tmp_path, settings):
+    from powergrasp.batch import evaluate
+
+    rows = dataset_rows(8)
+    path = write_table(tmp_path, rows)
+    serial = evaluate(path, hand=HAND, settings=settings, tol=TOL, chunk_size=3, backend="numpy")
+    pool = evaluate(path, hand=HAND, settings=settings, tol=TOL, chunk_size=2, workers=2, backend="numpy")
+    assert without_time(serial) == without_time(pool)
+    got = serial.to_pylist()
+    assert {r["status"] for r in got} <= {"ok", "infeasible"} and any(r["status"] == "ok" for r in got)
+    for r in got:
+        assert r["n"] >= 4 and r["m"] == 22 and r["g"] >= r["h"] >= 0 and r["time_s"] > 0
+        if r["status"] == "ok":
+            assert r["V"] > 0 and r["min_margin"] > 0 and r["max_load"] is not None and r["max_load"] >= 0
+            assert math.isfinite(r["tau[robot0:THJ0]"])
+    # the same rows from Parquet (struct/map columns, nulls as absent keys)
+    tab = pa.Table.from_pylist(rows)
+    pq.write_table(tab, tmp_path / "grasps.parquet")
+    from_parquet = evaluate(tmp_path / "grasps.parquet", hand=HAND, settings=settings, tol=TOL, backend="numpy")
+    a, b = without_time(serial), without_time(from_parquet)
+    for r in a + b:
+        r.pop("source")
+    assert a == b
+
+
+def test_contacts_given_rows_and_python_rows(settings):
+    """Rows with their own contacts (world frame) in Python: hand_pose moves the hand, not the given points."""
+    from powergrasp.batch import evaluate
+
+    row = dataset_rows(1)[0]
+    found = evaluate([row], hand=HAND, settings=settings, tol=TOL, folder=DATASET).to_pylist()[0]
+    assert found["n"] >= 4
+    moved = dict(row, hand_pose=[x + (0.5 if i == 0 else 0) for i, x in enumerate(row["hand_pose"])])
+    far = evaluate([moved], hand=HAND, settings=settings, tol=TOL, folder=DATASET).to_pylist()[0]
+    assert far["status"] == "input_error" and "object: no link surface within" in far["message"]
+
+
+def test_quality_columns(settings):
+    """The classic metrics when asked: eps_l1 (hull of the union of the edge wrenches, total normal force <= 1)
+    <= eps_linf (Minkowski sum, each normal force <= 1: it contains that hull); closure iff eps > 0."""
+    from powergrasp.batch import evaluate
+
+    rows = dataset_rows(3)
+    got = evaluate(rows, hand=HAND, settings=settings, tol=TOL, folder=DATASET, quality=True).to_pylist()
+    plain = evaluate(rows[:1], hand=HAND, settings=settings, tol=TOL, folder=DATASET).to_pylist()
+    assert "epsilon_l1" not in plain[0]
+    for r in got:
+        assert r["epsilon_l1"] >= 0 and r["epsilon_l1"] <= r["epsilon_linf"] + 1e-9
+        assert r["force_closure"] == (r["epsilon_l1"] > 0)
+
+
+def _wait_for(cond, timeout: float) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if cond():
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def test_resume_after_sigint_equals_uninterrupted_run(tmp_path, settings, cli):
+    rows = dataset_rows(10)
+    path = write_table(tmp_path, rows)
+    out = tmp_path / "r.parquet"
+    parts = tmp_path / "r.parquet.parts"
+    args = batch_cmd(path, "--settings", settings, "--tol", TOL, "-o", out, "--workers", "1", "--chunk-size", "2")
+    proc = subprocess.Popen(args, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert _wait_for(lambda: parts.is_dir() and len(list(parts.glob("chunk-*.parquet"))) >= 2, 120)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130, err
+    assert "--resume" in err and not out.exists()
+    kept = {p.name: p.stat().st_mtime_ns for p in parts.glob("chunk-*.parquet")}
+    assert 2 <= len(kept) < 5
+    again = cli(*batch_cmd(path, "--settings", settings, "--tol", TOL, "-o", out, "--chunk-size", "2")[3:])
+    assert again.code == 2 and "--resume" in again.err  # partial results are never replaced silently
+    done = subprocess.run(args + ["--resume"], env=_env(), capture_output=True, text=True, timeout=180)
+    assert done.returncode == 0, done.stderr
+    assert f"({len(kept)} chunk(s) from the earlier run)" in " ".join(done.stderr.split())
+    resumed = pq.read_table(out)
+    from powergrasp.batch import evaluate
+
+    whole = evaluate(path, hand=HAND, settings=settings, tol=TOL, backend="numpy")
+    assert resumed.num_rows == len(rows) and without_time(resumed) == without_time(whole)
+    assert not parts.exists()
+    refused = cli(*args[3:])
+    assert refused.code == 2 and "file exists" in refused.err
+
+
+def test_fail_fast_and_bad_table(tmp_path, settings, cli, monkeypatch):
+    monkeypatch.setenv("POWERGRASP_BACKEND", "numpy")
+    rows = dataset_rows(2)
+    rows[0] = dict(rows[0], hand_pose=[0, 0, 0, 0, 0])
+    path = write_table(tmp_path, rows)
+    res = cli(*batch_cmd(path, "--settings", settings, "--tol", TOL, "-o", tmp_path / "r.parquet", "--workers", "0",
+                         "--fail-fast")[3:])
+    assert res.code == 2 and "row 0" in res.err and "hand_pose" in res.err
+    assert not (tmp_path / "r.parquet").exists()
+    bad = tmp_path / "settings_bad.yaml"
+    bad.write_text(SETTINGS + "contacts: [{link: a, point: [0, 0, 0], normal: [1, 0, 0]}]\n")
+    res = cli(*batch_cmd(path, "--settings", bad, "-o", tmp_path / "s.parquet")[3:])
+    assert res.code == 2 and "settings_bad.yaml: contacts: a settings file has no contacts" in res.err
+    empty = tmp_path / "empty.jsonl"
+    empty.write_text("\n")
+    res = cli(*batch_cmd(empty, "-o", tmp_path / "e.parquet")[3:])
+    assert res.code == 2 and "has no rows" in res.err
+    res = cli(*batch_cmd(path, "-o", tmp_path / "e.parquet", "--chunk-size", "0")[3:])
+    assert res.code == 2 and "--chunk-size" in res.err
+
+
+def test_summary_counts_and_quantiles():
+    from powergrasp.batch import summary
+
+    tab = pa.table({"status": ["ok", "ok", "infeasible", "input_error"], "h": [1, 3, 2, None],
+                    "V": [1.0, 3.0, None, None], "min_margin": [0.5, 0.1, None, None], "time_s": [0.1] * 4})
+    s = summary(tab)
+    assert s["status"] == {"ok": 2, "input_error": 1, "infeasible": 1, "error": 0}
+    assert s["h"]["median"] == 2 and s["V"]["max"] == 3.0 and np.isclose(s["min_margin"]["min"], 0.1)
