@@ -5,7 +5,6 @@ killed mid-run, and each row equals a direct ``optimize`` of the same grasp (ind
 from __future__ import annotations
 
 import json
-import os
 import signal
 from pathlib import Path
 
@@ -17,7 +16,8 @@ from conftest import ROOT
 
 pytest.importorskip("pyarrow")
 pytest.importorskip("distributed")
-from test_batch_dask import cluster  # noqa: E402,F401  (the fixture: a scheduler and two workers on 127.0.0.1, by PID)
+from test_batch import without_time as _rows  # noqa: E402  (the rows of a result table without their timings)
+from test_batch_dask import cluster, run_killing_a_worker  # noqa: E402,F401  (cluster: the fixture, processes by PID)
 
 HAND = ROOT / "urdf" / "fig6_two_fingers.urdf"
 DOC = yaml.safe_load((ROOT / "contacts" / "fig6.yaml").read_text())
@@ -44,13 +44,6 @@ def _table(tmp: Path, rows: list[dict]) -> tuple[Path, Path]:
     settings = tmp / "settings.yaml"
     settings.write_text(SETTINGS)
     return path, settings
-
-
-def _rows(table) -> list[dict]:
-    rows = table.to_pylist()
-    for r in rows:
-        r.pop("time_s")
-    return rows
 
 
 def test_rows_equal_a_direct_optimum_and_engines_agree(tmp_path) -> None:
@@ -91,8 +84,7 @@ def _about(grasp, force, at) -> np.ndarray:
 
 
 def test_a_real_dask_cluster_gives_the_same_rows_and_survives_a_killed_worker(tmp_path, cluster) -> None:  # noqa: F811
-    from powergrasp.batch import evaluate, make_job, run
-    from powergrasp.batch.engines import DaskEngine
+    from powergrasp.batch import evaluate, make_job
     from powergrasp.batch.rows import read_table
 
     address, workers = cluster
@@ -102,18 +94,8 @@ def test_a_real_dask_cluster_gives_the_same_rows_and_survives_a_killed_worker(tm
     assert on_dask == local
     table = read_table(path)
     job = make_job(str(HAND), settings, folder=table.folder, source=table.source, backend="numpy")
-    engine = DaskEngine(address)
     victim = workers[0]
-
-    def progress(done: int) -> None:
-        if done >= 2 and victim.poll() is None:
-            os.kill(victim.pid, signal.SIGKILL)  # mid-run: chunks are in flight on both workers
-            victim.wait()
-
-    try:
-        res = run(table, job, engine=engine, chunk_size=1, output=tmp_path / "r.parquet", progress=progress)
-    finally:
-        engine.close()
+    res, _ = run_killing_a_worker(table, job, address, victim, tmp_path / "r.parquet")
     assert victim.returncode == -signal.SIGKILL
     import pyarrow.parquet as pq
 

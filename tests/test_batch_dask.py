@@ -70,9 +70,30 @@ def cluster(tmp_path):
         log.close()
 
 
-def test_dask_equals_local_and_survives_a_dead_worker(tmp_path, cluster):
-    from powergrasp.batch import evaluate, make_job, run
+def run_killing_a_worker(table, job, address: str, victim: subprocess.Popen, output: Path):
+    """``run`` the table on Dask one row per chunk, SIGKILLing ``victim`` (by PID) after 2 rows are done, while chunks
+    are in flight on both workers; ``(the run's result, the progress counts seen)``."""
+    from powergrasp.batch import run
     from powergrasp.batch.engines import DaskEngine
+
+    engine = DaskEngine(address)
+    seen: list[int] = []
+
+    def progress(done: int) -> None:
+        seen.append(done)
+        if done >= 2 and victim.poll() is None:
+            os.kill(victim.pid, signal.SIGKILL)
+            victim.wait()
+
+    try:
+        res = run(table, job, engine=engine, chunk_size=1, output=output, progress=progress)
+    finally:
+        engine.close()
+    return res, seen
+
+
+def test_dask_equals_local_and_survives_a_dead_worker(tmp_path, cluster):
+    from powergrasp.batch import evaluate, make_job
     from powergrasp.batch.rows import read_table
 
     address, workers = cluster
@@ -85,20 +106,8 @@ def test_dask_equals_local_and_survives_a_dead_worker(tmp_path, cluster):
 
     table = read_table(path)
     job = make_job(HAND, settings, folder=table.folder, source=table.source, tol=TOL, backend="numpy")
-    engine = DaskEngine(address)
     victim = workers[0]
-    seen: list[int] = []
-
-    def progress(done: int) -> None:
-        seen.append(done)
-        if done >= 2 and victim.poll() is None:
-            os.kill(victim.pid, signal.SIGKILL)  # mid-run: chunks are in flight on both workers
-            victim.wait()
-
-    try:
-        res = run(table, job, engine=engine, chunk_size=1, output=tmp_path / "r.parquet", progress=progress)
-    finally:
-        engine.close()
+    res, seen = run_killing_a_worker(table, job, address, victim, tmp_path / "r.parquet")
     assert victim.returncode == -signal.SIGKILL and seen[-1] == 10 and max(seen) < 10 + 1
     import pyarrow.parquet as pq
 

@@ -82,7 +82,7 @@ def build_grasp(hand: Hand, spec: GraspSpec) -> LoadedGrasp:
     (:func:`_transmission`).
     """
     q, warnings = _configuration(hand, spec)
-    warnings = list(hand.warnings) + list(spec.warnings) + hand_mismatch(hand, getattr(spec, "hand", None),
+    warnings = list(hand.warnings) + list(spec.warnings) + hand_mismatch(hand, spec.hand,
                                                                          spec.source) + warnings
     below, links_ok = _hand_part(hand, spec)
     mimic = {f: v for f, v in hand.mimic.items() if f in below}

@@ -30,7 +30,7 @@ normal deviates by the inverse normal CDF and normalised: quasi-uniform on the u
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -316,28 +316,14 @@ def full_analysis(analysis: Analysis) -> Analysis:
                    uncontrollable=np.zeros((analysis.A.shape[0], 0)))
 
 
-_TORQUE_FIELDS = ("torque_limits", "tau_max")
-
-
 def _without_torque_limits(grasp: Grasp) -> Grasp:
-    """The grasp without joint torque limits (for max_load_full), whatever field carries them."""
-    names = {f.name for f in fields(grasp)}
-    change: dict[str, Any] = {k: None for k in _TORQUE_FIELDS if k in names and getattr(grasp, k) is not None}
-    return replace(grasp, **change) if change else grasp
+    """The grasp without joint torque limits (for max_load_full)."""
+    return grasp if grasp.tau_max is None else grasp.with_torque_limits(None)
 
 
 def _torque_limits(grasp: Grasp) -> dict[str, float]:
     """joint -> limit of the grasp's torque limits (empty without them)."""
-    for k in _TORQUE_FIELDS:
-        v = getattr(grasp, k, None)
-        if v is None:
-            continue
-        if isinstance(v, dict):
-            return {str(j): float(x) for j, x in v.items()}
-        a = np.asarray(v, dtype=float).ravel()
-        if a.size == grasp.m:
-            return {j: float(x) for j, x in zip(grasp.joint_names, a) if np.isfinite(x)}
-    return {}
+    return {j: float(x) for j, x in zip(grasp.joint_names, grasp.torque_limits) if np.isfinite(x)}
 
 
 @dataclass(frozen=True)

@@ -31,14 +31,8 @@ QUALITY_COLUMNS = ("force_closure", "epsilon_l1", "epsilon_linf")
 
 
 def quality_columns(job=None) -> tuple[str, ...]:
-    """The quality-metric columns of a job (``quality=True`` and :mod:`powergrasp.quality` present), else none."""
-    if job is None or not getattr(job, "quality", False):
-        return ()
-    try:
-        import powergrasp.quality  # noqa: F401
-    except ImportError:  # pragma: no cover (a version without the quality module)
-        return ()
-    return QUALITY_COLUMNS
+    """The quality-metric columns of a job (``quality=True``), else none."""
+    return QUALITY_COLUMNS if job is not None and job.quality else ()
 
 
 def _settings_doc(settings: Any) -> tuple[dict, str]:
