@@ -173,22 +173,16 @@ def read_contacts(contacts: str) -> Any:
     standard input (parsed as ``<stdin>``, with the same size, binary and UTF-8 checks as a file)."""
     if contacts != STDIN:
         return contacts
-    import tempfile
-
     from powergrasp.errors import InputError
     from powergrasp.spec import parse_spec
-    from powergrasp.yamlio import MAX_FILE_BYTES, read_text
+    from powergrasp.yamlio import MAX_FILE_BYTES, decode_yaml_text
 
     stream = sys.stdin
     if stream is None or stream.isatty():
         raise InputError("'-' reads the contacts file from standard input, which is a terminal", field="CONTACTS",
                          hint="pipe the file in (cat grasp.yaml | powergrasp analyze HAND -) or give its path")
     data = stream.buffer.read(MAX_FILE_BYTES + 1) if hasattr(stream, "buffer") else stream.read().encode("utf-8")
-    with tempfile.NamedTemporaryFile(prefix="powergrasp-stdin-", suffix=".yaml") as tmp:
-        tmp.write(data)
-        tmp.flush()
-        text = read_text(tmp.name, source="<stdin>")  # the one reader's checks, messages naming <stdin>
-    return parse_spec(text, source="<stdin>")
+    return parse_spec(decode_yaml_text(data, "<stdin>"), source="<stdin>")  # the one reader's checks
 
 
 def load(hand: str, contacts: str, mesh_warnings: bool = True) -> LoadedGrasp:

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from .errors import InputError
 
-__all__ = ["read_bytes", "read_text"]
+__all__ = ["decode_text", "read_bytes", "read_text"]
 
 
 def read_bytes(
@@ -65,7 +65,20 @@ def read_text(
         InputError: missing, not a regular file, unreadable, larger than ``max_bytes``, binary or not UTF-8.
     """
     src = str(path) if source is None else source
-    data = read_bytes(path, kind=kind, max_bytes=max_bytes, source=src, field=field)
+    return decode_text(read_bytes(path, kind=kind, max_bytes=max_bytes, source=src, field=field),
+                       kind=kind, max_bytes=max_bytes, source=src, field=field)
+
+
+def decode_text(data: bytes, *, kind: str, max_bytes: int, source: str, field: str | None = None) -> str:
+    """The text checks of :func:`read_text` on bytes already read (a file, or standard input read up to
+    ``max_bytes + 1`` bytes): at most ``max_bytes``, no NUL byte, UTF-8.
+
+    Raises:
+        InputError: larger than ``max_bytes``, binary or not UTF-8, naming ``source``.
+    """
+    src = source
+    if len(data) > max_bytes:
+        raise InputError(f"is larger than {max_bytes:,} bytes: not a {kind}", file=src, field=field)
     if b"\x00" in data:
         raise InputError(f"is a binary file, not a {kind}", file=src, field=field)
     try:

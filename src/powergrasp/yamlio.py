@@ -34,7 +34,8 @@ from yaml.reader import ReaderError
 from . import files
 from .errors import InputError, excerpt, key_text
 
-__all__ = ["load_yaml", "read_text", "read_yaml", "yaml_str", "MAX_FILE_BYTES", "MAX_NODES", "MAX_DEPTH", "MAX_INT_DIGITS"]
+__all__ = ["decode_yaml_text", "load_yaml", "read_text", "read_yaml", "yaml_str", "MAX_FILE_BYTES", "MAX_NODES", "MAX_DEPTH",
+           "MAX_INT_DIGITS"]
 
 MAX_FILE_BYTES = 1 << 20
 """The largest input file read, in bytes (1 MiB)."""
@@ -259,6 +260,11 @@ def read_text(path: str | os.PathLike[str], source: str | None = None, field: st
         InputError: missing, not a regular file, unreadable, too large, binary or not UTF-8.
     """
     return files.read_text(path, kind="YAML text file", max_bytes=MAX_FILE_BYTES, source=source, field=field)
+
+
+def decode_yaml_text(data: bytes, source: str) -> str:
+    """The checks of :func:`read_text` on bytes already read (standard input: at most :data:`MAX_FILE_BYTES` + 1)."""
+    return files.decode_text(data, kind="YAML text file", max_bytes=MAX_FILE_BYTES, source=source)
 
 
 def read_yaml(path: str | os.PathLike[str], source: str | None = None) -> Any:
