@@ -515,14 +515,21 @@ def bench_cli(opts, backends) -> list[Row]:
     env = _env()
     base = [sys.executable, "-m", "powergrasp_cli"]
     files = ["urdf/fig6_two_fingers.urdf", "contacts/fig6.yaml"]
-    # `powergrasp analyze` vs `python -c "import pinocchio"`, interleaved, the ratio paired per round
-    T = interleave({"analyze": _proc(base + ["analyze"] + files, env),
-                    "pinocchio": _proc([sys.executable, "-c", "import pinocchio"], env)}, opts.cli_runs)
+    # `powergrasp analyze` vs `python -c "import pinocchio"`, interleaved, the ratio paired per round; both with
+    # Python's bytecode cached (as an installed package has it: pip compiles it), in a temporary folder outside the
+    # checkout (PYTHONPYCACHEPREFIX), warmed by one run of each
+    with tempfile.TemporaryDirectory() as pyc:
+        env_pyc = {k: v for k, v in env.items() if k != "PYTHONDONTWRITEBYTECODE"}
+        env_pyc["PYTHONPYCACHEPREFIX"] = pyc
+        T = interleave({"analyze": _proc(base + ["analyze"] + files, env_pyc),
+                        "pinocchio": _proc([sys.executable, "-c", "import pinocchio"], env_pyc)}, opts.cli_runs,
+                       warmup=1)
     st = paired_ratio(T["pinocchio"], T["analyze"])
     t_py = median_time(lambda: subprocess.run([sys.executable, "-c", "pass"]), opts.cli_runs, warmup=1)
     rows = [Row("fig. 6", "`powergrasp analyze` process, end to end", T["analyze"].median,
                 "`python -c \"import pinocchio\"`", T["pinocchio"].median, targets=[("≤ 1.6x theirs", st.median <= 1.6)],
-                note=f"new process each run, ratio = ours / theirs per round; imports no numba; bare `python -c pass` "
+                note=f"new process each run, ratio = ours / theirs per round; bytecode cached (PYTHONPYCACHEPREFIX, "
+                     f"a temporary folder); imports no numba; bare `python -c pass` "
                      f"{fmt_t(t_py)}", stats=st, inverse=True)]
     # the first optimize() in a fresh environment: empty numba cache, POWERGRASP_BACKEND unset
     # (the process waits for a background compilation it started, so that none outlives the temporary cache)

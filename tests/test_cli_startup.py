@@ -84,3 +84,24 @@ def test_bad_numbers_keep_their_message(cli, option, value, message):
 def test_unknown_command_is_exit_2(cli):
     r = cli("analyse", *FIG6)
     assert r.code == 2 and "analyse" in r.err and len(r.err.strip().splitlines()) == 1
+
+
+def test_yaml_reader_check_is_seeded_and_refuses_the_same_characters():
+    """powergrasp.yamlio gives PyYAML's reader the cheap-to-compile form of its character check: in a fresh process
+    the reader holds it (the seed works with this Python), and it refuses exactly the characters PyYAML's own
+    pattern refuses, over all of Unicode."""
+    code = ("import re\nimport powergrasp.yamlio as y\nimport yaml.reader as r\n"
+            "print(r.Reader.NON_PRINTABLE.pattern == y.NON_PRINTABLE_COMPLEMENT)\n")
+    p = run_python(code, timeout=120)
+    assert p.out.strip() == "True", p.err
+    import inspect
+    import re
+
+    import yaml.reader
+
+    from powergrasp.yamlio import NON_PRINTABLE_COMPLEMENT, PYYAML_NON_PRINTABLE
+
+    assert f"re.compile('{PYYAML_NON_PRINTABLE}')" in inspect.getsource(yaml.reader).encode().decode("unicode_escape")
+    theirs, ours = re.compile(PYYAML_NON_PRINTABLE + "|x"), re.compile(NON_PRINTABLE_COMPLEMENT)  # "|x": not cached
+    every = "".join(map(chr, range(0x110000)))
+    assert [m.start() for m in theirs.finditer(every) if m.group() != "x"] == [m.start() for m in ours.finditer(every)]

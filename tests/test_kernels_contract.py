@@ -371,3 +371,104 @@ def test_min_eig_agrees_with_lapack(backend):
         ref = np.linalg.eigvalsh(A)[0]
         assert abs(k.min_eig(A) - ref) <= 1e-13 * np.linalg.norm(A, 2), f"{backend}: min_eig at h = {h}"
     assert k.min_eig(np.zeros((0, 0))) == np.inf and np.isnan(k.min_eig(np.full((3, 3), np.nan))), backend
+
+
+# ------------------------------------------------------------------------------------------ max load (barrier)
+def _load_directions(g, count: int = 12) -> np.ndarray:
+    """The 6 + axes and some fixed oblique unit directions (force; moment scaled by 0.1 m)."""
+    rng = np.random.default_rng(11)
+    D = np.vstack([np.eye(6), rng.normal(size=(count - 6, 6))])
+    D /= np.linalg.norm(D, axis=1, keepdims=True)
+    D[:, 3:] *= 0.1
+    return D
+
+
+def _max_load_cases(grasps):
+    """(name, cost maker, base load, directions in R(G)): every contract grasp and fig. 6 with torque limits."""
+    out = [(name, g) for name, g in grasps]
+    out.append(("fig6 torque-limited", dict(grasps)["fig6"].with_torque_limits([1.0, np.inf, 2.0, 1.0, np.inf, 2.0])))
+    return out
+
+
+def test_max_load_status_codes_keep_their_values():
+    assert [(s.name, s.value) for s in contract.LoadStatus] == [("FOUND", 0), ("NOT_FEASIBLE", 1), ("UNBOUNDED", 2),
+                                                               ("STEP_LIMIT", 3), ("NUMERICAL", 4)]
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_max_load_is_attained_and_certified_against_clarabel(grasps, backend):
+    """The barrier max load: y strictly feasible at the s it returns, Clarabel's s* (an independent SOCP) within
+    [s, s + bound], the bound at most 1e-8 s, and the same limiting constraints as Clarabel's duals name."""
+    from powergrasp.conic import LOAD_CENTERED, LOAD_MU, LOAD_RTOL, _active, _solve
+
+    checked = 0
+    for name, g in _max_load_cases(grasps):
+        c = cost_for(g, backend=backend)
+        w0 = np.asarray(g.load)
+        start = barrier_start(c, w0)
+        assert start is not None, f"{backend} {name}: no start"
+        P0, pn0 = c.load_terms(w0)
+        for k, d in enumerate(_load_directions(g)):
+            if not c.analysis.equilibrium(d).ok:
+                continue
+            L = (-(c.G_KR @ d)).reshape(c.n, 3)
+            y, s, status, steps, bound, mult, jmult = c.kernels.max_load(start.y, P0, pn0, L, c.K, LOAD_RTOL, LOAD_MU,
+                                                                        LOAD_CENTERED, 300, 1e12)
+            what = f"{backend} {name} direction {k}"
+            if status != contract.LoadStatus.FOUND:  # round-off near the end: kept by conic only with a small bound
+                assert status == contract.LoadStatus.NUMERICAL, f"{what}: {status!r}"
+                continue
+            ref = _solve(c, P0.copy(), L, np.zeros((c.n, 3)))  # Clarabel on the same cones
+            assert ref.ok, f"{what}: Clarabel {ref.status}"
+            P = (-c.G_KR @ (w0 + s * d) + c.E @ y).reshape(c.n, 3)  # the forces at (y, s), from the definitions
+            r, pn = np.linalg.norm(P, axis=1), (P * np.asarray(g.normals)).sum(1)
+            sig = np.column_stack([r - g.f_max, g.f_min - pn, r / np.sqrt(1 + np.asarray(g.mu) ** 2) - pn])
+            assert np.all(sig < 0), f"{what}: the returned (y, s) is not strictly feasible"
+            if c.n_limited:
+                T = c.TD @ P.ravel()
+                assert np.all(np.abs(T) < c.t_lim), f"{what}: a torque limit is violated at s"
+            assert 0 <= bound <= LOAD_RTOL * s, f"{what}: bound {bound} for s {s}"
+            # Clarabel's own accuracy (its gap tolerance 1e-10; "AlmostSolved", seen on fig. 1, is ~1e-8 off and
+            # slightly infeasible there, where SCS at 1e-12 agrees with the barrier to 1e-14)
+            tol = 1e-9 if ref.status.endswith(".Solved") or ref.status == "Solved" else 1e-7
+            assert s <= ref.s * (1 + tol) and ref.s <= (s + bound) * (1 + tol), \
+                f"{what}: Clarabel's s* {ref.s!r} ({ref.status}) outside [{s!r}, {s + bound!r}]"
+            assert set(_active(c, mult, jmult)) == set(ref.active), f"{what}: limiting constraints"
+            checked += 1
+    assert checked >= 40, f"{backend}: only {checked} directions certified"
+
+
+def test_max_load_backends_agree(grasps):
+    from powergrasp.conic import LOAD_CENTERED, LOAD_MU, LOAD_RTOL
+
+    for name, g in _max_load_cases(grasps):
+        w0 = np.asarray(g.load)
+        cs = {be: cost_for(g, backend=be) for be in BACKENDS}
+        start = barrier_start(cs["numpy"], w0).y
+        for k, d in enumerate(_load_directions(g)):
+            out = {}
+            for be, c in cs.items():
+                P0, pn0 = c.load_terms(w0)
+                L = (-(c.G_KR @ d)).reshape(c.n, 3)
+                out[be] = c.kernels.max_load(start, P0, pn0, L, c.K, LOAD_RTOL, LOAD_MU, LOAD_CENTERED, 300, 1e12)
+            (yn, sn, stn, kn, bn, mn, jn), (yb, sb, stb, kb, bb, mb, jb) = out["numpy"], out["numba"]
+            if stn == stb == contract.LoadStatus.FOUND:
+                close(sb, sn, f"numba vs numpy {name} direction {k}: s", rtol=1e-8)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_max_load_statuses(fig6, backend):
+    """NOT_FEASIBLE from a start outside the cones (nothing solved); UNBOUNDED once s passes s_cap."""
+    from powergrasp.conic import LOAD_CENTERED, LOAD_MU, LOAD_RTOL
+
+    c = cost_for(fig6, backend=backend)
+    w0 = np.asarray(fig6.load)
+    P0, pn0 = c.load_terms(w0)
+    d = np.array([1.0, 0, 0, 0, 0, 0])
+    L = (-(c.G_KR @ d)).reshape(c.n, 3)
+    far = np.full(c.h, 1e6)
+    r = c.kernels.max_load(far, P0, pn0, L, c.K, LOAD_RTOL, LOAD_MU, LOAD_CENTERED, 300, 1e12)
+    assert r[2] == contract.LoadStatus.NOT_FEASIBLE and r[1] == 0.0 and r[3] == 0, f"{backend}: {r[2]!r}"
+    y0 = barrier_start(c, w0).y
+    r = c.kernels.max_load(y0, P0, pn0, L, c.K, LOAD_RTOL, LOAD_MU, LOAD_CENTERED, 300, 1e-3)
+    assert r[2] == contract.LoadStatus.UNBOUNDED and r[1] > 1e-3, f"{backend}: {r[2]!r}"

@@ -10,6 +10,7 @@ import pytest
 from scipy.spatial import ConvexHull
 
 from powergrasp import Grasp, analyze
+from powergrasp.conic import LOAD_ACCEPT
 from powergrasp.errors import InfeasibleError
 from powergrasp.optimize import optimize
 from powergrasp.quality import (
@@ -260,7 +261,8 @@ def test_every_max_load_is_certified_by_the_optimiser_and_by_cvxpy(which, reques
             optimize(g, a, load=w0 + 1.01 * s * d)
         assert cvxpy_max_load(g, a, d, w0, full=False) == pytest.approx(s, rel=1e-6)
         assert cvxpy_max_load(g, a, d, w0, full=True) == pytest.approx(q.max_load_full[k], rel=1e-6)
-    assert np.all(q.max_load_hand <= q.max_load_full * (1 + 1e-9))
+    # hand <= full: every value is attained (a lower bound) and certified within 1e-6 of its optimum (conic.LOAD_ACCEPT)
+    assert np.all(q.max_load_hand <= q.max_load_full * (1 + LOAD_ACCEPT))
     assert q.epsilon_hand == pytest.approx(q.max_load_hand.min()) and q.epsilon_full == pytest.approx(q.max_load_full.min())
     assert q.actuation_ratio == pytest.approx(q.epsilon_hand / q.epsilon_full)
     k = int(np.argmin(q.max_load_hand))

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import json
 import math
 import sys
 import time
@@ -11,14 +10,13 @@ from collections.abc import Iterable, Iterator
 from typing import Any
 
 import numpy as np
-from rich import table as _rich_table
-from rich.console import Console
-from rich.text import Text
 
 from powergrasp.errors import escape
 from powergrasp.loading import LoadedGrasp, load_grasp
 
-__all__ = ["HAND_HELP", "CONTACTS_HELP", "StdoutClosed", "Table", "out", "err", "styled", "load", "warn", "warn_all",
+from .plain import Styled, Table, render
+
+__all__ = ["HAND_HELP", "CONTACTS_HELP", "StdoutClosed", "Table", "out", "styled", "load", "warn", "warn_all",
            "print_json", "jsonable", "fmt_vec", "check_output", "check_outputs", "set_verbosity", "verbosity", "note",
            "timed", "read_contacts", "STDIN", "OPTIONAL", "require"]
 
@@ -65,48 +63,135 @@ class StdoutClosed(Exception):
 
 def _plain(obj: Any) -> Any:
     """A string as terminal-safe text: control characters escaped, never read as rich markup."""
-    return Text(escape(obj)) if isinstance(obj, str) else obj
+    if isinstance(obj, str):
+        from rich.text import Text
+
+        return Text(escape(obj))
+    return obj
 
 
-class _Console(Console):
-    """The one place where the CLI's text reaches the terminal.
+def _rich_console(**kwargs: Any) -> Any:
+    """The rich console the CLI prints through (rich imported here, on first need: see :class:`_Out`).
 
     Strings are printed with their control characters escaped and without rich markup, so a contact or
     joint name (free text from the user's files) can neither forge lines, move the cursor nor break the
     markup parser (``[/x]``). Styled text is built with :func:`styled`. A closed pipe is not an error
     (rich's own handler exits with 1).
     """
+    global _console_class
+    if _console_class is None:
+        from rich.console import Console
 
-    def print(self, *objects: Any, **kwargs: Any) -> None:  # noqa: D102
-        super().print(*(_plain(o) for o in objects), **kwargs)
+        class _Console(Console):
+            def print(self, *objects: Any, **kw: Any) -> None:  # noqa: D102
+                super().print(*(_plain(o) for o in objects), **kw)
 
-    def on_broken_pipe(self) -> None:
-        self.quiet = True
-        raise StdoutClosed
+            def on_broken_pipe(self) -> None:
+                self.quiet = True
+                raise StdoutClosed
 
-
-class Table(_rich_table.Table):
-    """A rich table whose title and cells are terminal-safe text (see :class:`_Console`)."""
-
-    def __init__(self, *headers: Any, title: str | None = None, **kwargs: Any) -> None:
-        super().__init__(*headers, title=None if title is None else _plain(title), **kwargs)
-
-    def add_row(self, *renderables: Any, **kwargs: Any) -> None:  # noqa: D102
-        super().add_row(*(_plain(r) for r in renderables), **kwargs)
+        _console_class = _Console
+    return _console_class(highlight=False, markup=False, emoji=False, **kwargs)
 
 
-def styled(*parts: str | tuple[str, str]) -> Text:
+_console_class: Any = None
+
+
+def _terminal(stream: Any) -> bool:
+    """Whether rich would take ``stream`` for a terminal (and so print colours): rich's own rules
+    (``Console.is_terminal``: TTY_COMPATIBLE, FORCE_COLOR, ``isatty``), and True wherever rich has special cases
+    (Jupyter, IDLE, Windows), so that the plain text of :func:`powergrasp_cli.plain.render` is only used where it is
+    exactly rich's output."""
+    import builtins
+    import os
+
+    if os.name == "nt" or hasattr(builtins, "get_ipython") or "idlelib" in sys.modules:
+        return True
+    tty_compatible = os.environ.get("TTY_COMPATIBLE", "")
+    if tty_compatible in ("0", "1"):
+        return tty_compatible == "1"
+    if os.environ.get("FORCE_COLOR") is not None:
+        return os.environ.get("FORCE_COLOR") != ""
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError):
+        return False
+
+
+class _Out:
+    """Standard output: the one place where the CLI's text reaches the terminal.
+
+    What rich would print as plain text (no colours: stdout is not a terminal; see :mod:`powergrasp_cli.plain`) is
+    written directly, without importing rich; anything else goes through a rich console created on first need
+    (colours on a terminal, other tables, progress). Any other attribute (``measure``, ``options``, ...) is the
+    rich console's.
+    """
+
+    def __init__(self) -> None:
+        colour = _terminal(sys.stdout)
+        self._colour = colour
+        # Tables keep a readable width when piped (rich falls back to 80 columns without a terminal).
+        self._width: int | None = None if sys.stdout.isatty() else 120
+        self.quiet = False
+        self._console: Any = None
+
+    def rich(self) -> Any:
+        """The rich console (created on first use, with this object's width and quiet flag)."""
+        if self._console is None:
+            self._console = _rich_console(soft_wrap=False, width=self._width,
+                                          **({} if self._colour else {"color_system": None}))
+        self._console._width = self._width
+        self._console.quiet = self.quiet
+        return self._console
+
+    @property
+    def width(self) -> int:
+        return self._width if self._width is not None else int(self.rich().width)
+
+    def _plain_text(self, objects: tuple[Any, ...], kwargs: dict[str, Any]) -> str | None:
+        if kwargs or len(objects) != 1 or self._colour or self._width is None:
+            return None
+        encoding = (getattr(sys.stdout, "encoding", "utf-8") or "utf-8").lower()
+        if not encoding.startswith("utf"):  # rich: ASCII boxes
+            return None
+        return render(objects[0], self._width)
+
+    def print(self, *objects: Any, **kwargs: Any) -> None:
+        """rich's ``Console.print``; plain text written directly when that is all rich would write."""
+        if self.quiet:
+            return
+        text = self._plain_text(objects, kwargs)
+        if text is None:
+            self.rich().print(*objects, **kwargs)
+            return
+        try:
+            sys.stdout.write(text)
+            sys.stdout.flush()
+        except BrokenPipeError:
+            raise StdoutClosed from None
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.rich(), name)
+
+
+def styled(*parts: str | tuple[str, str]) -> Styled:
     """Text from plain strings and ``(text, style)`` pairs, each escaped (``styled(("Note:", "bold"), " ", note)``)."""
-    text = Text()
-    for part in parts:
-        body, style = (part, "") if isinstance(part, str) else part
-        text.append(escape(body), style=style)
-    return text
+    return Styled(*parts)
 
 
-# Tables keep a readable width when piped (rich falls back to 80 columns without a terminal).
-out = _Console(highlight=False, markup=False, emoji=False, soft_wrap=False, width=None if sys.stdout.isatty() else 120)
-err = _Console(stderr=True, highlight=False, markup=False, emoji=False)
+out = _Out()
+_err: Any = None
+
+
+def __getattr__(name: str) -> Any:
+    """``err``: the rich console on stderr (progress bars, notes of written files), created on first use."""
+    global _err
+    if name == "err":
+        if _err is None:
+            _err = _rich_console(stderr=True)
+            _err.quiet = _verbosity < 0
+        return _err
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def check_output(*args: Any, **kwargs: Any) -> Any:
@@ -131,7 +216,9 @@ def set_verbosity(level: int) -> None:
     0 by default, 1 with ``-v/--verbose`` (timings, the kernel backend, the tolerances: :func:`note` lines)."""
     global _verbosity
     _verbosity = int(level)
-    out.quiet = err.quiet = _verbosity < 0
+    out.quiet = _verbosity < 0
+    if _err is not None:
+        _err.quiet = out.quiet
 
 
 def verbosity() -> int:
@@ -215,6 +302,8 @@ def jsonable(obj: Any) -> Any:
 
 def print_json(obj: Any) -> None:
     """One JSON object on stdout."""
+    import json  # here: only --json needs it
+
     try:
         sys.stdout.write(json.dumps(jsonable(obj), indent=1))
         sys.stdout.write("\n")

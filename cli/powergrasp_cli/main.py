@@ -7,28 +7,17 @@ stderr; set ``POWERGRASP_DEBUG=1`` to see the traceback of an internal error.
 
 from __future__ import annotations
 
+import errno
 import os
 import sys
 import time
-import traceback
-
-import typer
-
-try:  # typer >= 0.22 vendors click
-    from typer.exceptions import Abort as _Abort
-    from typer.exceptions import Exit as _Exit
-    from typer.exceptions import TyperException as _UsageError
-except ImportError:  # older typer on top of click
-    from click.exceptions import Abort as _Abort  # type: ignore[no-redef, assignment, unused-ignore]
-    from click.exceptions import ClickException as _UsageError  # type: ignore[no-redef, assignment, unused-ignore]
-    from click.exceptions import Exit as _Exit  # type: ignore[no-redef, assignment, unused-ignore]
+from typing import Any
 
 from powergrasp.errors import PowerGraspError, escape
 
-from ._coerce import install as _plain_option_values
-from .commands import command_of, register
-from .commands._args import QUIET, VERBOSE
+from .commands import command_of, fast_command, register
 from .common import OPTIONAL, StdoutClosed, note, set_verbosity, verbosity
+
 
 def _missing_extra(exc: ImportError) -> str | None:
     """The one-line message for an optional dependency that is not installed, or ``None`` (a real bug)."""
@@ -39,36 +28,100 @@ def _missing_extra(exc: ImportError) -> str | None:
     return (f"this needs the optional dependency {top!r}, which is not installed; "
             f"install it with: pip install 'powergrasp[{extra}]'")
 
-app = typer.Typer(
-    name="powergrasp",
-    help="Analysis and control of power grasps (Bicchi): controllable internal forces, optimal forces, torques.",
-    no_args_is_help=True,
-    add_completion=True,  # --install-completion / --show-completion (bash, zsh, fish, PowerShell)
-    pretty_exceptions_enable=False,
-    context_settings={"help_option_names": ["-h", "--help"]},
-)
+
+class _Aborted(Exception):
+    """End of input while a command read from the terminal (what typer reports as ``Abort``)."""
 
 
-def _print_version(value: bool) -> None:
-    if value:
-        from powergrasp import __version__
-
-        print(f"powergrasp {__version__}")
-        raise typer.Exit(0)
+class _Never(Exception):
+    """Stands for typer's exceptions while typer is not imported (nothing raises them then)."""
 
 
-@app.callback()
-def _root(
-    version: bool = typer.Option(False, "--version", help="Print the version and exit.", is_eager=True,
-                                 callback=_print_version),
-    quiet: bool = QUIET,
-    verbose: bool = VERBOSE,
-) -> None:
-    """Analysis and control of power grasps (Bicchi): controllable internal forces, optimal forces, torques.
+def _typer_exception(name: str) -> Any:
+    """typer's exception class ``name`` (``Exit``, ``Abort``, ``UsageError``), or :class:`_Never` while typer is not
+    imported (a command line read by :mod:`powergrasp_cli.fast`); evaluated only when an exception is handled."""
+    if "typer" not in sys.modules:
+        return _Never
+    try:  # typer >= 0.22 vendors click
+        from typer.exceptions import Abort, Exit
+        from typer.exceptions import TyperException as UsageError
+    except ImportError:  # older typer on top of click
+        from click.exceptions import Abort, Exit  # type: ignore[assignment, unused-ignore]
+        from click.exceptions import ClickException as UsageError  # type: ignore[assignment, unused-ignore]
+    return {"Exit": Exit, "Abort": Abort, "UsageError": UsageError}[name]
 
-    Exit codes: 0 success, 2 invalid input, 3 infeasible grasp problem, 1 internal error.
-    """
 
+_app: Any = None
+
+
+def _the_app() -> Any:
+    """The typer application (typer imported here, on first use): the root options and every command's help."""
+    global _app
+    if _app is not None:
+        return _app
+    import typer
+
+    from .commands._args import QUIET, VERBOSE
+
+    app = typer.Typer(
+        name="powergrasp",
+        help="Analysis and control of power grasps (Bicchi): controllable internal forces, optimal forces, torques.",
+        no_args_is_help=True,
+        add_completion=True,  # --install-completion / --show-completion (bash, zsh, fish, PowerShell)
+        pretty_exceptions_enable=False,
+        context_settings={"help_option_names": ["-h", "--help"]},
+    )
+
+    def _print_version(value: bool) -> None:
+        if value:
+            from powergrasp import __version__
+
+            print(f"powergrasp {__version__}")
+            raise typer.Exit(0)
+
+    @app.callback()
+    def _root(
+        version: bool = typer.Option(False, "--version", help="Print the version and exit.", is_eager=True,
+                                     callback=_print_version),
+        quiet: bool = QUIET,
+        verbose: bool = VERBOSE,
+    ) -> None:
+        """Analysis and control of power grasps (Bicchi): controllable internal forces, optimal forces, torques.
+
+        Exit codes: 0 success, 2 invalid input, 3 infeasible grasp problem, 1 internal error.
+        """
+
+    _app = app
+    return app
+
+
+def __getattr__(name: str) -> Any:
+    """``app``: the typer application, built on first use."""
+    if name == "app":
+        return _the_app()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _run_fast(call: Any) -> Any:
+    """Run a command line read without typer as typer's ``main(standalone_mode=False)`` runs its command: end of
+    input is an abort, Ctrl-C the return value 130, a broken pipe exit 1 (typer's own handling, kept)."""
+    try:
+        return call()
+    except EOFError as exc:
+        print(file=sys.stderr)
+        raise _Aborted from exc
+    except KeyboardInterrupt:
+        return 130
+    except OSError as exc:
+        if exc.errno != errno.EPIPE:
+            raise
+        try:
+            from typer._click.utils import PacifyFlushWrapper
+        except ImportError:  # older typer on top of click
+            from click.utils import PacifyFlushWrapper  # type: ignore[no-redef, unused-ignore]
+        sys.stdout = PacifyFlushWrapper(sys.stdout)
+        sys.stderr = PacifyFlushWrapper(sys.stderr)
+        sys.exit(1)
 
 
 def _setup_backend() -> None:
@@ -114,18 +167,25 @@ def main(argv: list[str] | None = None) -> None:
     started = time.perf_counter()
     try:
         _setup_backend()
-        register(app, command_of(args))  # only the chosen command's module is imported
-        _plain_option_values()  # str/int/float options without importing pydantic
-        rv = app(args=args, prog_name="powergrasp", standalone_mode=False)
+        call = fast_command(args)  # a command line read without typer, or None
+        if call is not None:
+            rv = _run_fast(call)
+        else:
+            app = _the_app()
+            register(app, command_of(args))  # only the chosen command's module is imported
+            from ._coerce import install
+
+            install()  # str/int/float options without importing pydantic
+            rv = app(args=args, prog_name="powergrasp", standalone_mode=False)
     except PowerGraspError as exc:
         print(f"powergrasp: error: {exc.one_line()}", file=sys.stderr)
         sys.exit(exc.exit_code)
-    except _Exit as exc:
+    except _typer_exception("Exit") as exc:
         sys.exit(exc.exit_code)
-    except _Abort:
+    except (_Aborted, _typer_exception("Abort")):
         print("powergrasp: aborted", file=sys.stderr)
         sys.exit(1)
-    except _UsageError as exc:
+    except _typer_exception("UsageError") as exc:
         msg = escape(" ".join(exc.format_message().split())) or "invalid command line"
         print(f"powergrasp: error: {msg} (see 'powergrasp --help')", file=sys.stderr)
         sys.exit(getattr(exc, "exit_code", 2))
@@ -141,6 +201,8 @@ def main(argv: list[str] | None = None) -> None:
             print(f"powergrasp: error: {missing}", file=sys.stderr)
             sys.exit(2)
         if os.environ.get("POWERGRASP_DEBUG"):
+            import traceback
+
             traceback.print_exc()
         msg = escape(" ".join(str(exc).split()))
         print(

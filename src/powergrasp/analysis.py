@@ -16,8 +16,12 @@ change when lengths are rescaled or the scene is moved rigidly.
 
 Two routes give the same numbers: the paper's, dense (``analyze(..., dense=True)``: the null spaces of the
 full G and Q, O(n^3)), and a reduced one, the default (:func:`_fast_parts`: K applied contact by contact, N(Q)
-parametrised by the joint motions, O(n (m + 6)^2) time and O(n (m + 6)) memory for m << n); A, Q, B and the
-uncontrollable basis are built on first access. Bases whose columns are not fixed by the mathematics (a
+parametrised by the joint motions, O(n (m + 6)^2) time and O(n (m + 6)) memory for m << n; for many joints one
+symmetric eigenproblem instead of SVDs, :func:`~powergrasp.linalg.left_singular`); A, Q, B and the
+uncontrollable basis are built on first access, and so, for many joints (m >= ``linalg.GRAM_COLUMNS``), are E',
+its rank decision, ``E_angle_sin`` and the full singular values of Q, once a certificate has shown the rank of Q
+and the agreement of E with E' (:func:`_rank_Q_certified`, :func:`_agreement_certified`).
+Bases whose columns are not fixed by the mathematics (a
 singular vector's sign, a rotation inside a repeated singular value, any basis of the uncontrollable forces)
 are oriented by one rule, :func:`orient_basis`, in both routes, so E (and with it every y) is the same whichever
 route, BLAS or machine computed it.
@@ -25,7 +29,6 @@ route, BLAS or machine computed it.
 
 from __future__ import annotations
 
-import html
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -34,8 +37,8 @@ import numpy as np
 from .blas import blas_threads
 from .grasp import Grasp, grasp_matrix
 from .linalg import (
-    RankDecision, decide, normalize_columns, null_basis, range_basis, rank_split, readable_basis, skew,
-    stiffness_blocks, subspace_sin,
+    GRAM_COLUMNS, RankDecision, decide, left_singular, normalize_columns, null_basis, range_basis, rank_split, readable_basis,
+    skew, stiffness_blocks, subspace_sin,
 )
 
 __all__ = [
@@ -124,7 +127,10 @@ class Analysis:
     """Result of :func:`analyze`. Matrices follow the paper's symbols.
 
     ``A``, ``Q``, ``B`` and ``uncontrollable`` are (3n)^2-sized for large grasps and no kernel reads them: they are
-    built on first access (and then kept). ``repr()`` shows the dimensions and key numbers; in a notebook the
+    built on first access (and then kept). For a grasp of many joints the reduced route also defers ``E_check``,
+    ``E_angle_sin`` and the entries ``"Q"`` and ``"E_check"`` of ``decisions`` (each computed on first access, the
+    same numbers as computed at once; ``E_agrees`` was then shown by a certificate).
+    ``repr()`` shows the dimensions and key numbers; in a notebook the
     analysis shows as a small table (``_repr_html_``).
     """
 
@@ -135,7 +141,7 @@ class Analysis:
     Q: np.ndarray = field(compare=False)
     B: np.ndarray = field(compare=False)
     E: np.ndarray
-    E_check: np.ndarray
+    E_check: np.ndarray = field(compare=False)
     uncontrollable: np.ndarray = field(compare=False)
     G_KR: np.ndarray
     rank_G: int
@@ -143,7 +149,7 @@ class Analysis:
     q: int
     h: int
     E_agrees: bool
-    E_angle_sin: float
+    E_angle_sin: float = field(compare=False)
     decisions: dict = field(repr=False)
     particular_forces: np.ndarray | None = None
     particular_torques: np.ndarray | None = None
@@ -194,6 +200,8 @@ class Analysis:
         if gr.load is not None:
             eq = self.equilibrium(gr.load)
             rows.append(("load w", _vec(gr.load), f"equilibrium {'ok' if eq.ok else 'NOT in R(G)'}: {eq.describe()}"))
+        import html  # only for notebooks (html.entities builds a large table on import)
+
         body = "".join(f"<tr><td><b>{html.escape(str(a))}</b></td><td style='text-align:right'>{html.escape(str(b))}"
                        f"</td><td>{html.escape(c)}</td></tr>" for a, b, c in rows)
         return ("<table><caption style='text-align:left'><b>powergrasp Analysis</b></caption>"
@@ -209,6 +217,19 @@ class Analysis:
         if R is None:  # an Analysis built by hand
             R = _equilibrium_map(self.grasp, self.G_KR)
         return Equilibrium(_residual(R, w), self.equilibrium_tol, self.rank_G)
+
+    def every_load_in_range(self) -> bool:
+        """Whether every load passes :meth:`equilibrium`: the residual ``||R_1 w|| / ||R_2 w||`` of its (12, 6) map
+        is at most ``||R_1||_2 / sigma_min(R_2)`` for every w, and that bound is below a thousandth of the tolerance
+        (G of full row rank: the residual is round-off). Callers that test many loads may skip the test then."""
+        R = self._equilibrium_map
+        if R is None:
+            R = _equilibrium_map(self.grasp, self.G_KR)
+        if not np.all(np.isfinite(R)):
+            return False
+        s1 = np.linalg.svd(R[:6], compute_uv=False)
+        s2 = np.linalg.svd(R[6:], compute_uv=False)
+        return bool(s2[-1] > 0 and s1[0] <= 1e-3 * self.equilibrium_tol * s2[-1])
 
     def shares(self, basis: np.ndarray) -> list[ContactShare]:
         """Per-contact summary of a subspace of contact forces given by an orthonormal ``basis`` (3n x k)."""
@@ -293,19 +314,20 @@ def _vec(v) -> str:
     return "[" + ", ".join(f"{float(x):.4g}" for x in np.asarray(v, dtype=float).ravel()) + "]"
 
 
-def _lazy_member(name: str, build: Callable[[Analysis], np.ndarray], doc: str) -> property:
+def _lazy_member(name: str, build: Callable[[Analysis], Any], doc: str) -> property:
     """A member of :class:`Analysis` given to its constructor or, when given as :data:`_LAZY`, built on first
     access (read-only) and kept."""
 
-    def get(self: Analysis) -> np.ndarray:
+    def get(self: Analysis) -> Any:
         M = self.__dict__.get(name)
         if M is None:
             M = build(self)
-            M.setflags(write=False)
+            if isinstance(M, np.ndarray):
+                M.setflags(write=False)
             self.__dict__[name] = M
         return M
 
-    def put(self: Analysis, value: np.ndarray) -> None:  # only the dataclass's own __init__ gets here (frozen)
+    def put(self: Analysis, value: Any) -> None:  # only the dataclass's own __init__ gets here (frozen)
         self.__dict__[name] = value
 
     return property(get, put, doc=doc)
@@ -321,7 +343,7 @@ def _build_Q(a: Analysis) -> np.ndarray:
 
 
 def _build_B(a: Analysis) -> np.ndarray:
-    if a._reduced is None or 3 * a.n <= _DENSE_BASES:
+    if a._reduced is None or "W" not in a._reduced or 3 * a.n <= _DENSE_BASES:
         return _null_Q(a.Q, a.tol)[0]
     return _null_Q_reduced(a.A, a._reduced)
 
@@ -334,7 +356,22 @@ def _build_uncontrollable(a: Analysis) -> np.ndarray:
     return orient_basis(U)
 
 
+def _build_E_check(a: Analysis) -> np.ndarray:
+    return _fast_check(a._reduced["check"])[0]  # type: ignore[index]  # given eagerly unless the reduced route deferred it
+
+
+def _build_E_angle_sin(a: Analysis) -> float:
+    E, E_check = a.E, a.E_check
+    with blas_threads(E.shape[0] * (E.shape[1] + 12) ** 2):
+        return float(subspace_sin(E, E_check))
+
+
 for _name, _build, _doc in (
+    ("E_check", _build_E_check,
+     "Basis of R((I - G_K^R G) K D), the controllable internal forces by the second route (3n x h when they "
+     "agree), oriented like E. For a large grasp (m >= linalg.GRAM_COLUMNS, reduced route) built on first access; "
+     "``E_agrees`` was then decided by a certificate (:func:`_agreement_certified`)."),
+    ("E_angle_sin", _build_E_angle_sin, "Sine of the largest principal angle between R(E) and R(E_check)."),
     ("A", _build_A, "Orthonormal basis of N(G), the internal forces (3n x g)."),
     ("Q", _build_Q, "``Q = [A, -K D, K G^T]`` (3n x (g + m + 6))."),
     ("B", _build_B, "Basis of N(Q) (q columns; the first g rows are the paper's B1)."),
@@ -375,7 +412,8 @@ def orient_basis(U: np.ndarray, s: np.ndarray | None = None, T: np.ndarray | Non
     k = U.shape[1]
     if k == 0:
         return U.copy()
-    R = U if T is None else np.asarray(T, dtype=float) @ U
+    # a reversed view (D^T[::-1]) is copied first: matmul takes BLAS only for positive strides
+    R = U if T is None else np.ascontiguousarray(T, dtype=float) @ U
     if s is None:
         edges = [0, k]
     else:
@@ -466,7 +504,12 @@ def stiffness_right_inverse(grasp: Grasp, tol: float = DEFAULT_TOL) -> np.ndarra
     The dense route's, with dense K products in the order earlier versions took them (the same bits); the reduced
     route takes :func:`_right_inverse` (K block by block), the same matrix to round-off.
     """
-    Gc, c, L = _unit_free_G(grasp)
+    return _dense_right_inverse(grasp, tol, _unit_free_G(grasp))
+
+
+def _dense_right_inverse(grasp: Grasp, tol: float, unit_free: tuple[np.ndarray, np.ndarray, float]) -> np.ndarray:
+    """:func:`stiffness_right_inverse` from the unit-free ``(Gc, c, L)`` of :func:`_unit_free_G`."""
+    Gc, c, L = unit_free
     K = grasp.K
     M = Gc @ K @ Gc.T
     U, s, Vt, d = rank_split(M, tol)
@@ -601,8 +644,9 @@ def _uncontrollable_qr(Vr: np.ndarray, E: np.ndarray) -> np.ndarray:
 def _null_Q_reduced(A: np.ndarray, red: dict) -> np.ndarray:
     """:func:`_null_Q` from the reduced route's pieces (see :func:`_fast_parts`): the orthonormal basis
     ``[[A^T W, 0], [I, 0], [M, N]] diag(L^-T, I)`` of N(Qn), mapped to N(Q) by the column scales of Q."""
-    W, Mx, Nw, Lc, scale = red["W"], red["Mx"], red["Nw"], red["Lc"], red["scale"]
+    W, Mx, Nw, scale = red["W"], red["Mx"], red["Nw"], red["scale"]
     g, m, kn = A.shape[1], W.shape[1], Nw.shape[1]
+    Lc = np.linalg.cholesky(W.T @ W + np.eye(m) + Mx.T @ Mx)  # S11 = L L^T
     Z = np.zeros((g + m + 6, m + kn))
     Z[:g, :m] = A.T @ W
     Z[g : g + m, :m] = np.eye(m)
@@ -619,11 +663,14 @@ def _empty(n: int, tol: float) -> tuple[np.ndarray, RankDecision]:
     return np.zeros((3 * n, 0)), RankDecision(0, tol, np.zeros(0), float("inf"))
 
 
-def _internal_forces(grasp: Grasp, tol: float) -> tuple[np.ndarray, RankDecision, np.ndarray]:
+def _internal_forces(grasp: Grasp, tol: float,
+                     unit_free: tuple[np.ndarray, np.ndarray, float] | None = None
+                     ) -> tuple[np.ndarray, RankDecision, np.ndarray]:
     """(A, the rank decision of G, N(G^T)): A is an orthonormal basis of N(G) (the internal forces, g columns),
-    from the unit-free G (same null space); N(G^T) (6 x (6 - rank G)) are the wrenches no contact force produces,
-    N(Gc^T) mapped back to wrenches about the grasp origin."""
-    Gc, c, L = _unit_free_G(grasp)
+    from the unit-free G (same null space; ``unit_free``: :func:`_unit_free_G` when already at hand); N(G^T)
+    (6 x (6 - rank G)) are the wrenches no contact force produces, N(Gc^T) mapped back to wrenches about the grasp
+    origin."""
+    Gc, c, L = _unit_free_G(grasp) if unit_free is None else unit_free
     U_G, _, Vt_G, dG = rank_split(Gc, tol)
     A = Vt_G[dG.rank:].T.copy()
     return A, dG, _wrench_null(U_G[:, dG.rank:], c, L, grasp.origin)
@@ -690,7 +737,7 @@ class _Parts:
     """What :func:`analyze` computes, by either route."""
 
     E: np.ndarray
-    E_check: np.ndarray
+    E_check: np.ndarray | None  # None: deferred (decisions["E_check"] pending)
     G_KR: np.ndarray
     q: int
     g: int
@@ -699,6 +746,7 @@ class _Parts:
     G: np.ndarray
     frame: tuple[np.ndarray, float]
     reduced: dict | None = None
+    agrees: bool | None = None  # E_agrees shown without E' (which is then built on access); None: from E and E'
 
 
 _Q_GUARD = 1e-5
@@ -722,6 +770,17 @@ def _rank_Q(Vr: np.ndarray, Dn: np.ndarray, Gn: np.ndarray, tol: float) -> RankD
     to the tolerance for this O(n k^2) route to decide (see :data:`_Q_GUARD`).
     """
     n3 = Vr.shape[1]
+    s = _Q_singular_values(Vr, Dn, Gn)
+    if not s[-1] > _Q_GUARD * s[0]:
+        return None
+    d = decide(s, tol)
+    return d if d.rank == n3 else None
+
+
+def _Q_singular_values(Vr: np.ndarray, Dn: np.ndarray, Gn: np.ndarray) -> np.ndarray:
+    """The 3n singular values (descending) of ``Qn = [A, -Dn, Gn]`` from the eigenvalues of ``I + Y S Y^T``
+    (:func:`_rank_Q`); with ``Dn`` of no columns, those of ``[A, Gn]``."""
+    n3 = Vr.shape[1]
     Y = np.hstack([Vr.T, Dn, Gn])
     k = Y.shape[1]
     sign = np.ones(k)
@@ -732,11 +791,104 @@ def _rank_Q(Vr: np.ndarray, Dn: np.ndarray, Gn: np.ndarray, tol: float) -> RankD
         lam = np.concatenate([np.linalg.eigvalsh(np.eye(k) + (R * sign) @ R.T), np.ones(n3 - k)])
     else:
         lam = np.linalg.eigvalsh(np.eye(n3) + (Y * sign) @ Y.T)
-    s = np.sqrt(np.clip(np.sort(lam)[::-1], 0.0, None))
-    if not s[-1] > _Q_GUARD * s[0]:
-        return None
-    d = decide(s, tol)
-    return d if d.rank == n3 else None
+    return np.sqrt(np.clip(np.sort(lam)[::-1], 0.0, None))
+
+
+def _Q_decision(Vr: np.ndarray, Dn: np.ndarray, Gn: np.ndarray, tol: float) -> RankDecision:
+    """The rank decision of Qn with all its singular values (a deferred entry of ``Analysis.decisions``)."""
+    with blas_threads(Dn.shape[0] * (Dn.shape[1] + 12) ** 2):
+        return decide(_Q_singular_values(Vr, Dn, Gn), tol)
+
+
+def _rank_Q_certified(Vr: np.ndarray, Gn: np.ndarray, columns: int, tol: float) -> bool:
+    """Whether :func:`_rank_Q` would decide rank Q = 3n, shown without the (3n)^2 eigenproblem of ``Qn Qn^T``.
+
+    ``Qn Qn^T = A A^T + Dn Dn^T + Gn Gn^T >= A A^T + Gn Gn^T``, whose eigenvalues come from a (rank G + 6)-sized
+    problem (:func:`_Q_singular_values` without Dn), so ``s_min(Qn) >= s_min([A, Gn])``; and ``s_max(Qn)^2 <=
+    ||Qn||_F^2 = columns`` (its nonzero columns have unit norm). When ``s_min([A, Gn])`` exceeds twice the guard
+    and the tolerance times ``sqrt(columns)``, :func:`_rank_Q` passes its guard and decides rank 3n (its own
+    eigenvalues are accurate to ~1e-16 s_max^2 / s_min far inside the factor 2)."""
+    lo = float(_Q_singular_values(Vr, Gn[:, :0], Gn)[-1])
+    return lo > 2.0 * max(_Q_GUARD, tol) * np.sqrt(columns)
+
+
+def _agreement_certified(s: np.ndarray, h: int, W: np.ndarray, Mx: np.ndarray, tol: float) -> bool:
+    """Whether E' (:func:`_fast_check`, from the SVD of W) would have h columns and agree with E (sin <= 1e-6),
+    shown from the singular values ``s`` of ``W L^-T`` that E came from, without the SVD of W.
+
+    ``W = (W L^-T) L^T`` with ``L L^T = S11 = W^T W + I + M^T M >= I``: ``s_i(W) >= s_i(W L^-T)`` and
+    ``s_i(W) <= s_i(W L^-T) ||L||``, ``||L||^2 <= 1 + ||W||_F^2 + ||M||_F^2``. So rank W is decided as h when
+    ``s_h`` clears the tolerance and ``s_{h+1} ||L||`` (plus round-off) stays well below it. R(W L^-T) = R(W):
+    both bases span R(W) to round-off over the gap, which ``s_h >= 1e-6`` keeps below 1e-8 (the test is 1e-6)."""
+    if h and not s[h - 1] > max(1e-6, 1.01 * tol):
+        return False
+    if h == s.size:
+        return True
+    norm_L = np.sqrt(1.0 + float(np.sum(W * W)) + float(np.sum(Mx * Mx)))
+    return bool(s[h] * norm_L + 1e-14 * norm_L < 0.5 * tol)
+
+
+def _fast_check(red: dict) -> tuple[np.ndarray, RankDecision]:
+    """(E', its rank decision) of the reduced route: the range of ``W = (I - P) Dn`` (oriented), computed once."""
+    got = red.get("result")
+    if got is None:
+        W = red["W"]
+        with blas_threads(W.shape[0] * (W.shape[1] + 12) ** 2):
+            Uw, sw = left_singular(W, red["Vr"])
+            dE2 = decide(sw, red["tol"], ref=1.0)
+            got = red["result"] = (_oriented(Uw[:, : dE2.rank], dE2, red["D"]), dE2)
+    return got
+
+
+def _check_decision(red: dict) -> RankDecision:
+    return _fast_check(red)[1]
+
+
+class _Decisions(dict):
+    """``Analysis.decisions``: the rank decisions (and N(G^T)) by name. An entry given as pending, a module function
+    and its arguments, is computed on first access (by key, ``get``, ``in`` or any iteration): the full singular
+    values of a large Q and of E' cost more than the rest of the analysis and no kernel reads them."""
+
+    def __init__(self, ready: dict, pending: dict | None = None) -> None:
+        super().__init__(ready)
+        self._pending = dict(pending or {})
+
+    def __missing__(self, key):
+        job = self._pending.pop(key, None)
+        if job is None:
+            raise KeyError(key)
+        value = job[0](*job[1])
+        self[key] = value
+        return value
+
+    def _resolve(self) -> None:
+        for key in list(self._pending):
+            self.__missing__(key)
+
+    def __contains__(self, key) -> bool:
+        return super().__contains__(key) or key in self._pending
+
+    def get(self, key, default=None):
+        return self[key] if key in self else default
+
+    def __iter__(self):
+        self._resolve()
+        return super().__iter__()
+
+    def __len__(self) -> int:
+        return super().__len__() + len(self._pending)
+
+    def keys(self):
+        self._resolve()
+        return super().keys()
+
+    def values(self):
+        self._resolve()
+        return super().values()
+
+    def items(self):
+        self._resolve()
+        return super().items()
 
 
 def _row_space(grasp: Grasp, rank_G: int) -> np.ndarray:
@@ -764,8 +916,13 @@ def _fast_parts(grasp: Grasp, tol: float) -> _Parts | None:
     (``M = Gn^+ P Dn``, N: orthonormal basis of N(Gn), orthogonal to the columns of M) and ``Z^T Z = diag(S11, I)``
     with ``S11 = W^T W + I + M^T M``. For the orthonormal basis B of N(Qn) the paper's ``A B1`` has
     ``(A B1)(A B1)^T = W S11^-1 W^T``: E (its left singular vectors) and the singular values of the E decision
-    are those of ``W L^-T`` (``S11 = L L^T``; m values, then 6 - rank G zeros for the columns of N). E' is the
-    range of W itself (:func:`_E_check`'s matrix). Both are then oriented as the dense route orients them.
+    are those of ``W L^-T`` (``S11 = L L^T``; m values, then 6 - rank G zeros for the columns of N). With
+    ``T = I + M^T M`` (S11 = W^T W + T) and ``Z = W T^-1/2``, ``W S11^-1 W^T = Z (Z^T Z + I)^-1 Z^T``: the left
+    singular vectors of Z with ``s = s_Z / sqrt(1 + s_Z^2)`` (no Cholesky factor, no triangular solve; T^-1/2 from
+    the 6 x 6 eigenproblem of M M^T). E' is the range of W itself (:func:`_E_check`'s matrix). Both are then
+    oriented as the dense route orients them. With many joints (m >= ``GRAM_COLUMNS``) the full singular values of
+    Q and E' (with its decision) are deferred when :func:`_rank_Q_certified` and :func:`_agreement_certified`
+    show what they decide.
     """
     n, m = grasp.n, grasp.m
     n3 = 3 * n
@@ -788,18 +945,24 @@ def _fast_parts(grasp: Grasp, tol: float) -> _Parts | None:
     G = grasp.G
     Dn, sD = normalize_columns(stiffness_apply(K, grasp.D, Kb))
     Gn, sgn0 = normalize_columns(stiffness_apply(K, G.T, Kb))
-    dQ = _rank_Q(Vr, Dn, Gn, tol)
-    if dQ is None:
-        return None
+    # a large grasp (many joints): the full singular values of Q and of E' only on access (decisions, E_check)
+    defer = m >= GRAM_COLUMNS
+    pending: dict = {}
+    if defer and _rank_Q_certified(Vr, Gn, g + int(np.count_nonzero(sD)) + int(np.count_nonzero(sgn0)), tol):
+        pending["Q"] = (_Q_decision, (Vr, Dn, Gn, tol))
+        rank_Q = n3
+    else:
+        dQ = _rank_Q(Vr, Dn, Gn, tol)
+        if dQ is None:
+            return None
+        rank_Q = dQ.rank
     sgn = np.where(sgn0 > 0, sgn0, 1.0)  # a zero column of K G^T: Gn = K Gc^T T_o^T diag(1/sgn) still holds
-    q = g + m + 6 - dQ.rank
+    q = g + m + 6 - rank_Q
     GDn = G @ Dn
     W = Dn - G_KR @ GDn  # (I - P) Dn
     W = W - Vr.T @ (Vr @ W)  # only the component inside N(G) (removes round-off leaking out of R(A))
-    if m:
-        E_check, dE2 = range_basis(W, tol, ref=1.0, thin=True)
-    else:
-        E_check, dE2 = _empty(n, tol)
+    D = grasp.D
+    check = {"W": W, "Vr": Vr, "D": D, "tol": tol}
     if q and m:
         # M = Gn^+ P Dn: P Dn = K Gc^T y (y = (Gc K Gc^T)^+ T G Dn) and Gn = K Gc^T T_o^T diag(1/sgn) (G = T_o Gc),
         # so Gn x3 = P Dn x2 for x3 = diag(sgn) T_o^-T y + N(Gn), N(Gn) = diag(sgn) T_o^-T N(Gc^T); M: orthogonal to it.
@@ -810,12 +973,16 @@ def _fast_parts(grasp: Grasp, tol: float) -> _Parts | None:
             Mx = Mx - Nw @ (Nw.T @ Mx)
         else:
             Nw = np.zeros((6, 0))
-        Lc = np.linalg.cholesky(W.T @ W + np.eye(m) + Mx.T @ Mx)
-        WL = np.linalg.solve(Lc, W.T).T  # W L^-T
-        U, s, _ = np.linalg.svd(WL, full_matrices=False)
-        reduced = {"W": W, "Mx": Mx, "Nw": Nw, "Lc": Lc, "scale": np.concatenate([sD, sgn0])}
+        # W L^-T (S11 = L L^T) has the left singular vectors of Z = W T^-1/2 (T = I + M^T M: S11 = W^T W + T), and
+        # s = sz / sqrt(1 + sz^2): W S11^-1 W^T = Z (Z^T Z + I)^-1 Z^T. T^-1/2 from the (6 x 6) eigenproblem of M M^T.
+        lam_m, Qm = np.linalg.eigh(Mx @ Mx.T)
+        root = np.sqrt(1.0 + np.clip(lam_m, 0.0, None))
+        Z = W - ((W @ Mx.T) @ Qm / (root * (1.0 + root))) @ (Qm.T @ Mx)
+        U, sz = left_singular(Z, Vr)
+        s = sz / np.sqrt(1.0 + sz * sz)
+        reduced = {"W": W, "Mx": Mx, "Nw": Nw, "scale": np.concatenate([sD, sgn0])}
     else:
-        U, s = np.zeros((n3, 0)), np.zeros(0)
+        U, s, Mx = np.zeros((n3, 0)), np.zeros(0), np.zeros((6, m))
         reduced = None
     if q:
         s_all = np.zeros(min(n3, q))
@@ -824,10 +991,23 @@ def _fast_parts(grasp: Grasp, tol: float) -> _Parts | None:
         E = U[:, : dE.rank]
     else:
         E, dE = _empty(n, tol)
-    D = grasp.D
-    decisions = {"G": dG, "wrench_null": Wn_o, "Q": dQ, "E": dE, "E_check": dE2}
-    return _Parts(E=_oriented(E, dE, D), E_check=_oriented(E_check, dE2, D), G_KR=G_KR, q=q, g=g,
-                  decisions=decisions, lazy={}, G=G, frame=(c, L), reduced=reduced)
+    ready = {"G": dG, "wrench_null": Wn_o, "E": dE}
+    if "Q" not in pending:
+        ready["Q"] = dQ
+    lazy: dict = {}
+    if defer and q and _agreement_certified(s, dE.rank, W, Mx, tol):
+        pending["E_check"] = (_check_decision, (check,))
+        agrees = True
+    elif m:
+        lazy["E_check"], ready["E_check"] = _fast_check(check)
+        agrees = None
+    else:
+        lazy["E_check"], ready["E_check"] = _empty(n, tol)
+        agrees = None
+    if "E_check" in pending:
+        reduced = {**(reduced or {}), "check": check}
+    return _Parts(E=_oriented(E, dE, D), E_check=lazy.pop("E_check", None), G_KR=G_KR, q=q, g=g,
+                  decisions=_Decisions(ready, pending), lazy=lazy, G=G, frame=(c, L), reduced=reduced, agrees=agrees)
 
 
 def _dense_parts(grasp: Grasp, tol: float) -> _Parts:
@@ -835,16 +1015,17 @@ def _dense_parts(grasp: Grasp, tol: float) -> _Parts:
     n = grasp.n
     K, D = grasp.K, grasp.D
     G = grasp.G
-    A, dG, Wn_o = _internal_forces(grasp, tol)
+    unit_free = _unit_free_G(grasp)
+    A, dG, Wn_o = _internal_forces(grasp, tol, unit_free)
     g = A.shape[1]
     KD = K @ D
     Q = np.hstack([A, -KD, K @ G.T])
     B, dQ = _null_Q(Q, tol)
     E, dE = _controllable(A, B[:g], n, tol)
-    G_KR = stiffness_right_inverse(grasp, tol)
+    G_KR = _dense_right_inverse(grasp, tol, unit_free)
     E_check, dE2 = _E_check(A, G_KR, G, KD, tol)
     decisions = {"G": dG, "wrench_null": Wn_o, "Q": dQ, "E": dE, "E_check": dE2}
-    _, c, L = _unit_free_G(grasp)
+    _, c, L = unit_free
     return _Parts(E=_oriented(E, dE, D), E_check=_oriented(E_check, dE2, D), G_KR=G_KR, q=B.shape[1], g=g,
                   decisions=decisions, lazy={"A": A, "Q": Q, "B": B}, G=G, frame=(c, L))
 
@@ -891,8 +1072,11 @@ def analyze(grasp: Grasp, tol: float = DEFAULT_TOL, *, dense: bool | None = None
         if parts is None:
             parts = _dense_parts(grasp, tol)
         E, E_check, G_KR = parts.E, parts.E_check, parts.G_KR
-        sin_angle = subspace_sin(E, E_check)
-        agrees = E.shape[1] == E_check.shape[1] and sin_angle <= 1e-6
+        if E_check is None:  # deferred: the agreement was shown without E' (_agreement_certified)
+            sin_angle, agrees = _LAZY, parts.agrees
+        else:
+            sin_angle = float(subspace_sin(E, E_check))
+            agrees = E.shape[1] == E_check.shape[1] and sin_angle <= 1e-6
 
         t_hat = tau_hat = None
         if grasp.load is not None:
@@ -903,13 +1087,14 @@ def analyze(grasp: Grasp, tol: float = DEFAULT_TOL, *, dense: bool | None = None
         eq_tol = equilibrium_tolerance(grasp, tol, parts.frame[1])
 
     for M in (E, E_check, G_KR, eq_map, *parts.lazy.values()):
-        M.setflags(write=False)
+        if M is not None:
+            M.setflags(write=False)
     dG = parts.decisions["G"]
     lazy = parts.lazy
     return Analysis(
         grasp=grasp, tol=tol, G=parts.G, A=lazy.get("A", _LAZY), Q=lazy.get("Q", _LAZY), B=lazy.get("B", _LAZY),
-        E=E, E_check=E_check, uncontrollable=_LAZY, G_KR=G_KR,
-        rank_G=dG.rank, g=parts.g, q=parts.q, h=E.shape[1], E_agrees=bool(agrees), E_angle_sin=float(sin_angle),
+        E=E, E_check=_LAZY if E_check is None else E_check, uncontrollable=_LAZY, G_KR=G_KR,
+        rank_G=dG.rank, g=parts.g, q=parts.q, h=E.shape[1], E_agrees=bool(agrees), E_angle_sin=sin_angle,
         decisions=parts.decisions, particular_forces=t_hat, particular_torques=tau_hat, load_residual=resid,
         equilibrium_tol=eq_tol, _equilibrium_map=eq_map, _reduced=parts.reduced,
     )

@@ -11,7 +11,9 @@ two problems are SOCPs:
   normalised by each contact's f_max. ``s > 0`` iff a strictly feasible y
   exists; the dual multipliers name the constraints that limit it.
 * :func:`max_load_multiple`: the largest ``s`` such that the load
-  ``w0 + s d`` is resisted by some y (every ``sigma <= 0``).
+  ``w0 + s d`` is resisted by some y (every ``sigma <= 0``): with the compiled backend by the barrier kernel
+  (:meth:`~powergrasp.kernels.Kernels.max_load`; s is attained at a strictly feasible y and its duality bound
+  certifies ``s* - s <= 1e-8 s``), by Clarabel otherwise and wherever the barrier cannot certify s.
 
 A torque-limited joint k (:attr:`~powergrasp.cost.ForceCost.TD`, the scaled rows of D^T) adds two linear rows,
 ``+-TD_k t <= t_lim,k (1 - s)`` in phase 1 (its normalised margin, as the contacts') and ``+-TD_k t <= t_lim,k``
@@ -27,7 +29,7 @@ import numpy as np
 
 from .cost import CONSTRAINTS, TORQUE, ForceCost
 
-__all__ = ["ConicResult", "max_min_margin", "max_load_multiple"]
+__all__ = ["ConicResult", "max_min_margin", "max_load_multiple", "max_load_multiples"]
 
 
 @dataclass(frozen=True)
@@ -162,19 +164,26 @@ def _solve(cost: ForceCost, P0: np.ndarray, L: np.ndarray, S: np.ndarray, *, s_b
     mult[:, 2] = zc[:, 4]
     zt = z[9 * n:9 * n + 2 * cost.n_limited]
     jmult = zt[: cost.n_limited] + zt[cost.n_limited:]
-    top = max(float(mult.max(initial=0.0)), float(jmult.max(initial=0.0)))
-    active: list[tuple[int, str]] = []
-    if ok and top > 0:
-        idx = np.argwhere(mult > 1e-6 * top)
-        strength = list(mult[idx[:, 0], idx[:, 1]])
-        active = [(int(i), CONSTRAINTS[int(j)]) for i, j in idx]
-        for k in np.flatnonzero(jmult > 1e-6 * top):
-            active.append((int(cost.joints[k]), TORQUE))
-            strength.append(jmult[k])
-        order = np.argsort(-np.asarray(strength, dtype=float))
-        active = [active[k] for k in order]
+    active = _active(cost, mult, jmult) if ok else ()
     s_opt = float(x[h]) if ok else float("nan")
-    return ConicResult(ok, status, s_opt, x[:h].copy(), mult, tuple(active), s_upper=s_opt, joint_multipliers=jmult)
+    return ConicResult(ok, status, s_opt, x[:h].copy(), mult, active, s_upper=s_opt, joint_multipliers=jmult)
+
+
+ACTIVE_RATIO = 1e-6
+"""A constraint limits s when its dual multiplier exceeds this fraction of the largest one."""
+
+
+def _active(cost: ForceCost, mult: np.ndarray, jmult: np.ndarray) -> tuple[tuple[int, str], ...]:
+    """The limiting constraints from the dual multipliers (n, 3) and the joints' (l,), strongest first."""
+    flat = mult.ravel()
+    top = max(float(flat.max(initial=0.0)), float(jmult.max(initial=0.0)))
+    if not top > 0:
+        return ()
+    idx = np.flatnonzero(flat > ACTIVE_RATIO * top).tolist()
+    jk = np.flatnonzero(jmult > ACTIVE_RATIO * top).tolist()
+    active = [(i // 3, CONSTRAINTS[i % 3]) for i in idx] + [(int(cost.joints[k]), TORQUE) for k in jk]
+    order = np.argsort(-np.concatenate([flat[idx], jmult[jk]]), kind="stable").tolist()
+    return tuple(active[k] for k in order)
 
 
 def max_min_margin(cost: ForceCost, w) -> ConicResult:
@@ -189,20 +198,86 @@ def max_min_margin(cost: ForceCost, w) -> ConicResult:
     return _solve(cost, P0, np.zeros_like(P0), S, cache_key="max_min_margin", St=cost.t_lim)
 
 
-def max_load_multiple(cost: ForceCost, direction, base=None) -> ConicResult:
+def max_load_multiple(cost: ForceCost, direction, base=None, *, start=None, method: str = "auto") -> ConicResult:
     """Largest s such that the load ``base + s * direction`` is resisted (every ``sigma <= 0``) by some y.
 
     Args:
         cost: The grasp's cost (only its constraints, the joints' torque limits included, and E, G_K^R are used).
         direction: Load direction d (6,) (force; moment about the grasp origin).
         base: Load always present (6,), default zero.
+        start: A strictly feasible y under ``base`` (h,) for the barrier (found by the barrier phase 1 when
+            missing); pass it when solving many directions on one base (or use :func:`max_load_multiples`).
+        method: ``"barrier"`` (the kernel :meth:`~powergrasp.kernels.Kernels.max_load`, then Clarabel where it
+            cannot certify s to :data:`LOAD_RTOL`), ``"clarabel"``, or ``"auto"`` (the barrier with the compiled
+            backend, Clarabel with numpy, where Clarabel is faster).
 
     ``s`` is in units of ``direction``. The caller must check first that d is
     resistible in principle (:meth:`powergrasp.analysis.Analysis.equilibrium`).
     """
-    d = np.asarray(direction, dtype=float).reshape(6)
+    return max_load_multiples(cost, np.asarray(direction, dtype=float).reshape(1, 6), base, start=start,
+                              method=method)[0]
+
+
+def max_load_multiples(cost: ForceCost, directions, base=None, *, start=None,
+                       method: str = "auto") -> list[ConicResult]:
+    """:func:`max_load_multiple` for each row of ``directions`` (k, 6) on one base: one start and one set of load
+    terms shared by all."""
+    D = np.asarray(directions, dtype=float).reshape(-1, 6)
     base = np.zeros(6) if base is None else np.asarray(base, dtype=float).reshape(6)
-    P0 = cost.particular(base).copy()
-    L = (-(cost.G_KR @ d)).reshape(cost.n, 3)
-    S = np.zeros((cost.n, 3))
-    return _solve(cost, P0, L, S)
+    if method not in ("auto", "barrier", "clarabel"):
+        raise ValueError(f"method must be 'auto', 'barrier' or 'clarabel', got {method!r}")
+    Ls = (-(D @ cost.G_KR.T)).reshape(len(D), cost.n, 3)  # the particular forces of each direction
+    out: list[ConicResult | None] = [None] * len(D)
+    if method == "barrier" or (method == "auto" and cost.backend == "numba"):
+        out = _barrier_loads(cost, Ls, base, start)
+    P0 = None
+    done: list[ConicResult] = []
+    for k, res in enumerate(out):
+        if res is None:  # Clarabel: the barrier does not apply or could not certify s
+            P0 = cost.particular(base).copy() if P0 is None else P0
+            res = _solve(cost, P0.copy(), Ls[k], np.zeros((cost.n, 3)))
+        done.append(res)
+    return done
+
+
+LOAD_RTOL = 1e-8
+"""The barrier max load stops once its duality bound shows ``s* - s <= LOAD_RTOL s``."""
+LOAD_ACCEPT = 1e-6
+"""A barrier run that stopped early (step limit, round-off) is kept when its bound is at most this fraction of s."""
+LOAD_MU = 8.0
+"""Barrier weight factor per centred point of the max load."""
+LOAD_CENTERED = 0.9
+"""Newton decrement of a centred point of the max load (its bound, which accounts for the decrement, needs < 1)."""
+LOAD_MAX_NEWTON = 300
+"""Newton step limit of the barrier max load."""
+LOAD_S_CAP = 1e12
+"""Multiples of the largest f_max beyond which a load multiple counts as unbounded (then Clarabel decides)."""
+
+
+def _barrier_loads(cost: ForceCost, Ls: np.ndarray, base: np.ndarray, start) -> list[ConicResult | None]:
+    """The barrier max load (kernel) per direction's particular forces ``Ls`` (k, n, 3); None where it does not apply
+    or cannot certify s (then Clarabel)."""
+    from .kernels import LoadStatus
+
+    out: list[ConicResult | None] = [None] * len(Ls)
+    if cost.n == 0 or not np.all(np.isfinite(cost.f_max)):
+        return out
+    if start is None:
+        from .optimize import barrier_start  # optimize imports this module
+
+        found = barrier_start(cost, base)
+        if found is None:
+            return out
+        start = found.y
+    P0, pn0 = cost.load_terms(base)
+    f_top = float(np.max(cost.f_max))
+    for k, L in enumerate(Ls):
+        cap = LOAD_S_CAP * f_top / max(float(np.max(np.abs(L))), 1e-300)
+        y, s, status, steps, bound, mult, jmult = cost.kernels.max_load(
+            start, P0, pn0, L, cost.K, LOAD_RTOL, LOAD_MU, LOAD_CENTERED, LOAD_MAX_NEWTON, cap)
+        if status == LoadStatus.FOUND or (status in (LoadStatus.STEP_LIMIT, LoadStatus.NUMERICAL)
+                                          and bound <= LOAD_ACCEPT * s):
+            text = f"barrier: {steps} Newton steps, s* <= s + {bound:.3g} ({status.name.lower()})"
+            out[k] = ConicResult(True, text, float(s), y, mult, _active(cost, mult, jmult), s_upper=float(s + bound),
+                                 method="barrier", joint_multipliers=jmult)
+    return out

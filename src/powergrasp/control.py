@@ -68,6 +68,7 @@ class StepResult:
     hess_fallback: bool
 
 
+_NEWTON, _GRADIENT = Method.NEWTON, Method.GRADIENT  # module globals: an Enum class attribute costs ~0.4 us to look up
 _REASONS = {StepReason.ACCEPTED: "", StepReason.AT_REST: "rest",
             StepReason.LEAVES_FEASIBLE: "the step would leave the feasible set", StepReason.V_GROWS: "V would grow",
             StepReason.NOT_MOVED: "not moved"}
@@ -88,7 +89,7 @@ def controller_step(cost: ForceCost, y, w, *, method: str = "newton", zeta: floa
     Zm = _eye(h) if Z is None else np.ascontiguousarray(Z, dtype=float)
     y_new, V, frac, reason, fb = cost.kernels.controller_step(
         np.ascontiguousarray(y, dtype=float), P0, pn0, cost.K, cost.F,
-        Method.NEWTON if method == "newton" else Method.GRADIENT, Zm,
+        _NEWTON if method == "newton" else _GRADIENT, Zm,
         float(dt * zeta), int(max_reductions), V_ROUNDOFF)
     return StepResult(y_new, float(V), float(frac), _REASONS[reason], bool(fb))
 

@@ -106,6 +106,8 @@ class ForceCost:
         tau_max: Their limits (l,) [force*length or force].
         TD: Their rows of D^T scaled to force units, ``(F / tau_max,k) D_k^T``, (l, 3n).
         t_lim: The scaled limits (l,) (each F): the joints' normalising scale, as ``force_scale`` the contacts'.
+        limited_joints: ``joints`` as a tuple of ints (:attr:`powergrasp.optimize.ForceSolution.limited_joints`).
+        DT: ``D^T`` (m, 3n), a view of ``grasp.D``: the joint torques ``D^T t`` of contact forces t.
     """
 
     def __init__(self, grasp: Grasp, analysis: Analysis | None = None, weights: Weights = Weights(),
@@ -139,10 +141,15 @@ class ForceCost:
         self.tau_max = tau_max[self.joints]
         self.TD = np.ascontiguousarray((grasp.D[:, self.joints] * (self.F / self.tau_max)).T)
         self.t_lim = np.full(self.joints.size, self.F)
-        self.K = self.kernels.pack(self.En, self.NE, self.f_max, self.f_min, self.alpha, self.weights.as_array(),
-                                   self.normals, self.TD, self.t_lim)
-        self.G3 = np.ascontiguousarray(self.G_KR.reshape(n, 3, 6))
+        # the kernels get writeable copies of the read-only grasp and analysis arrays: numba's dispatcher types a
+        # read-only argument by a slow path (about a microsecond each, a dozen per optimum)
+        self.K = self.kernels.pack(np.array(self.En), self.NE, np.array(self.f_max), np.array(self.f_min), self.alpha,
+                                   self.weights.as_array(), np.array(self.normals), self.TD, self.t_lim)
+        self.G3 = np.array(self.G_KR.reshape(n, 3, 6))
         self.last_y: np.ndarray | None = None
+        self.limited_joints = tuple(int(k) for k in self.joints)
+        self.DT = grasp.D.T  # D^T (a view): the joint torques D^T t of a solution
+        self._all_loads: bool | None = None
 
     # ----------------------------------------------------------------- load
     def particular(self, w) -> np.ndarray:
@@ -150,7 +157,7 @@ class ForceCost:
         w = np.asarray(w, dtype=float)
         key = w.tobytes()
         if key != self._w_key:
-            self._P0, self._pn0 = self.kernels.particular(w, self.G3, self.normals)
+            self._P0, self._pn0 = self.kernels.particular(w if w.flags.writeable else w.copy(), self.G3, self.K.normals)
             self._w_key = key
         return self._P0
 
@@ -185,6 +192,14 @@ class ForceCost:
         (V includes the torque-limited joints' terms)."""
         P = np.asarray(forces, dtype=float).reshape(-1, self.n, 3)
         return self.kernels.forces_state(P, self.K)
+
+    @property
+    def every_load_in_range(self) -> bool:
+        """:meth:`powergrasp.analysis.Analysis.every_load_in_range`, computed once per cost:
+        :func:`powergrasp.optimize.check_load` then skips the per-load test, whose outcome it already knows."""
+        if self._all_loads is None:
+            self._all_loads = self.analysis.every_load_in_range()
+        return self._all_loads
 
     @property
     def n_limited(self) -> int:
@@ -260,6 +275,9 @@ class ForceCost:
 
 _CACHE: dict = {}
 _CACHE_SIZE = 16
+_LAST: list[tuple | None] = [None]  # (grasp, analysis, weights, resolved backend, cost, backend asked for): the last call
+_FIXED = ("numba", "numpy")  # backends asked for by a name whose meaning cannot change (unlike None or auto)
+_DEFAULT_WEIGHTS = Weights()
 
 
 def cost_for(grasp: Grasp, analysis: Analysis | None = None, weights: Weights | None = None,
@@ -270,14 +288,22 @@ def cost_for(grasp: Grasp, analysis: Analysis | None = None, weights: Weights | 
     default analysis, computed once), the weights and the resolved backend. The cache holds the
     last 16 costs (and so keeps their grasps alive); the oldest is dropped first.
     """
-    weights = weights if weights is not None else Weights()
-    be = resolve_backend(backend)
-    key = (id(grasp), None if analysis is None else id(analysis), weights, be)
+    last = _LAST[0]  # one immutable tuple, read once: safe when threads share the cache
+    if last is not None and last[0] is grasp and last[1] is analysis and last[2] is weights:
+        if backend == last[5] and backend in _FIXED:
+            return last[4]  # the cost this function returned last (so still in the cache): the same answer, sooner
+        be = resolve_backend(backend)
+        if be == last[3]:
+            return last[4]
+    else:
+        be = resolve_backend(backend)
+    w8 = weights if weights is not None else _DEFAULT_WEIGHTS
+    key = (id(grasp), None if analysis is None else id(analysis), w8, be)
     cost = _CACHE.get(key)
-    if cost is not None and cost.grasp is grasp and (analysis is None or cost.analysis is analysis):
-        return cost
-    cost = ForceCost(grasp, analysis, weights, be)
-    if len(_CACHE) >= _CACHE_SIZE:
-        _CACHE.pop(next(iter(_CACHE)))
-    _CACHE[key] = cost
+    if cost is None or cost.grasp is not grasp or (analysis is not None and cost.analysis is not analysis):
+        cost = ForceCost(grasp, analysis, w8, be)
+        if len(_CACHE) >= _CACHE_SIZE:
+            _CACHE.pop(next(iter(_CACHE)))
+        _CACHE[key] = cost
+    _LAST[0] = (grasp, analysis, weights, be, cost, backend)
     return cost

@@ -11,7 +11,6 @@ command line can print one clear line and pick a distinct exit code:
 
 from __future__ import annotations
 
-import difflib
 import re
 from typing import Any, Iterable
 
@@ -100,6 +99,8 @@ def suggest(name: object, choices: Iterable[object]) -> str | None:
     ``name`` is what the user wrote (any value: a non-string is compared by its :func:`excerpt`).
     """
     text = name if isinstance(name, str) else excerpt(name)
+    import difflib  # here: only a message that suggests needs it
+
     options = [str(c) for c in choices]
     close = difflib.get_close_matches(text[:200], options, n=3, cutoff=0.5)
     if close:

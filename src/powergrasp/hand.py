@@ -21,7 +21,6 @@ import math
 import os
 import re
 import sys
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator, Mapping, Sequence
@@ -138,6 +137,8 @@ def _stderr_captured() -> Iterator[list[str]]:
     except OSError:
         yield out
         return
+    import tempfile
+
     with tempfile.TemporaryFile() as tmp:
         os.dup2(tmp.fileno(), 2)
         try:
@@ -308,6 +309,8 @@ class Hand:
         tag, name = xml_root(text)
         if tag != "mujoco":
             return cls.from_urdf_string(text, source=source)
+        import tempfile
+
         with tempfile.TemporaryDirectory(prefix="powergrasp-mjcf-") as tmp:
             f = Path(tmp) / "model.xml"
             f.write_text(text, encoding="utf-8")
@@ -497,13 +500,19 @@ class Hand:
             for link in links:
                 self._frame_id(link)
             return out
-        for i, (link, c) in enumerate(zip(links, np.asarray(points, dtype=float))):
-            fid = self._frame_id(link)
-            J = np.asarray(pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)).reshape(6, nv)
-            r = c - np.asarray(data.oMf[fid].translation)
-            # v_c = v_f + omega x r = J_v - S(r) J_w
-            out[3 * i : 3 * i + 3] = J[:3] - np.cross(r, J[3:].T).T
-        return out
+        if not len(links):
+            return out
+        fids = {link: self._frame_id(link) for link in dict.fromkeys(links)}  # one lookup and one Jacobian per link
+        jac = {link: np.asarray(pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED)).reshape(6, nv)
+               for link, f in fids.items()}
+        org = {link: np.asarray(data.oMf[f].translation) for link, f in fids.items()}
+        J = np.stack([jac[link] for link in links])  # (n, 6, nv)
+        r = np.asarray(points, dtype=float).reshape(-1, 3) - np.stack([org[link] for link in links])
+        w = J[:, 3:]
+        # v_c = v_f + omega x r = J_v - r x J_w, the cross product written out in np.cross's order (the same bits)
+        rx, ry, rz = r[:, 0, None], r[:, 1, None], r[:, 2, None]
+        cross = np.stack([ry * w[:, 2] - rz * w[:, 1], rz * w[:, 0] - rx * w[:, 2], rx * w[:, 1] - ry * w[:, 0]], axis=1)
+        return (J[:, :3] - cross).reshape(3 * len(links), nv)
 
     def frame_positions(self, q: np.ndarray) -> None:
         """Update forward kinematics and frame placements for ``q`` (helper for drawing)."""

@@ -23,6 +23,7 @@ __all__ = [
     "readable_basis",
     "decide",
     "stiffness_blocks",
+    "left_singular",
 ]
 
 
@@ -97,6 +98,79 @@ def range_basis(M: np.ndarray, tol: float, ref: float | None = None,
     return U[:, : d.rank].copy(), d
 
 
+GRAM_COLUMNS = 64
+"""From this many columns on :func:`left_singular` takes a symmetric eigenproblem instead of the SVD."""
+
+GRAM_GUARD = 1e-2
+""":func:`left_singular` keeps the eigenproblem's answer only when every singular value it finds is above this
+times the largest (then the vectors and values agree with the SVD's to ~1e-12); otherwise the SVD answers."""
+
+
+def left_singular(M: np.ndarray, outside: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``(U, s)`` of the thin SVD ``M = U diag(s) V^T`` (s: the k = min(N, m) singular values, descending; U: a
+    column per singular value at least up to the last nonzero one), in about half the time of the SVD for many
+    columns.
+
+    Up to :data:`GRAM_COLUMNS` columns, ``np.linalg.svd(M, full_matrices=False)``. Beyond, from the eigenproblem of
+    a Gram matrix (a symmetric eigensolver costs less than half an SVD with its right vectors): with ``outside``
+    (r x N, orthonormal rows with ``outside @ M = 0`` up to round-off, e.g. R(G^T) for forces inside N(G)) and
+    more columns than ``N - r``, of ``C C^T`` with ``C = A^T M`` (A: orthonormal basis of the complement, as
+    Householder reflectors, :class:`_Reflectors`; the eigenvectors are orthonormal, U = A U_C, and the last
+    ``k - (N - r)`` singular values are zero by construction, returned as exact zeros); else of ``M^T M``
+    (U = M V / s). A Gram matrix cannot tell a small singular value from round-off (its eigenvalues carry errors
+    of ~1e-16 times the largest), so its answer is kept only when every eigenvalue is above :data:`GRAM_GUARD`
+    squared times the largest; otherwise the SVD answers. Columns come in the SVD's order; their signs are open,
+    as the SVD's are.
+    """
+    M = np.asarray(M, dtype=float)
+    N, m = M.shape
+    k = min(N, m)
+    if m >= GRAM_COLUMNS and k:
+        r = 0 if outside is None else outside.shape[0]
+        if outside is not None and r and m > N - r > 0:
+            H = _Reflectors(outside.T)  # Q = H_0 ... H_{r-1} = [basis of R(outside^T), A]: A^T M = (Q^T M)[r:]
+            C = H.apply_qt(M)[r:]
+            lam, W = np.linalg.eigh(C @ C.T)
+            if lam[-1] > 0 and lam[0] > GRAM_GUARD**2 * lam[-1]:
+                s = np.zeros(k)
+                s[: N - r] = np.sqrt(lam[::-1])
+                X = np.zeros((N, N - r))
+                X[r:] = W[:, ::-1]
+                return H.apply_q(X), s
+        elif m <= N:
+            lam, V = np.linalg.eigh(M.T @ M)
+            if lam[-1] > 0 and lam[0] > GRAM_GUARD**2 * lam[-1]:
+                s = np.sqrt(lam[::-1])
+                return (M @ V[:, ::-1]) / s, s
+    U, s, _ = np.linalg.svd(M, full_matrices=False)
+    return U, s
+
+
+class _Reflectors:
+    """The Householder reflectors of the QR of a tall ``Y`` (N x r): ``Q = H_0 ... H_{r-1} = I - V T V^T`` (N x N,
+    orthogonal, its first r columns span R(Y); V: the unit lower-trapezoidal reflector vectors, T: r x r upper
+    triangular, LAPACK's compact WY form) applied in O(N r) per column, never formed."""
+
+    def __init__(self, Y: np.ndarray) -> None:
+        h, tau = np.linalg.qr(np.asarray(Y, dtype=float), mode="raw")  # h: LAPACK's factor, transposed
+        r = tau.size
+        V = np.tril(h.T[:, :r], -1)
+        V[np.arange(r), np.arange(r)] = 1.0
+        T = np.zeros((r, r))
+        for j in range(r):  # dlarft, forward and columnwise
+            T[:j, j] = -tau[j] * (T[:j, :j] @ (V[:, :j].T @ V[:, j]))
+            T[j, j] = tau[j]
+        self.V, self.T = V, T
+
+    def apply_qt(self, M: np.ndarray) -> np.ndarray:
+        """``Q^T M``."""
+        return M - self.V @ (self.T.T @ (self.V.T @ M))
+
+    def apply_q(self, M: np.ndarray) -> np.ndarray:
+        """``Q M``."""
+        return M - self.V @ (self.T @ (self.V.T @ M))
+
+
 def null_basis(M: np.ndarray, tol: float) -> tuple[np.ndarray, RankDecision]:
     """Orthonormal basis of the null space of ``M`` (columns) and the rank decision."""
     _, _, Vt, d = rank_split(M, tol)
@@ -136,7 +210,7 @@ def subspace_sin(U: np.ndarray, W: np.ndarray) -> float:
         return 0.0
     R = U - W @ (W.T @ U)
     if U.shape[1] <= _GRAM_SIN:
-        return min(1.0, float(np.linalg.norm(R, 2)))
+        return min(1.0, float(np.linalg.svd(R, compute_uv=False)[0]))  # = norm(R, 2), without its overhead
     # ||R||_2 from the small Gram R^T R (k x k) of R itself (not a difference of Grams): relative accuracy kept,
     # an eigenvalue problem instead of an SVD of the tall R
     return min(1.0, float(np.sqrt(max(float(np.linalg.eigvalsh(R.T @ R)[-1]), 0.0))))

@@ -248,6 +248,10 @@ def _contact_points(
             raise spec.error(
                 f"contacts[{i}].link", f"link {excerpt(c.link)} is not part of the hand below root {excerpt(spec.root)}"
             )
+        if c.frame != "link" and not c.snap:  # a world point: the link's placement is not needed
+            points[i] = c.point
+            normals[i] = c.normal
+            continue
         R, p = hand.link_placement(q, c.link)
         if T_hand is not None:
             R, p = T_hand[:3, :3] @ R, T_hand[:3, :3] @ p + T_hand[:3, 3]

@@ -25,13 +25,14 @@ the constraints that cannot be met together.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from dataclasses import field as dc_field
 
 import numpy as np
 
 from .analysis import Analysis
-from .conic import ConicResult, max_load_multiple, max_min_margin
+from .conic import ConicResult, max_load_multiples, max_min_margin
 from .cost import CONSTRAINTS, TORQUE, ForceCost, Weights, cost_for
 from .errors import InfeasibleError, InputError, excerpt
 from .grasp import Grasp
@@ -247,7 +248,15 @@ def check_phase1(phase1: str) -> None:
 
 def check_load(cost: ForceCost, w) -> None:
     """:class:`InfeasibleError` (field ``load``) unless the load w is in R(G)
-    (:meth:`~powergrasp.analysis.Analysis.equilibrium`): the first test of every phase 1 and warm start."""
+    (:meth:`~powergrasp.analysis.Analysis.equilibrium`): the first test of every phase 1 and warm start.
+
+    Skipped, with the same outcome, when the test passes for every load (:attr:`ForceCost.every_load_in_range
+    <powergrasp.cost.ForceCost.every_load_in_range>`) and w is finite and not tiny (``1e-280 < w.w < inf``: no
+    overflow or underflow can move the residual)."""
+    v = np.asarray(w, dtype=float).reshape(6)
+    ww = float(np.dot(v, v))
+    if 1e-280 < ww < math.inf and cost.every_load_in_range:
+        return
     eq = cost.analysis.equilibrium(w)
     if not eq.ok:
         raise InfeasibleError(
@@ -343,14 +352,14 @@ def quick_start(cost: ForceCost, w, *, phase1: str = "auto") -> tuple[np.ndarray
             P0, pn0 = cost.load_terms(w)
             y, s, status, steps, _ = cost.kernels.phase1(P0, pn0, cost.K, cost.force_scale, PHASE1_KAPPA, PHASE1_MU,
                                                          PHASE1_CENTERED, PHASE1_MAX_NEWTON, STRICT_MARGIN, True)
-            if status == Phase1Status.FOUND and s > STRICT_MARGIN:  # s: the smallest margin of y (all sigma < 0, joints too)
+            if status == _FOUND and s > STRICT_MARGIN:  # s: the smallest margin of y (all sigma < 0, joints too)
                 return y, ("particular" if steps == 0 else "phase1"), "barrier"
     return _conic_start(cost, w)[0], "phase1", "clarabel"
 
 
 def start_vector(cost: ForceCost, y0, *, field: str = "y0", file: str | None = None) -> np.ndarray:
     """A given start y0 as a contiguous (h,) array, or InputError naming ``field``."""
-    y0 = np.ascontiguousarray(y0, dtype=float).ravel()
+    y0 = np.array(y0, dtype=float).ravel()  # a writeable copy (the kernels' dispatcher is slow on read-only arrays)
     if y0.shape != (cost.h,):
         raise InputError(f"must have h = {cost.h} components, got {y0.size}", file=file, field=field)
     return y0
@@ -392,6 +401,10 @@ def _eye(h: int) -> np.ndarray:
     return e
 
 
+# the members the hot paths compare with, as module globals (an Enum class attribute costs ~0.4 us to look up)
+_CONVERGED, _MAX_ITER, _ROUNDOFF, _NOT_FEASIBLE = Status.CONVERGED, Status.MAX_ITER, Status.ROUNDOFF, Status.NOT_FEASIBLE
+_FOUND = Phase1Status.FOUND
+
 _STATUS = {
     Status.LINE_SEARCH_FAILED: "NOT converged: line search failed at relative gradient {r:.2e}",
     Status.NO_DESCENT: "NOT converged: no descent direction (Hessian singular?)",
@@ -423,7 +436,7 @@ def minimize(cost: ForceCost, w, y0, *, method="newton", Z=None, tol=1e-8, max_i
     P0, pn0 = cost.load_terms(w)
     Y, Vs, fb, status, it, g, H, slope = cost.kernels.minimize(
         y0, P0, pn0, cost.K, cost.F, float(tol), int(max_iter), _METHODS[method], Zm, ROUNDOFF)
-    if status == Status.NOT_FEASIBLE:
+    if status == _NOT_FEASIBLE:
         raise InputError("the start is not strictly feasible", field="y0")
     if callback is not None:
         for k in range(len(Vs)):
@@ -434,22 +447,35 @@ def minimize(cost: ForceCost, w, y0, *, method="newton", Z=None, tol=1e-8, max_i
 def _report(cost, Y, Vs, fb, status, it, g, H, slope, tol, max_iter):
     """minimize()'s return tuple from the kernel's outputs: the honest message of how the run ended."""
     y, V = Y[-1].copy(), float(Vs[-1])
-    events = tuple(f"iteration {k}: Hessian not positive definite, gradient step instead"
-                   for k in np.flatnonzero(fb)) if fb.any() else ()
     if cost.h == 0:
-        return y, V, g, H, 0, True, "h = 0: no internal force to optimise", ()
-    r = float(np.sqrt(g @ g)) * cost.F / V
-    if status == Status.CONVERGED:
+        return y, V, g, H, 0, True, _H0, ()
+    msg, conv = _ending(status, math.sqrt(g @ g) * cost.F / V, V, slope, tol, max_iter)
+    return y, V, g, H, int(it), conv, msg, _fallbacks(fb, it)
+
+
+_H0 = "h = 0: no internal force to optimise"
+
+
+def _fallbacks(fb: np.ndarray, it: int) -> tuple[str, ...]:
+    """The events of the iterations whose Hessian was not positive definite (``fb``: the kernel's flags)."""
+    if not it or 1 not in fb.tobytes():  # one byte per flag: faster than fb.any() on the hot path
+        return ()
+    return tuple(f"iteration {k}: Hessian not positive definite, gradient step instead" for k in np.flatnonzero(fb))
+
+
+def _ending(status, r: float, V: float, slope: float, tol: float, max_iter: int) -> tuple[str, bool]:
+    """``(message, converged)`` of a run that ended with ``status`` at relative gradient r."""
+    if status == _CONVERGED:
         msg, conv = f"converged: relative gradient {r:.2e} <= {tol:g}", True
-    elif status == Status.MAX_ITER:
+    elif status == _MAX_ITER:
         msg, conv = f"NOT converged: {max_iter} iterations, relative gradient {r:.2e} > {tol:g}", False
-    elif status == Status.ROUNDOFF:
+    elif status == _ROUNDOFF:
         msg, conv = (f"converged to round-off: relative gradient {r:.2e} > {tol:g}, but the step fails the line "
                      f"search while the decrease it predicts ({-slope / V:.1e} V) is below what V resolves "
                      f"(<= {ROUNDOFF:g} V)"), True
     else:
         msg, conv = _STATUS[status].format(r=r), False
-    return y, V, g, H, int(it), conv, msg, events
+    return msg, conv
 
 
 def optimize(
@@ -509,64 +535,100 @@ def optimize(
         if previous is not None:
             start, origin = previous, "previous"
             out = cost.kernels.solve_from(start, *args)
-            if out[4] == Status.NOT_FEASIBLE:  # the previous optimum is not strictly feasible for this load
+            if out[4] == _NOT_FEASIBLE:  # the previous optimum is not strictly feasible for this load
                 out = None
         if out is None:
             start, origin, how = quick_start(cost, w, phase1=phase1)
     if out is None:
         out = cost.kernels.solve_from(start, *args)
     start_margin, Y, Vs, fb, status, it, g, H, slope, forces, margins, min_eig = out
-    sig_t = _joint_sigma(cost, forces)
-    if status == Status.NOT_FEASIBLE:
+    if status == _NOT_FEASIBLE:
         check_start(cost, start, w)  # raises, naming the violated constraints
         raise InputError("the start is not strictly feasible", field="y0")  # pragma: no cover (nan margins)
-    y, V, g, H, it, conv, msg, events = _report(cost, Y, Vs, fb, status, it, g, H, slope, tol, max_iter)
+    y, V = Y[-1], float(Vs[-1])  # views of the kernel's own buffer (as forces and margins): nothing to copy
+    gnorm = math.sqrt(np.dot(g, g))  # np.dot: g @ g's own dot loop without the ufunc machinery
+    events: tuple[str, ...]
+    if cost.h == 0:
+        it, conv, msg, events = 0, True, _H0, ()
+    else:
+        msg, conv = _ending(status, gnorm * cost.F / V, V, slope, tol, max_iter)
+        events = _fallbacks(fb, it)
     if not cost.analysis.E_agrees:
         events = events + (
             f"warning: the analysis' two constructions of E disagree (h = {cost.h}, "
             f"E_check has {cost.analysis.E_check.shape[1]} columns); the optimum is over R(E)",
         )
     cost.last_y = y.copy()  # the warm start of the next optimize(..., warm=True) of this grasp
-    return ForceSolution(
+    return _solution(
         feasible=True,
         converged=bool(conv),
         iterations=int(it),
-        grad_norm=float(np.sqrt(g @ g)) if g.size else 0.0,
+        grad_norm=gnorm,
         V=float(V),
         y=y,
         forces=forces,
-        torques=grasp.D.T @ forces.ravel(),
+        torques=cost.DT @ forces.ravel(),
         margins=margins,
         min_hess_eig=float(min_eig),
         message=msg,
         load=w,
         method=method,
-        start=np.array(start, dtype=float),
+        start=start,  # private to this solution: y0 copied by start_vector, the replaced last_y, a phase-1 point
         start_margin=float(start_margin),
         events=tuple(events),
         phase1=how,
         start_from=origin,
-        joint_margins=np.zeros(0) if sig_t is None else cost.joint_margins(sig_t),
-        limited_joints=tuple(int(k) for k in cost.joints),
+        joint_margins=cost.joint_margins(_joint_sigma(cost, forces)) if cost.n_limited else _NO_JOINTS,
+        limited_joints=cost.limited_joints,
     )
 
 
-def robustness(grasp: Grasp, direction, analysis: Analysis | None = None, *, base=None) -> Robustness:
-    """Largest multiple s of the load direction d still resistible, on top of ``base`` (conic solver)."""
-    cost, _ = _resolve(grasp, analysis, None, None)
-    d = np.asarray(direction, dtype=float).reshape(6)
+_NO_JOINTS = np.zeros(0)
+_NO_JOINTS.setflags(write=False)
+
+
+def _solution(**fields) -> ForceSolution:
+    """A :class:`ForceSolution` of every field by name: what its generated ``__init__`` does (it validates nothing)
+    without its twenty ``object.__setattr__`` calls (a frozen dataclass's), a few microseconds of every optimum."""
+    sol = object.__new__(ForceSolution)
+    object.__setattr__(sol, "__dict__", fields)
+    return sol
+
+
+def robustness(grasp: Grasp, direction, analysis: Analysis | None = None, *, base=None, start=None,
+               backend: str | None = None) -> Robustness:
+    """Largest multiple s of the load direction d still resistible, on top of ``base`` (conic solver:
+    :func:`powergrasp.conic.max_load_multiple`; ``start``: a strictly feasible y under ``base``; ``backend``: the
+    kernels', which decide the method: the barrier kernel with numba, Clarabel with numpy)."""
+    return robustness_many(grasp, np.asarray(direction, dtype=float).reshape(1, 6), analysis, base=base,
+                           start=start, backend=backend)[0]
+
+
+def robustness_many(grasp: Grasp, directions, analysis: Analysis | None = None, *, base=None,
+                    start=None, backend: str | None = None) -> list[Robustness]:
+    """:func:`robustness` for each row of ``directions`` (k, 6) on one base (one start shared by all)."""
+    cost, _ = _resolve(grasp, analysis, None, None, backend)
+    D = np.asarray(directions, dtype=float).reshape(-1, 6)
     b = np.zeros(6) if base is None else np.asarray(base, dtype=float).reshape(6)
-    if not np.any(d):
+    if not np.all(np.any(D, axis=1)):
         raise InputError("the load direction is zero", field="--max-load")
-    eq_d, eq_b = cost.analysis.equilibrium(d), cost.analysis.equilibrium(b)
-    if not eq_d.ok:
-        return Robustness(d, b, 0.0, (), f"the direction has a part no contact force can resist (not in R(G): "
-                          f"{eq_d.describe()})")
-    if not eq_b.ok:
-        return Robustness(d, b, float("nan"), (), f"the base load itself cannot be resisted (not in R(G): "
-                          f"{eq_b.describe()})")
-    res = max_load_multiple(cost, d, b)
-    if not res.ok:
-        return Robustness(d, b, float("nan"), (), f"no s makes the load resistible ({res.status})")
-    lim = constraint_pairs(grasp, res.active)
-    return Robustness(d, b, float(res.s), lim, "limited by " + ", ".join(f"{a}.{c}" for a, c in lim[:8]))
+    eq_b = cost.analysis.equilibrium(b)
+    out: list[Robustness | None] = [None] * len(D)
+    todo = []
+    for k, d in enumerate(D):
+        eq_d = cost.analysis.equilibrium(d)
+        if not eq_d.ok:
+            out[k] = Robustness(d, b, 0.0, (), f"the direction has a part no contact force can resist (not in R(G): "
+                                f"{eq_d.describe()})")
+        elif not eq_b.ok:
+            out[k] = Robustness(d, b, float("nan"), (), f"the base load itself cannot be resisted (not in R(G): "
+                                f"{eq_b.describe()})")
+        else:
+            todo.append(k)
+    for k, res in zip(todo, max_load_multiples(cost, D[todo], b, start=start) if todo else ()):
+        if not res.ok:
+            out[k] = Robustness(D[k], b, float("nan"), (), f"no s makes the load resistible ({res.status})")
+            continue
+        lim = constraint_pairs(grasp, res.active)
+        out[k] = Robustness(D[k], b, float(res.s), lim, "limited by " + ", ".join(f"{a}.{c}" for a, c in lim[:8]))
+    return [r for r in out if r is not None]

@@ -348,7 +348,7 @@ def max_loads(grasp: Grasp, directions, analysis: Analysis | None = None, *, len
     direction is not resistible at all (not in R(G)), ``inf`` where it is unbounded. ``limiting[k]``: the
     ``contact.constraint`` names that bound s_k.
     """
-    from .optimize import robustness
+    from .optimize import robustness_many
 
     a = analysis if analysis is not None else analyze(grasp)
     L = _default_length(grasp) if length is None else float(length)
@@ -357,16 +357,28 @@ def max_loads(grasp: Grasp, directions, analysis: Analysis | None = None, *, len
         g = _without_torque_limits(grasp)
         a = full_analysis(a if g is grasp else analyze(g, a.tol))
     w0 = np.zeros(6) if base is None else np.asarray(base, dtype=float).reshape(6)
-    out = _loads(g, a, _wrench(np.asarray(directions, dtype=float), L), w0, robustness)
+    out = _loads(g, a, _wrench(np.asarray(directions, dtype=float), L), w0, robustness_many)
     return out.values, out.limiting, out.notes
+
+
+def _start(grasp: Grasp, analysis: Analysis, w0: np.ndarray) -> np.ndarray | None:
+    """One strictly feasible y under w0 (the barrier phase 1), shared by every direction's max load; None where the
+    barrier cannot show one (each direction then finds its own start, or Clarabel solves it)."""
+    from .cost import cost_for
+    from .optimize import _DEFAULT_WEIGHTS, barrier_start
+
+    cost = cost_for(grasp, analysis, _DEFAULT_WEIGHTS)
+    if cost.backend != "numba" or not cost.analysis.equilibrium(w0).ok:
+        return None
+    found = barrier_start(cost, w0)
+    return None if found is None else found.y
 
 
 def _loads(grasp: Grasp, analysis: Analysis, D: np.ndarray, w0: np.ndarray, robustness: Any) -> _Loads:
     vals = np.empty(len(D))
     lim: list[tuple[str, ...]] = []
     notes: list[str] = []
-    for k, d in enumerate(D):
-        r = robustness(grasp, d, analysis, base=w0)
+    for k, r in enumerate(robustness(grasp, D, analysis, base=w0, start=_start(grasp, analysis, w0))):
         s = float(r.s_max)
         names: tuple[str, ...] = tuple(f"{c}.{kind}" for c, kind in r.limiting)
         if np.isnan(s):

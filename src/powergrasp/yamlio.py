@@ -25,14 +25,41 @@ from __future__ import annotations
 
 import os
 import re
+import sys
 from typing import Any
 
-import yaml
-from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
-from yaml.reader import ReaderError
 
-from . import files
-from .errors import InputError, excerpt, key_text
+def _seed_reader_pattern() -> None:
+    """Let ``import yaml`` skip its slowest step: compiling the reader's character check.
+
+    PyYAML's ``yaml.reader.Reader.NON_PRINTABLE`` is a negated class over all of Unicode, which ``re`` compiles into
+    a table of every code point: about 15 ms of every process that imports yaml (a third of PyYAML's import).
+    Before the first ``import yaml``, the same set of characters written as the positive class of its complement
+    (compiled in ~2 ms) is put into ``re``'s cache under PyYAML's pattern, so the class body receives it. A version
+    of ``re`` without that cache, or a PyYAML with another pattern, simply compiles its own (tests/test_cli_startup.py
+    checks that the two classes accept the same characters).
+    """
+    cache = getattr(re, "_cache", None)
+    if "yaml" in sys.modules or not isinstance(cache, dict):
+        return
+    cache.setdefault((str, PYYAML_NON_PRINTABLE, 0), re.compile(NON_PRINTABLE_COMPLEMENT))
+
+
+PYYAML_NON_PRINTABLE = "[^\x09\x0A\x0D\x20-\x7E\x85\xA0-\uD7FF\uE000-\uFFFD\U00010000-\U0010ffff]"
+"""The pattern string of ``yaml.reader.Reader.NON_PRINTABLE`` (PyYAML 5 and 6), the key of ``re``'s cache."""
+
+
+NON_PRINTABLE_COMPLEMENT = "[\x00-\x08\x0b\x0c\x0e-\x1f\x7f-\x84\x86-\x9f\ud800-\udfff\ufffe\uffff]"
+"""The characters PyYAML's reader refuses (``yaml.reader.Reader.NON_PRINTABLE``), as a positive class."""
+
+_seed_reader_pattern()
+
+import yaml  # noqa: E402  (after the seed above)
+from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode  # noqa: E402
+from yaml.reader import ReaderError  # noqa: E402
+
+from . import files  # noqa: E402
+from .errors import InputError, excerpt, key_text  # noqa: E402
 
 __all__ = ["decode_yaml_text", "load_yaml", "read_text", "read_yaml", "yaml_str", "MAX_FILE_BYTES", "MAX_NODES", "MAX_DEPTH",
            "MAX_INT_DIGITS"]
@@ -78,7 +105,7 @@ class _Loader(yaml.SafeLoader):
         if digits > MAX_INT_DIGITS:
             raise _Refused(f"an integer of {digits} digits is too large to be a number of this file", node.start_mark)
         try:
-            return super().construct_yaml_int(node)
+            return yaml.constructor.SafeConstructor.construct_yaml_int(self, node)
         except ValueError as exc:  # e.g. Python's int string-conversion limit
             raise _Refused(f"cannot read the number {excerpt(node.value)}: {exc}", node.start_mark) from None
 
@@ -117,6 +144,58 @@ def yaml_str(text: str) -> str:
     parts.append('"')
     return "".join(parts)
 _Loader.add_constructor("tag:yaml.org,2002:int", _Loader.construct_yaml_int)
+
+_CSafeLoader: Any = getattr(yaml, "CSafeLoader", None)  # PyYAML built with libyaml
+_CLoader: Any = None
+if _CSafeLoader is not None:
+    class _CLoader(_CSafeLoader):  # type: ignore[no-redef]
+        """libyaml's parser with :class:`_Loader`'s constructors and resolvers (see :func:`_load_libyaml`)."""
+
+    _CLoader.add_implicit_resolver(_FLOAT_TAG, _FLOAT_12, list("-+0123456789."))
+    _CLoader.add_constructor("tag:yaml.org,2002:int", _Loader.construct_yaml_int)
+
+_LIBYAML_TEXT = re.compile(r"[^\t?@`|>%!\\\x00-\x09\x0b\x0c\x0e-\x1f\x7f-\U0010ffff]*")
+"""The documents :func:`_load_libyaml` reads: printable ASCII and line breaks (no tab, no Unicode line break or
+byte order mark, nothing the pure reader refuses: where PyYAML and libyaml could differ, the pure loader reads)."""
+_UNSURE = object()
+
+
+def _load_libyaml(text: str) -> Any:
+    """The document read by libyaml (PyYAML's C parser, ~10x faster than the pure one: a contacts file costs a
+    one-shot command ~15 ms less), or :data:`_UNSURE`: then :func:`load_yaml` reads it with the pure loader.
+
+    Only a document that libyaml reads without any error, :data:`_LIBYAML_TEXT` characters only and nested less
+    than :data:`MAX_DEPTH` deep (counted on libyaml's events before its recursive composer runs) is taken, after
+    the same checks (:func:`_check`) and with the same constructors; anything else, and every error, goes to the
+    pure loader, which gives the one message of this module's rules. tests/test_yamlio_libyaml.py compares both.
+    """
+    if _CLoader is None or not _LIBYAML_TEXT.fullmatch(text):
+        return _UNSURE
+    loader: Any = None
+    try:
+        events = _CLoader(text)
+        depth = 0
+        while True:
+            event = events.get_event()
+            if event is None or isinstance(event, yaml.StreamEndEvent):
+                break
+            if isinstance(event, yaml.CollectionStartEvent):
+                depth += 1
+                if depth >= MAX_DEPTH - 1:
+                    return _UNSURE
+            elif isinstance(event, yaml.CollectionEndEvent):
+                depth -= 1
+        loader = _CLoader(text)
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        _check(loader, node)
+        return loader.construct_document(node)
+    except Exception:  # noqa: BLE001  (any error: the pure loader reports it, with its message)
+        return _UNSURE
+    finally:
+        if loader is not None:
+            loader.dispose()
 
 
 class _Refused(Exception):
@@ -211,6 +290,12 @@ def load_yaml(text: str, source: str = "<yaml>") -> Any:
     """
     if len(text) > MAX_FILE_BYTES:
         raise InputError(f"is larger than {MAX_FILE_BYTES:,} bytes: not a contacts file", file=source)
+    fast = _load_libyaml(text)
+    return _load_pure(text, source) if fast is _UNSURE else fast
+
+
+def _load_pure(text: str, source: str) -> Any:
+    """:func:`load_yaml` with PyYAML's pure-Python loader: the reference, and the one that words every error."""
     loader: _Loader | None = None
     try:
         loader = _Loader(text)  # the reader refuses control characters here

@@ -1,33 +1,101 @@
-"""``powergrasp analyze``: D, G, K, g, q, h, E and the uncontrollable internal forces."""
+"""``powergrasp analyze``: D, G, K, g, q, h, E and the uncontrollable internal forces.
+
+The command line is read without typer when :mod:`powergrasp_cli.fast` can (:data:`FAST`); the typer declaration
+(:func:`register`, ``analyze_cmd``) is built only when typer reads it, so this module does not import typer.
+"""
 
 from __future__ import annotations
 
+import math
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
-import typer
 
 from powergrasp.analysis import DEFAULT_TOL, Analysis, analyze
 from powergrasp.linalg import readable_basis
 
 from ..common import CONTACTS_HELP, HAND_HELP, Table, fmt_vec, load, note, out, print_json, styled, timed
-from ._args import JSON, QUIET, VERBOSE, finite
+from ..fast import Spec
+
+if TYPE_CHECKING:
+    import typer
+
+
+def _finite_float(text: str) -> float:
+    """``--tol``'s value as typer reads it (powergrasp_cli._coerce), refused when not finite (the `finite` callback)."""
+    from .._coerce import parse_float
+
+    value = parse_float(text)
+    if not math.isfinite(value):
+        raise ValueError(text)
+    return value
+
+
+FAST = Spec(positional=("hand", "contacts"),
+            flags={"--json": "json_out", "--full": "full", "-q": "quiet", "--quiet": "quiet", "-v": "verbose",
+                   "--verbose": "verbose"},
+            values={"--tol": ("tol", _finite_float)},
+            exclusive=(frozenset({"quiet", "verbose"}),))
+"""The command line of ``analyze_cmd`` for :func:`powergrasp_cli.fast.parse` (tests/test_cli_fast.py checks it
+against the typer declaration)."""
+
+
+def run_fast(params: dict[str, Any]) -> None:
+    """The command with the parameters :func:`powergrasp_cli.fast.parse` read: what typer would call, including the
+    -q/-v callbacks (their conflict is left to typer: the parser refuses it)."""
+    from ..common import set_verbosity
+
+    if params.get("quiet"):
+        set_verbosity(-1)
+    if params.get("verbose"):
+        set_verbosity(1)
+    run(params["hand"], params["contacts"], json_out=params.get("json_out", False), tol=params.get("tol", DEFAULT_TOL),
+        full=params.get("full", False))
+
+
+def _command() -> Any:
+    """The typer command function (typer imported here): the options, their help and their callbacks."""
+    import typer
+
+    from ._args import JSON, QUIET, VERBOSE, finite
+
+    def analyze_cmd(
+        hand: str = typer.Argument(..., help=HAND_HELP),
+        contacts: str = typer.Argument(..., help=CONTACTS_HELP),
+        json_out: bool = JSON,
+        tol: float = typer.Option(DEFAULT_TOL, "--tol", callback=finite,
+                                  help="Relative tolerance of the rank decisions (SVD)."),
+        full: bool = typer.Option(
+            False, "--full", help="Print the whole basis of R(E) (split to fit the terminal), not a summary when it is wide."
+        ),
+        quiet: bool = QUIET,
+        verbose: bool = VERBOSE,
+    ) -> None:
+        """Analyse a grasp: which internal forces the hand can control, and which not."""
+        run(hand, contacts, json_out=json_out, tol=tol, full=full)
+
+    return analyze_cmd
+
+
+_cmd: Any = None
+
+
+def __getattr__(name: str) -> Any:
+    """``analyze_cmd``, the typer command function, built on first use (typer is imported then)."""
+    global _cmd
+    if name == "analyze_cmd":
+        if _cmd is None:
+            _cmd = _command()
+        return _cmd
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def register(app: typer.Typer) -> None:
-    app.command("analyze")(analyze_cmd)
+    app.command("analyze")(__getattr__("analyze_cmd"))
 
 
-def analyze_cmd(
-    hand: str = typer.Argument(..., help=HAND_HELP),
-    contacts: str = typer.Argument(..., help=CONTACTS_HELP),
-    json_out: bool = JSON,
-    tol: float = typer.Option(DEFAULT_TOL, "--tol", callback=finite, help="Relative tolerance of the rank decisions (SVD)."),
-    full: bool = typer.Option(
-        False, "--full", help="Print the whole basis of R(E) (split to fit the terminal), not a summary when it is wide."
-    ),
-    quiet: bool = QUIET,
-    verbose: bool = VERBOSE,
-) -> None:
-    """Analyse a grasp: which internal forces the hand can control, and which not."""
+def run(hand: str, contacts: str, *, json_out: bool, tol: float, full: bool) -> None:
+    """Analyse the grasp and print the result (tables, or ``--json``); the work of ``powergrasp analyze``."""
     from powergrasp.errors import InputError
 
     if not (0 < tol < 1):
@@ -177,7 +245,10 @@ def _basis_table(names: list[str], Er: np.ndarray, cols: range, title: str) -> T
 
 def _fits(table: Table) -> bool:
     """The table's natural width (unconstrained: rich would otherwise shrink the cells to "(0.…") fits the terminal."""
-    return out.measure(table, options=out.options.update_width(1 << 20)).maximum <= out.width
+    width = table.natural_width()
+    if width is None:  # not plain text: rich measures it
+        width = out.measure(table, options=out.options.update_width(1 << 20)).maximum
+    return width <= out.width
 
 
 def render_basis(a: Analysis, full: bool = False) -> None:

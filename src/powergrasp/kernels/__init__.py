@@ -40,10 +40,11 @@ from typing import NamedTuple, Protocol
 import numpy as np
 
 __all__ = [
-    "Packed", "pack_arrays", "no_joints", "Method", "Status", "StepReason", "Phase1Status", "Kernels", "KERNELS",
+    "Packed", "pack_arrays", "no_joints", "Method", "Status", "StepReason", "Phase1Status", "LoadStatus", "Kernels",
+    "KERNELS",
     "ARMIJO", "V_ROUNDOFF", "BACKTRACK_HALVINGS", "STATIONARY", "V_TINY",
     "PHASE1_NU", "PHASE1_ARMIJO", "PHASE1_HALVINGS", "PHASE1_T_MIN", "PHASE1_S_OFFSET",
-    "PHASE1_EARLY_LAM", "PHASE1_EARLY_T", "PHASE1_NU_JOINT",
+    "PHASE1_EARLY_LAM", "PHASE1_EARLY_T", "PHASE1_NU_JOINT", "PREDICT_HALVINGS",
 ]
 
 
@@ -164,6 +165,21 @@ class Phase1Status(IntEnum):
     """Numerical failure (Hessian not positive definite, or no decrease)."""
 
 
+class LoadStatus(IntEnum):
+    """How the barrier :func:`max_load` ended."""
+
+    FOUND = 0
+    """Its duality bound shows ``s* - s <= rel_tol * s``; s itself is attained (a strictly feasible point)."""
+    NOT_FEASIBLE = 1
+    """The start (y0, s = 0) is not strictly feasible (nothing was solved)."""
+    UNBOUNDED = 2
+    """s passed ``s_cap`` at a strictly feasible point: no bound on the load multiple was found below it."""
+    STEP_LIMIT = 3
+    """The Newton step limit was reached (s is attained; ``bound`` is that of the last centred point)."""
+    NUMERICAL = 4
+    """Numerical failure (Hessian not positive definite, or no decrease); s and ``bound`` as for STEP_LIMIT."""
+
+
 ARMIJO = 1e-4
 """Sufficient-decrease factor of the line search of :func:`minimize`."""
 V_ROUNDOFF = 4e-15
@@ -182,6 +198,8 @@ PHASE1_HALVINGS = 40
 """Step halvings tried by a phase-1 Newton step before it counts as a numerical failure."""
 PHASE1_T_MIN = 1e-8
 """Floor of the initial barrier weight t of phase 1."""
+PREDICT_HALVINGS = 40
+"""Fractions of the tangent step tried by the predictor of :func:`max_load` (from the last accepted one, halved)."""
 PHASE1_NU_JOINT = 2.0
 """Barrier parameter of phase 1 per torque-limited joint (two half-lines: ``+-tau_k <= tau_max,k``)."""
 PHASE1_S_OFFSET = 1.0
@@ -265,7 +283,20 @@ class Kernels(Protocol):
         and returns ``s = m`` there (a good start for the minimiser at a fraction of the Newton steps; no bound on
         s_max)."""
 
+    def max_load(self, y0, P0, pn0, L, K: Packed, rel_tol, mu, lam_center, max_newton, s_cap) -> tuple:
+        """Barrier method for the largest load multiple: maximise s over x = (y, s) such that the contact forces
+        ``p_i = P0_i + E_i y + s L_i`` lie in every contact's cones (``||p_i|| <= f_max,i``, ``p_i.n_i >= f_min,i``,
+        ``alpha_i ||p_i|| <= p_i.n_i``) and every limited joint's ``|TD_k t| <= t_lim,k`` (no margins), from the
+        strictly feasible start (y0, 0). ``L`` (n, 3): the particular forces of the load direction.
+
+        Returns ``(y, s, status (:class:`LoadStatus`), newton_steps, bound, multipliers (n, 3), joint_multipliers
+        (l,))``: s is attained at y (strictly feasible) and ``s* <= s + bound`` (the duality bound of the last
+        centred point: ``(nu + (lambda + sqrt(nu)) lambda / (1 - lambda)) / t``, nu = PHASE1_NU n + PHASE1_NU_JOINT
+        l); the multipliers are the barrier's dual estimates there (first components of the cone duals, columns
+        of :data:`powergrasp.cost.CONSTRAINTS`: ``2 f_max / (t D_1)``, ``1 / (t (p.n - f_min))``,
+        ``2 p.n / (t D_3)``; a joint's the sum of its two half-lines' ``1 / (t slack)``)."""
+
 
 KERNELS = ("pack", "particular", "value", "values", "derivatives", "state", "forces_state", "joint_state", "min_margin",
-           "min_eig", "minimize", "solve_from", "controller_step", "phase1")
+           "min_eig", "minimize", "solve_from", "controller_step", "phase1", "max_load")
 """The public kernels of every backend (with ``BACKEND``, a backend module's ``__all__``)."""

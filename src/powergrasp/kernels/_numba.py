@@ -38,12 +38,13 @@ from numba import njit  # noqa: E402
 
 from . import (  # noqa: E402
     ARMIJO, BACKTRACK_HALVINGS, PHASE1_ARMIJO, PHASE1_EARLY_LAM, PHASE1_EARLY_T, PHASE1_HALVINGS, PHASE1_NU,
-    PHASE1_NU_JOINT, PHASE1_S_OFFSET, PHASE1_T_MIN, STATIONARY, V_ROUNDOFF, V_TINY, Method, Packed, Phase1Status,
-    Status, StepReason, pack_arrays,
+    PHASE1_NU_JOINT, PHASE1_S_OFFSET, PHASE1_T_MIN, PREDICT_HALVINGS, STATIONARY, V_ROUNDOFF, V_TINY, LoadStatus,
+    Method, Packed,
+    Phase1Status, Status, StepReason, pack_arrays,
 )
 
 __all__ = ["BACKEND", "pack", "particular", "value", "values", "derivatives", "state", "forces_state", "joint_state",
-           "min_margin", "min_eig", "minimize", "solve_from", "controller_step", "phase1"]
+           "min_margin", "min_eig", "minimize", "solve_from", "controller_step", "phase1", "max_load"]
 # __all__ = KERNELS + BACKEND (a literal: mypy reads it)
 
 BACKEND = "numba"
@@ -386,11 +387,33 @@ def _jacobi_min_eig(H):
     return m
 
 
+# The compiled kernels return their status codes as plain ints (a boxed IntEnum costs microseconds per call); the
+# entry points below turn them into the contract's Status / StepReason / Phase1Status members by one dict lookup.
+_CONVERGED = int(Status.CONVERGED)
+_MAX_ITER = int(Status.MAX_ITER)
+_LINE_SEARCH_FAILED = int(Status.LINE_SEARCH_FAILED)
+_ROUNDOFF = int(Status.ROUNDOFF)
+_NO_DESCENT = int(Status.NO_DESCENT)
+_NOT_FEASIBLE = int(Status.NOT_FEASIBLE)
+_ACCEPTED = int(StepReason.ACCEPTED)
+_AT_REST = int(StepReason.AT_REST)
+_LEAVES_FEASIBLE = int(StepReason.LEAVES_FEASIBLE)
+_V_GROWS = int(StepReason.V_GROWS)
+_NOT_MOVED = int(StepReason.NOT_MOVED)
+_P1_FOUND = int(Phase1Status.FOUND)
+_P1_NO_MARGIN = int(Phase1Status.NO_MARGIN)
+_P1_STEP_LIMIT = int(Phase1Status.STEP_LIMIT)
+_P1_NUMERICAL = int(Phase1Status.NUMERICAL)
+_STATUS_OF = {int(c): c for c in Status}
+_REASON_OF = {int(c): c for c in StepReason}
+_PHASE1_OF = {int(c): c for c in Phase1Status}
+
+
 @njit(cache=True)
 def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, F, tol, max_iter, method, Z, roundoff):
     """Damped Newton (Method.NEWTON) or metric-gradient minimisation of V from a strictly feasible y0.
 
-    Returns ``(Y (k+1, h) iterates, Vs (k+1,), hess_fallback (k,), status (Status), k, g, H, slope)``.
+    Returns ``(Y (k+1, h) iterates, Vs (k+1,), hess_fallback (k,), status (int code of Status), k, g, H, slope)``.
     """
     h = E3.shape[2]
     Y = np.empty((max_iter + 1, h))
@@ -405,20 +428,20 @@ def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, F, tol, ma
     Y[0] = y
     Vs[0] = V
     if not np.isfinite(V):
-        return Y[:1], Vs[:1], fb[:0], Status.NOT_FEASIBLE, 0, g, H, 0.0
+        return Y[:1], Vs[:1], fb[:0], _NOT_FEASIBLE, 0, g, H, 0.0
     if h == 0:
-        return Y[:1], Vs[:1], fb[:0], Status.CONVERGED, 0, g, H, 0.0
+        return Y[:1], Vs[:1], fb[:0], _CONVERGED, 0, g, H, 0.0
     it = 0
-    status = Status.MAX_ITER
+    status = _MAX_ITER
     slope = 0.0
     yn = np.empty(h)
     while True:
         gn = np.sqrt(np.dot(g, g))
         if gn * F <= tol * V:
-            status = Status.CONVERGED
+            status = _CONVERGED
             break
         if it >= max_iter:
-            status = Status.MAX_ITER
+            status = _MAX_ITER
             break
         if method == _NEWTON:
             d, ok = _chol_solve(H, -g)
@@ -434,7 +457,7 @@ def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, F, tol, ma
             alpha0 = -np.dot(g, d) / curv if curv > 0.0 else 1.0
         slope = np.dot(g, d)
         if not slope < 0.0:
-            status = Status.NO_DESCENT
+            status = _NO_DESCENT
             break
         for j in range(h):
             yn[j] = y[j] + alpha0 * d[j]
@@ -452,7 +475,7 @@ def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, F, tol, ma
                     Y[it] = y
                     Vs[it] = V
                     continue
-                status = Status.ROUNDOFF
+                status = _ROUNDOFF
                 break
             found = False
             fr = alpha0
@@ -465,7 +488,7 @@ def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, F, tol, ma
                     found = True
                     break
             if not found:
-                status = Status.ROUNDOFF if -alpha0 * slope <= roundoff * V else Status.LINE_SEARCH_FAILED
+                status = _ROUNDOFF if -alpha0 * slope <= roundoff * V else _LINE_SEARCH_FAILED
                 break
             Vn = _eval(yn, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, True, gn_, Hn_)
         y[:] = yn
@@ -482,16 +505,16 @@ def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, F, tol, ma
 def _controller_step(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, F, method, Z, step_scale, max_reductions, v_roundoff):
     """One discrete controller step (Newton law when ``method == Method.NEWTON``, else the gradient law).
 
-    Returns ``(y_new, V, frac, reason (StepReason), hess_fallback)``.
+    Returns ``(y_new, V, frac, reason (int code of StepReason), hess_fallback)``.
     """
     h = E3.shape[2]
     g = np.empty(h)
     H = np.empty((h, h))
     V = _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, True, g, H)
     if not np.isfinite(V) or h == 0:
-        return y.copy(), V, 0.0, StepReason.NOT_MOVED, False
+        return y.copy(), V, 0.0, _NOT_MOVED, False
     if np.sqrt(np.dot(g, g)) * F <= STATIONARY * V:
-        return y.copy(), V, 0.0, StepReason.NOT_MOVED, False
+        return y.copy(), V, 0.0, _NOT_MOVED, False
     fbk = False
     if method == _NEWTON:
         d, ok = _chol_solve(H, -g)
@@ -502,7 +525,7 @@ def _controller_step(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, F, m
         d = -(Z @ g)
     step = step_scale * d
     frac = 1.0
-    reason = StepReason.ACCEPTED
+    reason = _ACCEPTED
     yn = np.empty(h)
     done = False
     for _ in range(max_reductions + 1):
@@ -514,11 +537,11 @@ def _controller_step(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, F, m
             break
         if frac == 1.0 and abs(np.dot(g, step)) <= STATIONARY * V:
             frac = 0.0
-            reason = StepReason.AT_REST
+            reason = _AT_REST
             done = True
             break
-        if reason == StepReason.ACCEPTED:
-            reason = StepReason.LEAVES_FEASIBLE if not np.isfinite(Vn) else StepReason.V_GROWS
+        if reason == _ACCEPTED:
+            reason = _LEAVES_FEASIBLE if not np.isfinite(Vn) else _V_GROWS
         frac *= 0.5
     if not done:
         frac = 0.0
@@ -662,7 +685,8 @@ def _chol_solve(H, b):
 
 @njit(cache=True)
 def _phase1(P0, pn0, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, Fs, kappa, mu, lam_center, max_newton, s_floor, early):
-    """Barrier phase 1 (see :func:`powergrasp.kernels._numpy.phase1`). Returns ``(y, s, status, newton, bound)``."""
+    """Barrier phase 1 (see :func:`powergrasp.kernels._numpy.phase1`). Returns ``(y, s, status (int code of
+    Phase1Status), newton, bound)``."""
     n = E3.shape[0]
     h = E3.shape[2]
     nu = PHASE1_NU * n + PHASE1_NU_JOINT * tl.shape[0]
@@ -686,7 +710,7 @@ def _phase1(P0, pn0, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, Fs, kappa, mu, lam_c
         f = _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, Fs, t, True, g, H)
         dx, ok = _chol_solve(H, -g)
         if not ok:
-            return x[:h].copy(), x[h], Phase1Status.NUMERICAL, newton, bound
+            return x[:h].copy(), x[h], _P1_NUMERICAL, newton, bound
         lam2 = -np.dot(g, dx)
         lam = np.sqrt(max(lam2, 0.0))
         if early:
@@ -700,15 +724,15 @@ def _phase1(P0, pn0, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, Fs, kappa, mu, lam_c
                     db, okb = _chol_solve(H, -gb)
                     lam_e = np.sqrt(max(-np.dot(gb, db), 0.0)) if okb else np.inf
                 if lam_e <= PHASE1_EARLY_LAM or m <= 2.0 * m_prev:
-                    return x[:h].copy(), m, Phase1Status.FOUND, newton, np.inf
+                    return x[:h].copy(), m, _P1_FOUND, newton, np.inf
             m_prev = m
         if lam <= lam_center:
             bound = (nu + (lam + np.sqrt(nu)) * lam / (1.0 - lam)) / t
             s = x[h]
             if s > 0.0 and bound <= kappa * s:
-                return x[:h].copy(), s, Phase1Status.FOUND, newton, bound
+                return x[:h].copy(), s, _P1_FOUND, newton, bound
             if s + bound <= s_floor:
-                return x[:h].copy(), s, Phase1Status.NO_MARGIN, newton, bound
+                return x[:h].copy(), s, _P1_NO_MARGIN, newton, bound
             t *= mu
             continue
         # Newton step, halved until it stays inside the domain and passes the Armijo test
@@ -724,9 +748,232 @@ def _phase1(P0, pn0, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, Fs, kappa, mu, lam_c
             step *= 0.5
         newton += 1
         if not accepted:
-            return x[:h].copy(), x[h], Phase1Status.NUMERICAL, newton, bound
+            return x[:h].copy(), x[h], _P1_NUMERICAL, newton, bound
         x[:] = xn
-    return x[:h].copy(), x[h], Phase1Status.STEP_LIMIT, newton, bound
+    return x[:h].copy(), x[h], _P1_STEP_LIMIT, newton, bound
+
+
+# ------------------------------------------------------------------------------ max load (log barrier, no margins)
+_LOAD_FOUND = int(LoadStatus.FOUND)  # the compiled kernels return plain ints (no boxed IntEnum per call)
+_LOAD_NOT_FEASIBLE = int(LoadStatus.NOT_FEASIBLE)
+_LOAD_UNBOUNDED = int(LoadStatus.UNBOUNDED)
+_LOAD_STEP_LIMIT = int(LoadStatus.STEP_LIMIT)
+_LOAD_NUMERICAL = int(LoadStatus.NUMERICAL)
+
+
+@njit(cache=True, fastmath=_FM)
+def _load_barrier(x, P0, pn0, E3a, NEa, fmax, fmin, a, Nn, TD, TEa, tl, t, want, g, H):
+    """``f_t(x) = -t s + phi(P0 + E3a x)``, x = (y, s); fills g, H when want (see
+    :func:`powergrasp.kernels._numpy._load_barrier`: the phase-1 cones of :func:`_barrier` without margins)."""
+    n = E3a.shape[0]
+    hh = E3a.shape[2]
+    if want:
+        for j in range(hh):
+            g[j] = 0.0
+            for l in range(hh):
+                H[j, l] = 0.0
+        g[hh - 1] = -t
+    f = -t * x[hh - 1]
+    p = np.empty(3)
+    gam = np.empty(3)
+    gv = np.empty(3)
+    M = np.empty((3, 3))
+    B = np.empty((3, hh))
+    gemm = want and hh >= _GEMM_MIN_H
+    Ball = np.empty((3 * n if gemm else 0, hh))
+    for i in range(n):
+        pn = _contact(i, x, P0, pn0, E3a, NEa, p)
+        pp = p[0] * p[0] + p[1] * p[1] + p[2] * p[2]
+        a2 = a[i] * a[i]
+        D1 = fmax[i] * fmax[i] - pp
+        D3 = pn * pn - a2 * pp
+        l2 = pn - fmin[i]
+        if D1 <= 0.0 or pn <= 0.0 or D3 <= 0.0 or l2 <= 0.0:
+            return np.inf
+        f -= np.log(D1) + np.log(D3) + np.log(l2)
+        if not want:
+            continue
+        k1 = 2.0 / D1
+        k3 = 2.0 / D3
+        il = 1.0 / l2
+        for k in range(3):
+            gam[k] = pn * Nn[i, k] - a2 * p[k]
+            gv[k] = k1 * p[k] - k3 * gam[k] - il * Nn[i, k]
+        for k in range(3):
+            for l in range(3):
+                M[k, l] = k1 * k1 * p[k] * p[l] + k3 * k3 * gam[k] * gam[l] + (il * il - k3) * Nn[i, k] * Nn[i, l]
+            M[k, k] += k1 + k3 * a2
+        Ei = E3a[i]
+        for j in range(hh):
+            g[j] += Ei[0, j] * gv[0] + Ei[1, j] * gv[1] + Ei[2, j] * gv[2]
+        if gemm:
+            _ME(Ei, M, Ball[3 * i : 3 * i + 3], hh)
+        else:
+            _add_ETME(H, Ei, M, B, hh)
+    if gemm:
+        _add_gemm(H, E3a, Ball, hh)
+    for k in range(tl.shape[0]):  # the joints' half-lines t_lim -+ T > 0
+        T = _torque(k, x, P0, TD, TEa)
+        bp = tl[k] - T
+        bm = tl[k] + T
+        if bp <= 0.0 or bm <= 0.0:
+            return np.inf
+        f -= np.log(bp) + np.log(bm)
+        if not want:
+            continue
+        ip = 1.0 / bp
+        im = 1.0 / bm
+        for j in range(hh):
+            tj = TEa[k, j]
+            g[j] += (ip - im) * tj
+            for l in range(j, hh):
+                H[j, l] += (ip * ip + im * im) * tj * TEa[k, l]
+    if want:
+        for j in range(hh):
+            for l in range(j):
+                H[j, l] = H[l, j]
+    return f
+
+
+@njit(cache=True, fastmath=_FM)
+def _chol_solve_scaled(H, b):
+    """:func:`_chol_solve` on the Jacobi-equilibrated ``S H S`` (S = diag(H)^-1/2): the barrier Hessians of the max
+    load are ill-conditioned mostly by scale near the optimum, where the unscaled Cholesky can fail on round-off."""
+    m = H.shape[0]
+    d = np.empty(m)
+    for j in range(m):
+        if not H[j, j] > 0.0:
+            return np.zeros(m), False
+        d[j] = 1.0 / np.sqrt(H[j, j])
+    Hs = np.empty((m, m))
+    bs = np.empty(m)
+    for i in range(m):
+        bs[i] = b[i] * d[i]
+        for j in range(m):
+            Hs[i, j] = H[i, j] * d[i] * d[j]
+    z, ok = _chol_solve(Hs, bs)
+    for i in range(m):
+        z[i] *= d[i]
+    return z, ok
+
+
+@njit(cache=True)
+def _max_load(y0, P0, pn0, L, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, rel_tol, mu, lam_center, max_newton, s_cap):
+    """The barrier method of :func:`powergrasp.kernels._numpy.max_load`. Returns ``(y, s, status (int), newton,
+    bound, multipliers, joint_multipliers)``."""
+    n = E3.shape[0]
+    h = E3.shape[2]
+    hh = h + 1
+    nl = tl.shape[0]
+    E3a = np.empty((n, 3, hh))
+    NEa = np.empty((n, hh))
+    for i in range(n):
+        acc = 0.0
+        for k in range(3):
+            for j in range(h):
+                E3a[i, k, j] = E3[i, k, j]
+            E3a[i, k, h] = L[i, k]
+            acc += Nn[i, k] * L[i, k]
+        for j in range(h):
+            NEa[i, j] = NE[i, j]
+        NEa[i, h] = acc
+    TEa = np.empty((nl, hh))
+    for k in range(nl):
+        acc = 0.0
+        for i in range(n):
+            acc += TD[k, 3 * i] * L[i, 0] + TD[k, 3 * i + 1] * L[i, 1] + TD[k, 3 * i + 2] * L[i, 2]
+        for j in range(h):
+            TEa[k, j] = TE[k, j]
+        TEa[k, h] = acc
+    nu = PHASE1_NU * n + PHASE1_NU_JOINT * nl
+    x = np.zeros(hh)
+    for j in range(h):
+        x[j] = y0[j]
+    g = np.empty(hh)
+    H = np.empty((hh, hh))
+    g2 = np.empty(0)
+    H2 = np.empty((0, 0))
+    mult = np.zeros((n, 3))
+    jmult = np.zeros(nl)
+    upper = np.inf
+    f = _load_barrier(x, P0, pn0, E3a, NEa, fmax, fmin, a, Nn, TD, TEa, tl, 0.0, True, g, H)
+    if not f < np.inf:
+        return x[:h].copy(), 0.0, _LOAD_NOT_FEASIBLE, 0, upper, mult, jmult
+    t = max(g[h], PHASE1_T_MIN)
+    first = True
+    frac = 1.0  # the predictor's starting fraction of the tangent step
+    newton = 0
+    status = _LOAD_STEP_LIMIT
+    xn = np.empty(hh)
+    while newton < max_newton:
+        if x[h] > s_cap:
+            status = _LOAD_UNBOUNDED
+            break
+        f = _load_barrier(x, P0, pn0, E3a, NEa, fmax, fmin, a, Nn, TD, TEa, tl, t, True, g, H)
+        dx, ok = _chol_solve_scaled(H, -g)
+        if not ok:
+            status = _LOAD_NUMERICAL
+            break
+        slope = np.dot(g, dx)
+        lam = np.sqrt(max(-slope, 0.0))
+        if lam <= lam_center:
+            upper = min(upper, x[h] + (nu + (lam + np.sqrt(nu)) * lam / (1.0 - lam)) / t)
+            if upper - x[h] <= rel_tol * x[h]:
+                status = _LOAD_FOUND
+                break
+            # predictor: the tangent of the central path, dx/dt = H^-1 e_s, to the next t (halved into the domain,
+            # kept only where it lowers f at the new t)
+            es = np.zeros(hh)
+            es[h] = 1.0
+            xdot, ok = _chol_solve_scaled(H, es)
+            t_new = mu * t
+            if first and ok and xdot[h] > 0.0:  # from the analytic centre: t = 1 / (its Dikin half-width in s)
+                t_new = max(t_new, 1.0 / np.sqrt(xdot[h]))
+            first = False
+            f_here = _load_barrier(x, P0, pn0, E3a, NEa, fmax, fmin, a, Nn, TD, TEa, tl, t_new, False, g2, H2)
+            moved = False
+            for kk in range(PREDICT_HALVINGS if ok else 0):
+                step = frac * (t_new - t)
+                for j in range(hh):
+                    xn[j] = x[j] + step * xdot[j]
+                fn = _load_barrier(xn, P0, pn0, E3a, NEa, fmax, fmin, a, Nn, TD, TEa, tl, t_new, False, g2, H2)
+                if fn < f_here:
+                    x[:] = xn
+                    moved = True
+                    if kk == 0:
+                        frac = min(1.0, 2.0 * frac)
+                    break
+                frac *= 0.5
+            if not moved:
+                frac = 1.0
+            t = t_new
+            continue
+        step = 1.0
+        accepted = False
+        for _ in range(PHASE1_HALVINGS):
+            for j in range(hh):
+                xn[j] = x[j] + step * dx[j]
+            fn = _load_barrier(xn, P0, pn0, E3a, NEa, fmax, fmin, a, Nn, TD, TEa, tl, t, False, g2, H2)
+            if fn <= f + PHASE1_ARMIJO * step * slope:
+                accepted = True
+                break
+            step *= 0.5
+        newton += 1
+        if not accepted:
+            status = _LOAD_NUMERICAL
+            break
+        x[:] = xn
+    p = np.empty(3)
+    for i in range(n):  # the barrier's dual estimates at x
+        pn = _contact(i, x, P0, pn0, E3a, NEa, p)
+        pp = p[0] * p[0] + p[1] * p[1] + p[2] * p[2]
+        mult[i, 0] = 2.0 * fmax[i] / (t * (fmax[i] * fmax[i] - pp))
+        mult[i, 1] = 1.0 / (t * (pn - fmin[i]))
+        mult[i, 2] = 2.0 * pn / (t * (pn * pn - a[i] * a[i] * pp))
+    for k in range(nl):
+        T = _torque(k, x, P0, TD, TEa)
+        jmult[k] = 1.0 / (t * (tl[k] - T)) + 1.0 / (t * (tl[k] + T))
+    return x[:h].copy(), x[h], status, newton, max(upper - x[h], 0.0), mult, jmult
 
 
 # ------------------------------------------------------------------------------------------ Python entry points
@@ -912,32 +1159,84 @@ def _tridiag_min_eig(H):
 
 
 def minimize(y0, P0, pn0, K: Packed, F, tol, max_iter, method, Z, roundoff):
-    return _minimize(y0, P0, pn0, *_arrays(K), F, tol, max_iter, int(method), Z, roundoff)
+    Y, Vs, fb, status, it, g, H, slope = _minimize(y0, P0, pn0, *_arrays(K), F, tol, max_iter, int(method), Z, roundoff)
+    return Y, Vs, fb, _STATUS_OF[status], it, g, H, slope
 
 
 @njit(cache=True)
 def _solve_from(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, Fs, F, tol, max_iter, method, Z, roundoff):
+    """Check y0, minimise from it, evaluate the end point. Returns ``(m0, out, fb, status (int code), k, slope,
+    min_eig)``: ``out`` packs Y (r, h), Vs (r,), g (h,), H (h, h), P (n, 3), sigma (n, 3), with r = k + 1 rows (0 when
+    y0 is not strictly feasible; P and sigma then those of y0), which :func:`solve_from` returns as views: one array
+    to box instead of six (each costs microseconds)."""
+    n = E3.shape[0]
+    h = E3.shape[2]
     P, sig = _state(y0, P0, pn0, E3, NE, fmax, fmin, a)
     m0 = _margin_y(y0, P0, sig, Fs, TD, TE, tl)
-    h = E3.shape[2]
     if not m0 > 0.0:
-        e = np.empty((0, h))
-        return (m0, e, np.empty(0), np.zeros(0, dtype=np.bool_), Status.NOT_FEASIBLE, 0, np.empty(h), np.empty((h, h)),
-                0.0, P, sig, np.nan)
+        out = np.empty(h + h * h + 6 * n)
+        o = h + h * h
+        for i in range(n):
+            for k in range(3):
+                out[o + 3 * i + k] = P[i, k]
+                out[o + 3 * n + 3 * i + k] = sig[i, k]
+        return m0, out, np.zeros(0, dtype=np.bool_), _NOT_FEASIBLE, 0, 0.0, np.nan
     Y, Vs, fb, status, it, g, H, slope = _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, F, tol, max_iter,
                                                    method, Z, roundoff)
-    Pf, sigf = _state(Y[Y.shape[0] - 1], P0, pn0, E3, NE, fmax, fmin, a)
-    return m0, Y, Vs, fb, status, it, g, H, slope, Pf, sigf, _min_eig(H)
+    r = Y.shape[0]
+    Pf, sigf = _state(Y[r - 1], P0, pn0, E3, NE, fmax, fmin, a)
+    out = np.empty(r * (h + 1) + h + h * h + 6 * n)
+    o = 0
+    for k in range(r):
+        for j in range(h):
+            out[o] = Y[k, j]
+            o += 1
+    for k in range(r):
+        out[o] = Vs[k]
+        o += 1
+    for j in range(h):
+        out[o] = g[j]
+        o += 1
+    for j in range(h):
+        for k in range(h):
+            out[o] = H[j, k]
+            o += 1
+    for i in range(n):
+        for k in range(3):
+            out[o + 3 * i + k] = Pf[i, k]
+            out[o + 3 * n + 3 * i + k] = sigf[i, k]
+    return m0, out, fb, status, it, slope, _min_eig(H)
 
 
 def solve_from(y0, P0, pn0, K: Packed, Fs, F, tol, max_iter, method, Z, roundoff):
-    return _solve_from(y0, P0, pn0, *_arrays(K), Fs, F, tol, max_iter, int(method), Z, roundoff)
+    m0, out, fb, status, it, slope, me = _solve_from(y0, P0, pn0, *_arrays(K), Fs, F, tol, max_iter, int(method), Z,
+                                                     roundoff)
+    n, _, h = K.E3.shape
+    r = 0 if status == _NOT_FEASIBLE else it + 1
+    a = r * h
+    b = a + r
+    c = b + h
+    d = c + h * h
+    e = d + 3 * n
+    return (m0, out[:a].reshape(r, h), out[a:b], fb, _STATUS_OF[status], it, out[b:c], out[c:d].reshape(h, h), slope,
+            out[d:e].reshape(n, 3), out[e:].reshape(n, 3), me)
 
 
 def controller_step(y, P0, pn0, K: Packed, F, method, Z, step_scale, max_reductions, v_roundoff):
-    return _controller_step(y, P0, pn0, *_arrays(K), F, int(method), Z, step_scale, max_reductions, v_roundoff)
+    y_new, V, frac, reason, fb = _controller_step(y, P0, pn0, *_arrays(K), F, int(method), Z, step_scale,
+                                                  max_reductions, v_roundoff)
+    return y_new, V, frac, _REASON_OF[reason], fb
 
 
 def phase1(P0, pn0, K: Packed, Fs, kappa, mu, lam_center, max_newton, s_floor, early=False):
-    return _phase1(P0, pn0, K.E3, K.NE, K.f_max, K.f_min, K.alpha, K.normals, K.TD, K.TE, K.t_lim, Fs, kappa, mu,
-                   lam_center, max_newton, s_floor, bool(early))
+    y, s, status, newton, bound = _phase1(P0, pn0, K.E3, K.NE, K.f_max, K.f_min, K.alpha, K.normals, K.TD, K.TE, K.t_lim,
+                                          Fs, kappa, mu, lam_center, max_newton, s_floor, bool(early))
+    return y, s, _PHASE1_OF[status], newton, bound
+
+
+def max_load(y0, P0, pn0, L, K: Packed, rel_tol, mu, lam_center, max_newton, s_cap):
+    y, s, status, newton, bound, mult, jmult = _max_load(
+        np.ascontiguousarray(y0, dtype=np.float64), P0, pn0, np.ascontiguousarray(L, dtype=np.float64).reshape(-1, 3),
+        K.E3, K.NE, K.f_max, K.f_min, K.alpha, K.normals, K.TD, K.TE, K.t_lim, float(rel_tol), float(mu),
+        float(lam_center), int(max_newton), float(s_cap))
+    return y, s, LoadStatus(status), newton, bound, mult, jmult

@@ -25,11 +25,11 @@ import math
 import numpy as np
 
 from . import (ARMIJO, BACKTRACK_HALVINGS, PHASE1_ARMIJO, PHASE1_EARLY_LAM, PHASE1_EARLY_T, PHASE1_HALVINGS,
-               PHASE1_NU, PHASE1_NU_JOINT, PHASE1_S_OFFSET, PHASE1_T_MIN, STATIONARY, V_ROUNDOFF, V_TINY, Method, Packed,
-               Phase1Status, Status, StepReason, pack_arrays)
+               PHASE1_NU, PHASE1_NU_JOINT, PHASE1_S_OFFSET, PHASE1_T_MIN, PREDICT_HALVINGS, STATIONARY, V_ROUNDOFF,
+               V_TINY, LoadStatus, Method, Packed, Phase1Status, Status, StepReason, pack_arrays)
 
 __all__ = ["BACKEND", "pack", "particular", "value", "values", "derivatives", "state", "forces_state", "joint_state",
-           "min_margin", "min_eig", "minimize", "solve_from", "controller_step", "phase1"]
+           "min_margin", "min_eig", "minimize", "solve_from", "controller_step", "phase1", "max_load"]
 # __all__ = KERNELS + BACKEND (a literal: mypy reads it)
 
 BACKEND = "numpy"
@@ -516,3 +516,169 @@ def phase1(P0, pn0, K: Packed, Fs, kappa, mu, lam_center, max_newton, s_floor, e
         newton += 1
         x = xn
     return x[:h].copy(), float(x[h]), Phase1Status.STEP_LIMIT, newton, bound
+
+
+# ------------------------------------------------------------------------------- max load (log barrier, no margins)
+def _augmented(L, K: Packed) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(E3a (n, 3, h+1), NEa (n, h+1), TEa (l, h+1))``: E, n^T E and TD E with the load direction's particular
+    forces L (n, 3) as the last column (the contact forces are then ``P0 + E3a x``, x = (y, s))."""
+    n, _, h = K.E3.shape
+    E3a = np.empty((n, 3, h + 1))
+    E3a[:, :, :h] = K.E3
+    E3a[:, :, h] = L
+    NEa = np.empty((n, h + 1))
+    NEa[:, :h] = K.NE
+    NEa[:, h] = (K.normals * L).sum(axis=1)
+    TEa = np.empty((K.t_lim.size, h + 1))
+    TEa[:, :h] = K.TE
+    TEa[:, h] = K.TD @ L.ravel()
+    return E3a, NEa, TEa
+
+
+def _load_barrier(x, P0, pn0, E3a, NEa, TEa, K: Packed, t, want):
+    """``f_t(x) = -t s + phi(P0 + E3a x)``, x = (y, s): the log barrier of the cones themselves (no margins).
+
+    Per contact: ``-log(f_max^2 - |p|^2) - log(pn^2 - alpha^2 |p|^2) - log(pn - f_min)``; per limited joint
+    ``-log(t_lim - T) - log(t_lim + T)``. ``grad_p = k1 p - k3 (pn n - alpha^2 p) - n / l`` and
+    ``hess_p = k1^2 p p^T + k3^2 gam gam^T + (1/l^2 - k3) n n^T + (k1 + k3 alpha^2) I`` (k = 2 / D, gam = pn n -
+    alpha^2 p): :func:`_barrier` with no margin (F = 0), in the variables of E3a. Returns ``(f, g, H)``.
+    """
+    n, _, hh = E3a.shape
+    E2 = E3a.reshape(3 * n, hh)
+    P = P0 + (E2 @ x).reshape(n, 3)
+    pp = (P * P).sum(axis=1)
+    pn = pn0 + NEa @ x
+    a2 = K.alpha * K.alpha
+    D1 = K.f_max * K.f_max - pp
+    D3 = pn * pn - a2 * pp
+    l2 = pn - K.f_min
+    if n and (D1.min() <= 0 or pn.min() <= 0 or D3.min() <= 0 or l2.min() <= 0):
+        return float("inf"), None, None
+    f = -t * float(x[-1]) - float(np.log(D1).sum() + np.log(D3).sum() + np.log(l2).sum())
+    joints = K.t_lim.size > 0
+    if joints:
+        T = K.TD @ P0.ravel() + TEa @ x
+        bp, bm = K.t_lim - T, K.t_lim + T
+        if bp.min() <= 0 or bm.min() <= 0:
+            return float("inf"), None, None
+        f -= float(np.log(bp).sum() + np.log(bm).sum())
+    if not want:
+        return f, None, None
+    k1, k3, il = 2.0 / D1, 2.0 / D3, 1.0 / l2
+    Nn = K.normals
+    gam = pn[:, None] * Nn - a2[:, None] * P
+    gp = k1[:, None] * P - k3[:, None] * gam - il[:, None] * Nn  # grad_p per contact
+    g = np.einsum("nkh,nk->h", E3a, gp)
+    g[-1] -= t
+    Ep = np.einsum("nkh,nk->nh", E3a, P)
+    Eg = np.einsum("nkh,nk->nh", E3a, gam)
+    H = (Ep.T * (k1 * k1)) @ Ep + (Eg.T * (k3 * k3)) @ Eg + (NEa.T * (il * il - k3)) @ NEa
+    H += np.einsum("nkh,nkl,n->hl", E3a, E3a, k1 + k3 * a2)
+    if joints:
+        ip, im = 1.0 / bp, 1.0 / bm
+        g += (ip - im) @ TEa
+        H += (TEa.T * (ip * ip + im * im)) @ TEa
+    return f, g, H
+
+
+def _load_multipliers(x, P0, pn0, E3a, NEa, TEa, K: Packed, t) -> tuple[np.ndarray, np.ndarray]:
+    """The barrier's dual estimates at x (see :meth:`powergrasp.kernels.Kernels.max_load`)."""
+    n, _, hh = E3a.shape
+    P = P0 + (E3a.reshape(3 * n, hh) @ x).reshape(n, 3)
+    pp = (P * P).sum(axis=1)
+    pn = pn0 + NEa @ x
+    mult = np.empty((n, 3))
+    mult[:, 0] = 2.0 * K.f_max / (t * (K.f_max * K.f_max - pp))
+    mult[:, 1] = 1.0 / (t * (pn - K.f_min))
+    mult[:, 2] = 2.0 * pn / (t * (pn * pn - K.alpha * K.alpha * pp))
+    T = K.TD @ P0.ravel() + TEa @ x
+    return mult, 1.0 / (t * (K.t_lim - T)) + 1.0 / (t * (K.t_lim + T))
+
+
+def _predict(x, H, P0, pn0, E3a, NEa, TEa, K: Packed, t, mu, first, frac):
+    """The next ``(x, t, frac)`` of :func:`max_load` from the centred x at t: ``t' = mu t`` (from the analytic centre,
+    ``first``, at least 1 / its Dikin half-width in s, ``(H^-1)_ss^(-1/2)``: the s-range there is within [1, nu + 2
+    sqrt(nu)] times that width), and x moved along the central path's tangent ``dx/dt = H^-1 e_s`` by ``frac (t' -
+    t)``, frac halved (at most PREDICT_HALVINGS - 1 times) until the step lowers f at t' (else x itself). The
+    fraction accepted is where the next prediction starts (doubled when it was accepted at once, at most 1)."""
+    es = np.zeros(x.size)
+    es[-1] = 1.0
+    try:
+        xdot = np.linalg.solve(H, es)
+    except np.linalg.LinAlgError:
+        return x, mu * t, frac
+    t_new = mu * t
+    if first and xdot[-1] > 0.0:
+        t_new = max(t_new, 1.0 / math.sqrt(float(xdot[-1])))
+    f_here = _load_barrier(x, P0, pn0, E3a, NEa, TEa, K, t_new, False)[0]
+    for k in range(PREDICT_HALVINGS):
+        xn = x + frac * (t_new - t) * xdot
+        if _load_barrier(xn, P0, pn0, E3a, NEa, TEa, K, t_new, False)[0] < f_here:
+            return xn, t_new, (min(1.0, 2.0 * frac) if k == 0 else frac)
+        frac *= 0.5
+    return x, t_new, 1.0
+
+
+def max_load(y0, P0, pn0, L, K: Packed, rel_tol, mu, lam_center, max_newton, s_cap):
+    """The largest load multiple by the barrier method (see :meth:`powergrasp.kernels.Kernels.max_load`).
+
+    Minimises ``-t s + phi`` by damped Newton steps (halved until inside the domain and past an Armijo test),
+    multiplying t by ``mu`` at each centred point (``lambda <= lam_center``) and moving along the central path's tangent
+    to the new t (:func:`_predict`), from (y0, 0) and t = the s-derivative
+    of phi there (at least PHASE1_T_MIN). Stops when the bound ``<= rel_tol * s`` (FOUND) or ``s > s_cap``
+    (UNBOUNDED).
+    """
+    n, _, h = K.E3.shape
+    E3a, NEa, TEa = _augmented(np.asarray(L, dtype=float).reshape(n, 3), K)
+    nu = PHASE1_NU * n + PHASE1_NU_JOINT * K.t_lim.size
+    x = np.zeros(h + 1)
+    x[:h] = y0
+    upper = float("inf")  # the smallest s + bound of the centred points so far
+    f, g, H = _load_barrier(x, P0, pn0, E3a, NEa, TEa, K, 0.0, True)
+    if not math.isfinite(f):
+        return x[:h].copy(), 0.0, LoadStatus.NOT_FEASIBLE, 0, upper, np.zeros((n, 3)), np.zeros(K.t_lim.size)
+    t = max(float(g[h]), PHASE1_T_MIN)
+    first = True
+    frac = 1.0  # the predictor's starting fraction of the tangent step
+    newton = 0
+    status = LoadStatus.STEP_LIMIT
+    while newton < max_newton:
+        if x[h] > s_cap:
+            status = LoadStatus.UNBOUNDED
+            break
+        f, g, H = _load_barrier(x, P0, pn0, E3a, NEa, TEa, K, t, True)
+        try:
+            dx = np.linalg.solve(H, -g)
+        except np.linalg.LinAlgError:
+            status = LoadStatus.NUMERICAL
+            break
+        lam2 = -float(g @ dx)
+        if not lam2 >= 0:
+            status = LoadStatus.NUMERICAL
+            break
+        lam = math.sqrt(lam2)
+        if lam <= lam_center:
+            upper = min(upper, float(x[h]) + (nu + (lam + math.sqrt(nu)) * lam / (1.0 - lam)) / t)
+            if upper - x[h] <= rel_tol * x[h]:
+                status = LoadStatus.FOUND
+                break
+            x, t, frac = _predict(x, H, P0, pn0, E3a, NEa, TEa, K, t, mu, first, frac)
+            first = False
+            continue
+        slope = float(g @ dx)
+        step = 1.0
+        for _ in range(PHASE1_HALVINGS):
+            xn = x + step * dx
+            fn = _load_barrier(xn, P0, pn0, E3a, NEa, TEa, K, t, False)[0]
+            if fn <= f + PHASE1_ARMIJO * step * slope:
+                break
+            step *= 0.5
+        else:
+            newton += 1
+            status = LoadStatus.NUMERICAL
+            break
+        newton += 1
+        x = xn
+    mult, jmult = _load_multipliers(x, P0, pn0, E3a, NEa, TEa, K, t)
+    return x[:h].copy(), float(x[h]), status, newton, max(upper - float(x[h]), 0.0), mult, jmult
+

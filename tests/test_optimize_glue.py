@@ -1,0 +1,117 @@
+"""The shortcuts of optimize()'s Python glue give the answers of the long way (issue 15: cold and warm speed).
+
+- :attr:`ForceCost.every_load_in_range` (check_load skips the per-load equilibrium test) is True only where that test
+  passes for every load, and a load outside R(G), a nan or an infinite load is still refused;
+- the packed output of the compiled ``solve_from`` (one array, viewed) equals minimize + state, also for a start that
+  is not strictly feasible;
+- the result built without the dataclass's ``__init__`` is the dataclass's own;
+- ``cost_for``'s memo of its last answer returns what the cache returns (other grasp, analysis, weights, backend).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from conftest import random_grasp
+from powergrasp.analysis import analyze
+from powergrasp.backend import numba_available
+from powergrasp.cost import ForceCost, Weights, cost_for
+from powergrasp.errors import InfeasibleError
+from powergrasp.kernels import Method, Status
+from powergrasp.optimize import ROUNDOFF, ForceSolution, _eye, check_load, optimize
+
+BACKENDS = ["numpy"] + (["numba"] if numba_available() else [])
+
+
+def _largest_residual(a, rng, k=2000) -> float:
+    """The largest equilibrium residual of many random loads (an independent look at the sup over w)."""
+    return max(a.equilibrium(w).residual for w in rng.normal(size=(k, 6)) * 10 ** rng.uniform(-3, 3, size=(k, 1)))
+
+
+def test_every_load_in_range_only_when_every_load_passes(fig6):
+    rng = np.random.default_rng(15)
+    a = analyze(fig6)
+    assert a.rank_G == 6 and ForceCost(fig6, a, backend="numpy").every_load_in_range
+    assert _largest_residual(a, rng) <= a.equilibrium_tol
+    for n in (1, 2):  # one or two point contacts: rank G = 3 or 5, some loads are not in R(G)
+        g = random_grasp(rng, n=n, m=3 * n)
+        an = analyze(g)
+        c = ForceCost(g, an, backend="numpy")
+        assert an.rank_G < 6 and not c.every_load_in_range
+        bad = [w for w in rng.normal(size=(50, 6)) if not an.equilibrium(w).ok]
+        assert bad, "a rank-deficient G must leave loads out of R(G)"
+        with pytest.raises(InfeasibleError) as e:
+            check_load(c, bad[0])
+        assert e.value.field == "load"
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_nan_or_infinite_load_is_still_refused(fig6, backend):
+    a = analyze(fig6)
+    c = cost_for(fig6, a, backend=backend)
+    assert c.every_load_in_range
+    for w in ([np.nan, 0, 0, 0, 0, 0], [np.inf, 0, 0, 0, 0, 0], [1e200, 0, 0, 0, 0, 1e200]):
+        with pytest.raises(InfeasibleError) as e:
+            optimize(fig6, a, load=w, backend=backend)
+        assert e.value.field == "load"
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_solve_from_views_equal_minimize_and_state(fig6, backend):
+    c = cost_for(fig6, backend=backend)
+    w = np.asarray(fig6.load, float)
+    P0, pn0 = c.load_terms(w)
+    y0 = optimize(fig6, load=w, backend=backend, phase1="barrier").start
+    Z = _eye(c.h)
+    out = c.kernels.solve_from(y0, P0, pn0, c.K, c.force_scale, c.F, 1e-8, 50, Method.NEWTON, Z, ROUNDOFF)
+    m0, Y, Vs, fb, status, it, g, H, slope, P, sig, me = out
+    Y2, Vs2, fb2, status2, it2, g2, H2, slope2 = c.kernels.minimize(y0, P0, pn0, c.K, c.F, 1e-8, 50, Method.NEWTON, Z,
+                                                                   ROUNDOFF)
+    assert isinstance(status, Status) and status == status2 and it == it2 and slope == slope2
+    for x, x2 in ((Y, Y2), (Vs, Vs2), (fb, fb2), (g, g2), (H, H2)):
+        assert x.shape == x2.shape and np.array_equal(x, x2)
+    Pe, sige = c.kernels.state(Y2[-1], P0, pn0, c.K)
+    assert np.array_equal(P, Pe) and np.array_equal(sig, sige) and me == c.kernels.min_eig(H2)
+    # not strictly feasible: nothing minimised, P and sigma those of the start
+    ybad = np.full(c.h, 1e3)
+    m0, Y, Vs, fb, status, it, g, H, slope, P, sig, me = c.kernels.solve_from(
+        ybad, P0, pn0, c.K, c.force_scale, c.F, 1e-8, 50, Method.NEWTON, Z, ROUNDOFF)
+    Pb, sigb = c.kernels.state(ybad, P0, pn0, c.K)
+    assert status == Status.NOT_FEASIBLE and not m0 > 0 and Y.shape == (0, c.h) and Vs.shape == (0,) and it == 0
+    assert np.array_equal(P, Pb) and np.array_equal(sig, sigb)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_the_result_is_the_dataclass_own(fig6, backend):
+    sol = optimize(fig6, load=fig6.load, backend=backend)
+    names = [f.name for f in dataclasses.fields(ForceSolution)]
+    assert sorted(vars(sol)) == sorted(names)
+    again = ForceSolution(**{k: getattr(sol, k) for k in names})
+    assert again == sol and dataclasses.replace(sol) == sol
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        sol.V = 0.0  # type: ignore[misc]
+    # the solution's arrays are its own: changing them changes neither the next warm start nor a later solution
+    y = sol.y.copy()
+    sol.y[:] = 0.0
+    sol.start[:] = 0.0
+    again = optimize(fig6, load=fig6.load, warm=True, backend=backend)
+    assert again.start_from == "previous" and np.array_equal(again.start, y)
+
+
+def test_cost_for_memo_returns_what_the_cache_does(fig6):
+    rng = np.random.default_rng(3)
+    other = random_grasp(rng)
+    a6 = analyze(fig6)
+    heavy = Weights(max_force=2.0)
+    seq = [(fig6, None, None, "numpy"), (fig6, None, None, "numpy"), (fig6, a6, None, "numpy"),
+           (other, None, None, "numpy"), (fig6, a6, heavy, "numpy"), (fig6, a6, None, "numpy")]
+    seq += [(fig6, a6, None, be) for be in BACKENDS] + [(fig6, a6, None, be) for be in BACKENDS]
+    for g, a, wt, be in seq:
+        c = cost_for(g, a, wt, be)
+        assert c.grasp is g and (a is None or c.analysis is a) and c.backend == be
+        assert c.weights == (wt or Weights())
+        assert cost_for(g, a, wt, be) is c
+    assert cost_for(fig6, a6, heavy, "numpy") is not cost_for(fig6, a6, None, "numpy")
