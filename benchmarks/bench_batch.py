@@ -75,6 +75,16 @@ def _profile(ctx, row) -> str:
     return ", ".join(f"{name} {1e3 * t:.2g} ms" for t, name in items[:6])
 
 
+def _row_row(Row, problem: str, task: str, max_load: bool, ctx, rows, reps: int, target: int, profiled,
+             over: str = ""):
+    """The Row of one per-row timing: wall and CPU time per row of ``rows`` (``reps`` passes), the target in grasps
+    per second per core, and a profile of the row ``profiled``."""
+    t, c = _per_row(ctx, rows, reps)
+    return Row(problem, task + ("" if max_load else ", --no-max-load"), t,
+               targets=[(f"≥ {target:,} grasps/s/core", 1.0 / c >= target)],
+               note=f"{1 / t:,.0f} grasps/s wall, {1 / c:,.0f} per CPU second{over}; profile: {_profile(ctx, profiled)}")
+
+
 def bench_batch(Row, quick: bool = True, backend: str = "auto") -> list:
     """The rows (``Row`` is benchmarks/run.py's dataclass)."""
     from powergrasp.batch import make_job, run
@@ -89,12 +99,8 @@ def bench_batch(Row, quick: bool = True, backend: str = "auto") -> list:
     for max_load in (True, False):
         job = make_job("allegro_right_hand", asettings, folder=table.folder, backend=backend, max_load=max_load)
         ctx = context(job)
-        t, c = _per_row(ctx, arows, 3 if quick else 10)
-        rows_out.append(Row("Allegro power (n=16)", f"[{backend}] batch row, contacts given (1 core)"
-                            + ("" if max_load else ", --no-max-load"), t,
-                            targets=[("≥ 1,000 grasps/s/core", 1.0 / c >= 1000)],
-                            note=f"{1 / t:,.0f} grasps/s wall, {1 / c:,.0f} per CPU second; profile: "
-                                 f"{_profile(ctx, arows[0])}"))
+        rows_out.append(_row_row(Row, "Allegro power (n=16)", f"[{backend}] batch row, contacts given (1 core)",
+                                 max_load, ctx, arows, 3 if quick else 10, 1000, arows[0]))
     if not (DATASET / "grasps.jsonl").is_file():
         return rows_out
     tab = read_table(DATASET / "grasps.jsonl")
@@ -103,12 +109,9 @@ def bench_batch(Row, quick: bool = True, backend: str = "auto") -> list:
         dj = make_job(DATASET / "hand" / "shadow_hand_dexgraspnet.urdf", SETTINGS, folder=tab.folder,
                       source=tab.source, tol=2e-3, backend=backend, max_load=max_load)
         dctx = context(dj)
-        t, c = _per_row(dctx, sample, 1 if quick else 3)
-        rows_out.append(Row("DexGraspNet Shadow (m=22)", f"[{backend}] batch row, contacts from the mesh (1 core)"
-                            + ("" if max_load else ", --no-max-load"), t,
-                            targets=[("≥ 200 grasps/s/core", 1.0 / c >= 200)],
-                            note=f"{1 / t:,.0f} grasps/s wall, {1 / c:,.0f} per CPU second over {len(sample)} rows;"
-                                 f" profile: {_profile(dctx, sample[2])}"))
+        rows_out.append(_row_row(Row, "DexGraspNet Shadow (m=22)",
+                                 f"[{backend}] batch row, contacts from the mesh (1 core)", max_load, dctx, sample,
+                                 1 if quick else 3, 200, sample[2], f" over {len(sample)} rows"))
     if "--rows-only" in sys.argv:
         return rows_out
     # engines: the same batch, wall time; pools kept warm across rounds (start-up is not per batch)

@@ -234,8 +234,8 @@ def max_load_multiples(cost: ForceCost, directions, base=None, *, start=None,
     done: list[ConicResult] = []
     for k, res in enumerate(out):
         if res is None:  # Clarabel: the barrier does not apply or could not certify s
-            P0 = cost.particular(base).copy() if P0 is None else P0
-            res = _solve(cost, P0.copy(), Ls[k], np.zeros((cost.n, 3)))
+            P0 = cost.particular(base).copy() if P0 is None else P0  # (cost's cache is overwritten by other loads)
+            res = _solve(cost, P0, Ls[k], np.zeros((cost.n, 3)))
         done.append(res)
     return done
 

@@ -33,7 +33,7 @@ import numpy as np
 
 from .analysis import Analysis
 from .conic import ConicResult, max_load_multiples, max_min_margin
-from .cost import CONSTRAINTS, TORQUE, ForceCost, Weights, cost_for
+from .cost import _DEFAULT_WEIGHTS, CONSTRAINTS, TORQUE, ForceCost, Weights, cost_for
 from .errors import InfeasibleError, InputError, excerpt
 from .grasp import Grasp
 from .kernels import Method, Phase1Status, Status
@@ -73,7 +73,6 @@ PHASE1_CENTERED = 0.5
 """Barrier phase 1: a point counts as centred when its Newton decrement is at most this."""
 PHASE1_MAX_NEWTON = 200
 """Barrier phase 1: the most Newton steps before it gives up (Clarabel then decides)."""
-_DEFAULT_WEIGHTS = Weights()
 ROUNDOFF = 1e-12
 """A failed line search counts as converged when the predicted decrease ``-alpha g.d`` is <= ROUNDOFF * V."""
 
@@ -447,10 +446,17 @@ def minimize(cost: ForceCost, w, y0, *, method="newton", Z=None, tol=1e-8, max_i
 def _report(cost, Y, Vs, fb, status, it, g, H, slope, tol, max_iter):
     """minimize()'s return tuple from the kernel's outputs: the honest message of how the run ended."""
     y, V = Y[-1].copy(), float(Vs[-1])
+    it, conv, msg, events = _outcome(cost, status, math.sqrt(np.dot(g, g)), V, slope, fb, it, tol, max_iter)
+    return y, V, g, H, it, conv, msg, events
+
+
+def _outcome(cost, status, gnorm: float, V: float, slope: float, fb, it, tol: float,
+             max_iter: int) -> tuple[int, bool, str, tuple[str, ...]]:
+    """``(iterations, converged, message, events)`` of a minimiser run (``gnorm``: the final gradient's norm)."""
     if cost.h == 0:
-        return y, V, g, H, 0, True, _H0, ()
-    msg, conv = _ending(status, math.sqrt(g @ g) * cost.F / V, V, slope, tol, max_iter)
-    return y, V, g, H, int(it), conv, msg, _fallbacks(fb, it)
+        return 0, True, _H0, ()
+    msg, conv = _ending(status, gnorm * cost.F / V, V, slope, tol, max_iter)
+    return int(it), conv, msg, _fallbacks(fb, it)
 
 
 _H0 = "h = 0: no internal force to optimise"
@@ -547,12 +553,7 @@ def optimize(
         raise InputError("the start is not strictly feasible", field="y0")  # pragma: no cover (nan margins)
     y, V = Y[-1], float(Vs[-1])  # views of the kernel's own buffer (as forces and margins): nothing to copy
     gnorm = math.sqrt(np.dot(g, g))  # np.dot: g @ g's own dot loop without the ufunc machinery
-    events: tuple[str, ...]
-    if cost.h == 0:
-        it, conv, msg, events = 0, True, _H0, ()
-    else:
-        msg, conv = _ending(status, gnorm * cost.F / V, V, slope, tol, max_iter)
-        events = _fallbacks(fb, it)
+    it, conv, msg, events = _outcome(cost, status, gnorm, V, slope, fb, it, tol, max_iter)
     if not cost.analysis.E_agrees:
         events = events + (
             f"warning: the analysis' two constructions of E disagree (h = {cost.h}, "
@@ -595,18 +596,19 @@ def _solution(**fields) -> ForceSolution:
     return sol
 
 
-def robustness(grasp: Grasp, direction, analysis: Analysis | None = None, *, base=None, start=None,
+def robustness(grasp: Grasp, direction, analysis: Analysis | None = None, *, base=None,
                backend: str | None = None) -> Robustness:
     """Largest multiple s of the load direction d still resistible, on top of ``base`` (conic solver:
-    :func:`powergrasp.conic.max_load_multiple`; ``start``: a strictly feasible y under ``base``; ``backend``: the
-    kernels', which decide the method: the barrier kernel with numba, Clarabel with numpy)."""
+    :func:`powergrasp.conic.max_load_multiple`; ``backend``: the kernels', which decide the method: the barrier
+    kernel with numba, Clarabel with numpy)."""
     return robustness_many(grasp, np.asarray(direction, dtype=float).reshape(1, 6), analysis, base=base,
-                           start=start, backend=backend)[0]
+                           backend=backend)[0]
 
 
 def robustness_many(grasp: Grasp, directions, analysis: Analysis | None = None, *, base=None,
-                    start=None, backend: str | None = None) -> list[Robustness]:
-    """:func:`robustness` for each row of ``directions`` (k, 6) on one base (one start shared by all)."""
+                    backend: str | None = None) -> list[Robustness]:
+    """:func:`robustness` for each row of ``directions`` (k, 6) on one base (one strictly feasible start shared by
+    all: :func:`powergrasp.conic.max_load_multiples`)."""
     cost, _ = _resolve(grasp, analysis, None, None, backend)
     D = np.asarray(directions, dtype=float).reshape(-1, 6)
     b = np.zeros(6) if base is None else np.asarray(base, dtype=float).reshape(6)
@@ -625,7 +627,7 @@ def robustness_many(grasp: Grasp, directions, analysis: Analysis | None = None, 
                                 f"{eq_b.describe()})")
         else:
             todo.append(k)
-    for k, res in zip(todo, max_load_multiples(cost, D[todo], b, start=start) if todo else ()):
+    for k, res in zip(todo, max_load_multiples(cost, D[todo], b) if todo else ()):
         if not res.ok:
             out[k] = Robustness(D[k], b, float("nan"), (), f"no s makes the load resistible ({res.status})")
             continue

@@ -361,24 +361,11 @@ def max_loads(grasp: Grasp, directions, analysis: Analysis | None = None, *, len
     return out.values, out.limiting, out.notes
 
 
-def _start(grasp: Grasp, analysis: Analysis, w0: np.ndarray) -> np.ndarray | None:
-    """One strictly feasible y under w0 (the barrier phase 1), shared by every direction's max load; None where the
-    barrier cannot show one (each direction then finds its own start, or Clarabel solves it)."""
-    from .cost import cost_for
-    from .optimize import _DEFAULT_WEIGHTS, barrier_start
-
-    cost = cost_for(grasp, analysis, _DEFAULT_WEIGHTS)
-    if cost.backend != "numba" or not cost.analysis.equilibrium(w0).ok:
-        return None
-    found = barrier_start(cost, w0)
-    return None if found is None else found.y
-
-
-def _loads(grasp: Grasp, analysis: Analysis, D: np.ndarray, w0: np.ndarray, robustness: Any) -> _Loads:
+def _loads(grasp: Grasp, analysis: Analysis, D: np.ndarray, w0: np.ndarray, robustness_many: Any) -> _Loads:
     vals = np.empty(len(D))
     lim: list[tuple[str, ...]] = []
     notes: list[str] = []
-    for k, r in enumerate(robustness(grasp, D, analysis, base=w0, start=_start(grasp, analysis, w0))):
+    for k, r in enumerate(robustness_many(grasp, D, analysis, base=w0)):  # one strictly feasible start for all
         s = float(r.s_max)
         names: tuple[str, ...] = tuple(f"{c}.{kind}" for c, kind in r.limiting)
         if np.isnan(s):
