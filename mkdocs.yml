@@ -92,6 +92,7 @@ nav:
       - simulate: commands/simulate.md
       - view: commands/view.md
       - contacts: commands/contacts.md
+      - Line and patch contacts: line-contacts.md
       - models: commands/models.md
   - Theory:
       - The method: theory.md

@@ -111,7 +111,7 @@ def write(values, obj_pose, out, links):
     pose = " ".join(f"{x:.9g}" for x in obj_pose)
     cmd = [sys.executable, "-m", "powergrasp_cli", "contacts", HAND, "--object", "cylinder", "--size",
            f"{RADIUS} {LENGTH}", "--pose", pose, "--configuration", conf, "--tol", "1e-5",
-           "-o", out, "--force"]
+           "--one-point", "-o", out, "--force"]
     cmd += ["--links", ",".join(links)] if links else []
     print(" ".join(cmd[1:]))
     subprocess.run(cmd, check=True)

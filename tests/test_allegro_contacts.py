@@ -105,7 +105,7 @@ def test_contacts_command_reproduces_the_power_grasp(cli, tmp_path):
     size = head.split("--size '")[1].split("'")[0]
     pose = head.split("--pose '")[1].split("'")[0]
     args = ["contacts", "allegro_right_hand", "--object", "cylinder", "--size", size, "--pose", pose,
-            "--configuration", ",".join(f"{k}={v}" for k, v in conf.items()), "--tol", "1e-5", "-o", out]
+            "--configuration", ",".join(f"{k}={v}" for k, v in conf.items()), "--tol", "1e-5", "--one-point", "-o", out]
     r = cli(*args)
     assert r.code == 0, r.err
     mine = yaml.safe_load(out.read_text())["contacts"]

@@ -37,7 +37,7 @@ def test_sphere_touching_one_pusher_and_tolerance():
 def test_contacts_cli_roundtrip(cli, tmp_path):
     out = tmp_path / "c.yaml"
     r = cli("contacts", DATA / "pushers.urdf", "--object", "box", "--size", "2 1.5 0.1", "--pose", "0 0.5 0",
-            "--tol", "1e-6", "-o", out)
+            "--tol", "1e-6", "--one-point", "-o", out)
     assert r.code == 0, r.err
     doc = yaml.safe_load(out.read_text())
     assert len(doc["contacts"]) == 4
@@ -90,7 +90,7 @@ def test_configuration_from_a_yaml_file(cli, tmp_path):
     out = tmp_path / "c.yaml"
     # with both pushers of pair 1 moved 5 cm inwards, a box 1.9 wide touches a1 and b1, not a2 and b2
     r = cli("contacts", DATA / "pushers.urdf", "--object", "box", "--size", "1.9 0.5 0.1", "--pose", "0 0 0",
-            "--configuration", conf, "--tol", "1e-6", "-o", out)
+            "--configuration", conf, "--tol", "1e-6", "--one-point", "-o", out)
     assert r.code == 0, r.err
     doc = yaml.safe_load(out.read_text())
     assert sorted(c["link"] for c in doc["contacts"]) == ["a1", "b1"]

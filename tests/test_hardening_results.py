@@ -300,7 +300,7 @@ def test_cli_no_load_infeasible_names_the_contacts(cli, tmp_path):
 def test_contacts_names_the_near_misses(cli, tmp_path):
     # a1 touches the box; b1 stops 0.5 mm short of it (within 10 x --tol); a2, b2 are far away
     args = ("contacts", PUSHERS, "--object", "box", "--size", "1.9 0.5 0.1", "--pose", "0 0 0",
-            "--configuration", "a1_joint=0.05,b1_joint=0.0495", "--tol", "1e-4")
+            "--configuration", "a1_joint=0.05,b1_joint=0.0495", "--one-point", "--tol", "1e-4")
     r = cli(*args, "-o", tmp_path / "c.yaml")
     assert r.code == 0, r.err
     assert [c["link"] for c in yaml.safe_load((tmp_path / "c.yaml").read_text())["contacts"]] == ["a1"]

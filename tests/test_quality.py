@@ -276,7 +276,8 @@ def test_fig1_gripper_with_one_controllable_internal_force_has_a_small_actuation
     assert (a.h, a.g) == (1, 3)
     q = quality(fig1, a)
     assert q.actuation_ratio < 0.25, q.actuation_ratio
-    assert np.all(q.max_load_hand <= q.max_load_full * (1 + 1e-9))
+    # each value is attained and certified within conic.LOAD_ACCEPT of its optimum: hand <= full to that tolerance
+    assert np.all(q.max_load_hand <= q.max_load_full * (1 + LOAD_ACCEPT))
 
 
 def test_fully_actuated_hand_without_torque_limits_loses_nothing():

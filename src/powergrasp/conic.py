@@ -175,15 +175,18 @@ ACTIVE_RATIO = 1e-6
 
 def _active(cost: ForceCost, mult: np.ndarray, jmult: np.ndarray) -> tuple[tuple[int, str], ...]:
     """The limiting constraints from the dual multipliers (n, 3) and the joints' (l,), strongest first."""
-    flat = mult.ravel()
-    top = max(float(flat.max(initial=0.0)), float(jmult.max(initial=0.0)))
-    if not top > 0:
-        return ()
-    idx = np.flatnonzero(flat > ACTIVE_RATIO * top).tolist()
-    jk = np.flatnonzero(jmult > ACTIVE_RATIO * top).tolist()
-    active = [(i // 3, CONSTRAINTS[i % 3]) for i in idx] + [(int(cost.joints[k]), TORQUE) for k in jk]
-    order = np.argsort(-np.concatenate([flat[idx], jmult[jk]]), kind="stable").tolist()
-    return tuple(active[k] for k in order)
+    return _active_many(cost, mult[None], jmult[None])[0]
+
+
+def _active_many(cost: ForceCost, mults: np.ndarray, jmults: np.ndarray) -> list[tuple[tuple[int, str], ...]]:
+    """:func:`_active` of each of k sets of multipliers, (k, n, 3) and (k, l): those above :data:`ACTIVE_RATIO` of
+    their set's largest, by decreasing multiplier (ties in the order contacts by constraint, then joints)."""
+    M = np.concatenate([mults.reshape(len(mults), -1), jmults.reshape(len(mults), -1)], axis=1)
+    top = np.max(M, axis=1, initial=0.0)
+    keep = (M > (ACTIVE_RATIO * top)[:, None]) & (top > 0)[:, None]
+    order = np.argsort(np.where(keep, -M, np.inf), axis=1, kind="stable")
+    names = [(i // 3, CONSTRAINTS[i % 3]) for i in range(3 * cost.n)] + [(int(j), TORQUE) for j in cost.joints]
+    return [tuple(names[i] for i in row[:c]) for row, c in zip(order.tolist(), keep.sum(axis=1).tolist())]
 
 
 def max_min_margin(cost: ForceCost, w) -> ConicResult:
@@ -270,14 +273,18 @@ def _barrier_loads(cost: ForceCost, Ls: np.ndarray, base: np.ndarray, start) -> 
             return out
         start = found.y
     P0, pn0 = cost.load_terms(base)
-    f_top = float(np.max(cost.f_max))
-    for k, L in enumerate(Ls):
-        cap = LOAD_S_CAP * f_top / max(float(np.max(np.abs(L))), 1e-300)
-        y, s, status, steps, bound, mult, jmult = cost.kernels.max_load(
-            start, P0, pn0, L, cost.K, LOAD_RTOL, LOAD_MU, LOAD_CENTERED, LOAD_MAX_NEWTON, cap)
-        if status == LoadStatus.FOUND or (status in (LoadStatus.STEP_LIMIT, LoadStatus.NUMERICAL)
-                                          and bound <= LOAD_ACCEPT * s):
-            text = f"barrier: {steps} Newton steps, s* <= s + {bound:.3g} ({status.name.lower()})"
-            out[k] = ConicResult(True, text, float(s), y, mult, _active(cost, mult, jmult), s_upper=float(s + bound),
-                                 method="barrier", joint_multipliers=jmult)
+    caps = LOAD_S_CAP * float(np.max(cost.f_max)) / np.maximum(np.abs(Ls).reshape(len(Ls), -1).max(axis=1), 1e-300)
+    runs = [cost.kernels.max_load(start, P0, pn0, L, cost.K, LOAD_RTOL, LOAD_MU, LOAD_CENTERED, LOAD_MAX_NEWTON,
+                                  float(cap)) for L, cap in zip(Ls, caps)]
+    kept = [k for k, (_, s, status, _, bound, _, _) in enumerate(runs)
+            if status == LoadStatus.FOUND or (status in (LoadStatus.STEP_LIMIT, LoadStatus.NUMERICAL)
+                                              and bound <= LOAD_ACCEPT * s)]
+    if not kept:
+        return out
+    limits = _active_many(cost, np.stack([runs[k][5] for k in kept]), np.stack([runs[k][6] for k in kept]))
+    for k, active in zip(kept, limits):
+        y, s, status, steps, bound, mult, jmult = runs[k]
+        text = f"barrier: {steps} Newton steps, s* <= s + {bound:.3g} ({status.name.lower()})"
+        out[k] = ConicResult(True, text, float(s), y, mult, active, s_upper=float(s + bound), method="barrier",
+                             joint_multipliers=jmult)
     return out

@@ -13,6 +13,11 @@ Lengths are in the URDF's unit.
 The object can also be a mesh (:class:`~powergrasp.mesh.MeshObject`): exact distances to its triangles, the
 contact point on the mesh surface and the surface normal there, into the object. ``hand_pose`` places the hand's
 root link in the world (the object is then in that world).
+
+With ``regions=True`` each touching shape gives the points of its whole touching region instead
+(:mod:`powergrasp.contact_regions`): one point for a point-like region (the same contact as without), the two
+ends of a line (a phalanx along a cylinder), the corners of a patch's convex hull; each point on the object's
+surface nearest to its point of the link, with the object's inward normal there.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import InputError, escape
+from .contact_regions import Region, box_sides, cone_normal, curvature_size, touching_region
 from .geometry import LinkShape, closest_on_shape, coal_geometry, link_shapes
 from .hand import Hand
 from .mesh import MeshObject
@@ -34,6 +40,7 @@ __all__ = [
     "FoundContact",
     "find_contacts",
     "contacts_document",
+    "contact_names",
     "pose_matrix",
     "pose_vector",
     "OBJECT_SIZES",
@@ -113,13 +120,30 @@ class FoundContact:
         link: Link name.
         point: Contact point on the object's surface, world [length].
         normal: Unit normal into the object, world.
-        distance: Signed distance link-object (< 0: the link penetrates) [length].
+        distance: Signed distance link-object (< 0: the link penetrates) [length]; a region's point: the
+            signed distance of its point of the link to the object.
+        region: The touching region this point represents (``find_contacts(..., regions=True)``), else ``None``.
+        index: Which of the region's points (1 to ``len(region.points)``; 0 without a region).
     """
 
     link: str
     point: np.ndarray
     normal: np.ndarray
     distance: float
+    region: Region | None = field(default=None, repr=False)
+    index: int = 0
+
+    def describe(self) -> str:
+        """Which region the point represents, e.g. ``link_3.0 line contact, end 1 of 2, length 0.0196``."""
+        r = self.region
+        if r is None:
+            return f"{self.link} contact"
+        if r.kind == "point":
+            return f"{self.link} point contact (touching region {r.extents[0]:.3g} across)"
+        if r.kind == "line":
+            return f"{self.link} line contact, end {self.index} of 2, length {r.length:.3g}"
+        return (f"{self.link} patch contact, corner {self.index} of {len(r.points)}, hull area {r.hull_area:.3g} "
+                f"of {r.area:.3g}")
 
 
 def link_placements(hand: Hand, q: np.ndarray, links, hand_pose: np.ndarray | None = None) -> dict:
@@ -162,7 +186,7 @@ def _round_up(d: float) -> float:
 def find_contacts(
     hand: Hand, q: np.ndarray, obj: Primitive | MeshObject, tol: float, links=None, *, tol_name: str = "the tolerance",
     hand_pose: np.ndarray | None = None, shapes: list[LinkShape] | None = None, geometries: list | None = None,
-    near_misses: bool = True,
+    near_misses: bool = True, regions: bool = False,
 ) -> tuple[list[FoundContact], list[str], tuple[str, float] | None]:
     """Link shapes within ``tol`` of the object.
 
@@ -180,6 +204,9 @@ def find_contacts(
             them from grasp to grasp; ``geometries``: their coal geometries (:func:`~powergrasp.geometry.coal_geometry`).
         near_misses: Warn about the links just outside ``tol`` (a mesh is then searched up to
             :data:`NEAR_MISS_FACTOR` times farther).
+        regions: Each touching shape gives the points of its touching region
+            (:func:`powergrasp.contact_regions.touching_region`: 1 for a point-like region, the 2 ends of a line,
+            the corners of a patch), each with its :attr:`FoundContact.region`; ``False``: one point per shape.
 
     Returns:
         ``(contacts, warnings, nearest)`` where ``nearest`` is ``(link,
@@ -216,7 +243,7 @@ def find_contacts(
             hit = mesh_obj.nearest(geom, Rw, tw, _half(s), reach)
             if hit is None:
                 continue
-            d, _w_link, pt, n_in = hit
+            d, w_link, pt, n_in = hit
         else:
             res = coal.DistanceResult()
             d = float(coal.distance(geom, _transform(Rw, tw), obj_geom, T_obj, req, res))
@@ -231,7 +258,10 @@ def find_contacts(
             w_obj = np.asarray(res.getNearestPoint2(), dtype=float)
             pt, n_out, _ = prim.surface(0.5 * (w_link + w_obj))
             n_in = -n_out
-        found.append(FoundContact(s.link, pt, n_in, d))
+        if regions:
+            found.extend(_region_contacts(s, placements[s.link], FoundContact(s.link, pt, n_in, d), w_link, obj, tol))
+        else:
+            found.append(FoundContact(s.link, pt, n_in, d))
         if d < -tol:
             warnings.append(f"link {s.link} penetrates the object by {-d:.3g} (more than the tolerance {tol:g})")
     touching = {c.link for c in found}
@@ -242,6 +272,46 @@ def find_contacts(
     return found, warnings, nearest
 
 
+def _region_contacts(s: LinkShape, link_pose, contact: FoundContact, w_link: np.ndarray, obj: Primitive | MeshObject,
+                     tol: float) -> list[FoundContact]:
+    """The contacts of the touching region of shape ``s`` around ``contact`` (its witness point ``w_link``)."""
+    verts = None if s.mesh is None else np.asarray(s.mesh.vertices)
+    sides = box_sides(s.geometry.kind, s.geometry.size, verts)
+    if isinstance(obj, Primitive):
+        body, eye = obj.shape, (np.eye(3), np.zeros(3))
+        curved = curvature_size(obj.kind, obj.size)
+
+        def gap(x):
+            return closest_on_shape(body, eye, x)[2]  # Primitive.surface without rebuilding the shape
+    else:
+        import coal
+
+        curved = curvature_size("mesh", (), np.asarray(obj.shape.mesh.vertices))
+        probe, eye3, none = coal.Sphere(0.0), np.eye(3), np.zeros(3)
+
+        def gap(x):  # coal's distance from the point to the mesh's bodies within tol (MeshObject.nearest)
+            hit = obj.nearest(probe, eye3, x, lambda R: none, tol)
+            return np.inf if hit is None else hit[0]
+
+    region = touching_region(w_link, contact.normal, tol, float(sides.max()), float(np.linalg.norm(sides)),
+                             on_link=lambda x: closest_on_shape(s, link_pose, x)[0], gap=gap,
+                             directions=np.vstack([(link_pose[0] @ s.geometry.origin[:3, :3]).T,
+                                                   np.asarray(obj.pose, dtype=float)[:3, :3].T]),
+                             curvature=max(curved, curvature_size(s.geometry.kind, s.geometry.size, verts)))
+    if region.kind == "point":  # the single contact, as without regions
+        return [FoundContact(s.link, contact.point, contact.normal, contact.distance, region, 1)]
+    out = []
+    for k, x in enumerate(region.points, start=1):
+        pt, n_out, d = obj.surface(x)
+        if isinstance(obj, Primitive):  # on an edge of the object: the normal of its cone nearest the link's
+            _, n_link, _ = closest_on_shape(s, link_pose, x)
+            Ro, to = obj.pose[:3, :3], obj.pose[:3, 3]
+            eps = max(tol, 1e-12 * float(max(obj.size)))
+            n_out = Ro @ cone_normal(obj.kind, obj.size, Ro.T @ (pt - to), -(Ro.T @ n_link), eps)
+        out.append(FoundContact(s.link, pt, -n_out / np.linalg.norm(n_out), float(d), region, k))
+    return out
+
+
 def contacts_document(
     found: list[FoundContact], obj: Primitive | MeshObject, configuration: dict, *, root: str | None = None, header: str = "",
     hand: dict[str, str] | None = None,
@@ -250,7 +320,9 @@ def contacts_document(
 
     The ``object:`` line also records the primitive (``shape``, ``size``,
     ``pose`` as x y z roll pitch yaw) so that ``powergrasp view`` draws it. The first line names the
-    file's JSON Schema for YAML editors (:func:`powergrasp.schema.schema_comment`).
+    file's JSON Schema for YAML editors (:func:`powergrasp.schema.schema_comment`). A contact of a touching region
+    has a comment saying which (:meth:`FoundContact.describe`); a link with several points is named
+    ``<link>#<k>`` (k from 1).
     """
     from .schema import schema_comment
 
@@ -273,20 +345,29 @@ def contacts_document(
         lines.append(f"object: {{origin: {vec(obj.center)}, shape: {obj.kind}, size: {vec(obj.size)}, "
                      f"pose: {vec(pose_vector(obj.pose))}}}")
     lines.append("contacts:")
-    count: dict[str, int] = {}
-    for c in found:
-        count[c.link] = count.get(c.link, 0) + 1
-    seen: dict[str, int] = {}
-    for c in found:
-        seen[c.link] = seen.get(c.link, 0) + 1
-        name = c.link if count[c.link] == 1 else f"{c.link}#{seen[c.link]}"
+    for c, name in zip(found, contact_names(found)):
         lines.append(f"  - name: {_yaml_str(name)}")
         lines.append(f"    link: {_yaml_str(c.link)}")
         lines.append("    frame: world")
         lines.append(f"    point: {vec(c.point)}")
         lines.append(f"    normal: {vec(c.normal)}")
+        if c.region is not None:
+            lines.append(f"    # {escape(c.describe())}")
         lines.append(f"    # gap to the object {c.distance:.3g}")
     return "\n".join(lines) + "\n"
+
+
+def contact_names(found: list[FoundContact]) -> list[str]:
+    """The contacts' names: the link's name, ``<link>#<k>`` (k from 1) for a link with several points."""
+    count: dict[str, int] = {}
+    for c in found:
+        count[c.link] = count.get(c.link, 0) + 1
+    seen: dict[str, int] = {}
+    names = []
+    for c in found:
+        seen[c.link] = seen.get(c.link, 0) + 1
+        names.append(c.link if count[c.link] == 1 else f"{c.link}#{seen[c.link]}")
+    return names
 
 
 def _yaml_str(s: str) -> str:

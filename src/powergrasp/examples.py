@@ -73,7 +73,7 @@ EXAMPLES: dict[str, Example] = {
         ),
         Example(
             "allegro", "The Allegro right hand (example-robot-data): a power grasp of a cylinder and a fingertip grasp",
-            "allegro_right_hand", ("allegro_power.yaml", "allegro_fingertip.yaml"),
+            "allegro_right_hand", ("allegro_power.yaml", "allegro_fingertip.yaml", "allegro_power_lines.yaml"),
             ("powergrasp analyze {hand} {dir}/allegro_power.yaml", "powergrasp optimize {hand} {dir}/allegro_fingertip.yaml"),
         ),
     )

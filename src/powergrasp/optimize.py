@@ -31,7 +31,7 @@ from dataclasses import field as dc_field
 
 import numpy as np
 
-from .analysis import Analysis
+from .analysis import Analysis, Equilibrium
 from .conic import ConicResult, max_load_multiples, max_min_margin
 from .cost import _DEFAULT_WEIGHTS, CONSTRAINTS, TORQUE, ForceCost, Weights, cost_for
 from .errors import InfeasibleError, InputError, excerpt
@@ -252,12 +252,8 @@ def check_load(cost: ForceCost, w) -> None:
     Skipped, with the same outcome, when the test passes for every load (:attr:`ForceCost.every_load_in_range
     <powergrasp.cost.ForceCost.every_load_in_range>`) and w is finite and not tiny (``1e-280 < w.w < inf``: no
     overflow or underflow can move the residual)."""
-    v = np.asarray(w, dtype=float).reshape(6)
-    ww = float(np.dot(v, v))
-    if 1e-280 < ww < math.inf and cost.every_load_in_range:
-        return
-    eq = cost.analysis.equilibrium(w)
-    if not eq.ok:
+    eq = _equilibrium(cost, w)
+    if eq is not None and not eq.ok:
         raise InfeasibleError(
             f"{_load_text(w)} has a part no contact force can resist ({eq.describe()})",
             file=_source(cost.grasp),
@@ -267,6 +263,18 @@ def check_load(cost: ForceCost, w) -> None:
             residual=eq.residual,
             tolerance=eq.tolerance,
         )
+
+
+def _equilibrium(cost: ForceCost, w) -> Equilibrium | None:
+    """The equilibrium test of the load w (:meth:`~powergrasp.analysis.Analysis.equilibrium`), or None where its
+    outcome is known to pass: every load passes (:attr:`ForceCost.every_load_in_range
+    <powergrasp.cost.ForceCost.every_load_in_range>`) and w is finite and not tiny (``1e-280 < w.w < inf``: no
+    overflow or underflow can move the residual)."""
+    v = np.asarray(w, dtype=float).reshape(6)
+    ww = float(np.dot(v, v))
+    if 1e-280 < ww < math.inf and cost.every_load_in_range:
+        return None
+    return cost.analysis.equilibrium(w)
 
 
 def _load_text(w) -> str:
@@ -614,15 +622,15 @@ def robustness_many(grasp: Grasp, directions, analysis: Analysis | None = None, 
     b = np.zeros(6) if base is None else np.asarray(base, dtype=float).reshape(6)
     if not np.all(np.any(D, axis=1)):
         raise InputError("the load direction is zero", field="--max-load")
-    eq_b = cost.analysis.equilibrium(b)
+    eq_b = _equilibrium(cost, b)
     out: list[Robustness | None] = [None] * len(D)
     todo = []
     for k, d in enumerate(D):
-        eq_d = cost.analysis.equilibrium(d)
-        if not eq_d.ok:
+        eq_d = _equilibrium(cost, d)
+        if eq_d is not None and not eq_d.ok:
             out[k] = Robustness(d, b, 0.0, (), f"the direction has a part no contact force can resist (not in R(G): "
                                 f"{eq_d.describe()})")
-        elif not eq_b.ok:
+        elif eq_b is not None and not eq_b.ok:
             out[k] = Robustness(d, b, float("nan"), (), f"the base load itself cannot be resisted (not in R(G): "
                                 f"{eq_b.describe()})")
         else:

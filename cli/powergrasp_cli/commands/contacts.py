@@ -8,7 +8,10 @@ from pathlib import Path
 import numpy as np
 import typer
 
-from powergrasp.contact_search import OBJECT_SIZES, Primitive, contacts_document, find_contacts, pose_matrix
+from powergrasp.contact_regions import MAX_PATCH_CORNERS
+from powergrasp.contact_search import (
+    OBJECT_SIZES, Primitive, contact_names, contacts_document, find_contacts, pose_matrix,
+)
 from powergrasp.errors import InputError, excerpt
 from powergrasp.loading import load_hand, missing_meshes
 from powergrasp.output import write_output
@@ -66,6 +69,14 @@ def _configuration(text: str | None) -> dict[str, float]:
     return out
 
 
+def _json_contact(c, name: str) -> dict:
+    out = {"name": name, "link": c.link, "point": c.point, "normal": c.normal, "gap": c.distance}
+    if c.region is not None:
+        out["region"] = {"kind": c.region.kind, "index": c.index, "of": len(c.region.points),
+                         "extents": list(c.region.extents), "length": c.region.length, "area": c.region.area}
+    return out
+
+
 def contacts_cmd(
     hand: str = typer.Argument(..., help=HAND_HELP),
     obj: str = typer.Option(..., "--object", help="Object primitive (cylinder, sphere, box) or a mesh file (OBJ, STL, ...)."),
@@ -82,13 +93,23 @@ def contacts_cmd(
     ),
     links: str = typer.Option(None, "--links", help="Only these links (comma-separated)."),
     root: str = typer.Option(None, "--root", help="Write 'root: LINK' (hand on an arm)."),
+    one_point: bool = typer.Option(
+        False, "--one-point",
+        help="One contact per touching link shape (its point nearest to the object). Default: the points of each "
+             "shape's whole touching region: 1 for a point-like region, the 2 ends of a line (a phalanx along a "
+             f"cylinder), up to {MAX_PATCH_CORNERS} corners of a patch."
+    ),
     output: str = typer.Option(..., "-o", "--output", help="Contacts YAML file to write ('-': standard output)."),
     overwrite: bool = typer.Option(False, "--overwrite", "--force", help="Overwrite the output file if it exists."),
     json_out: bool = JSON,
     quiet: bool = QUIET,
     verbose: bool = VERBOSE,
 ) -> None:
-    """Find the links touching an object (primitive or mesh) and write a contacts file (points, inward normals, links)."""
+    """Find the links touching an object (primitive or mesh) and write a contacts file (points, inward normals, links).
+
+    Each touching link shape gives the points of its touching region (within --tol): one point, the two ends of a
+    line, or the corners of a patch, named LINK#k when several; --one-point gives one point per shape.
+    """
     from powergrasp.mesh import MESH_SUFFIXES
 
     is_mesh = Path(obj).suffix.lower() in MESH_SUFFIXES
@@ -140,17 +161,19 @@ def contacts_cmd(
         what = f"--size '{size}'"
         described = f"{obj} {dict(zip(OBJECT_SIZES[obj], sz))}"
     with timed("contact search"):
-        found, w2, nearest = find_contacts(h, q, target, tol, links=link_list, tol_name="--tol")
+        found, w2, nearest = find_contacts(h, q, target, tol, links=link_list, tol_name="--tol", regions=not one_point)
     warn_all(warnings + w2)
     if not found:
         where = f" (nearest: link {nearest[0]} at {nearest[1]:.4g})" if nearest else ""
         raise InputError(f"no link surface within {tol:g} of the object{where}", field="--pose",
                          hint="move the object or raise --tol")
     header = (
-        f"Written by: powergrasp contacts {hand} --object {obj} {what} --pose '{pose}' --tol {tol:g}\n"
+        f"Written by: powergrasp contacts {hand} --object {obj} {what} --pose '{pose}' --tol {tol:g}"
+        f"{' --one-point' if one_point else ''}\n"
         f"Object: {described}, pose {ps}. Normals point into the object."
     )
     text = contacts_document(found, target, conf, root=root, header=header, hand=h.stamp())
+    names = contact_names(found)
     if to_stdout:
         import sys
 
@@ -159,10 +182,9 @@ def contacts_cmd(
     else:
         write_output(output, text, option="-o", overwrite=overwrite)
     if json_out:
-        print_json({"written": output, "contacts": [{"link": c.link, "point": c.point, "normal": c.normal, "gap": c.distance}
-                                                  for c in found],
+        print_json({"written": output, "contacts": [_json_contact(c, nm) for c, nm in zip(found, names)],
                     "warnings": list(h.warnings) + missing_meshes(h) + list(warnings) + list(w2)})
     else:
         err.print(f"{len(found)} contacts written to {'standard output' if to_stdout else output}: "
-                  + ", ".join(c.link for c in found))
+                  + ", ".join(names))
 

@@ -7,22 +7,25 @@ this module imports numba and loads (or, on the first run, compiles and caches o
 Every public function has the signature and the meaning given in :class:`powergrasp.kernels.Kernels`;
 the numbers agree with the numpy backend to round-off (``tests/test_kernels_contract.py``).
 The sigma rule is :func:`_sigma3`, the V terms :func:`_vterms` (both inlined into their callers, so that
-the callers' floating-point flags apply); the torque-limited joints' scaled torque at y is :func:`_torque`
-(``TD t_hat + TE y``), their terms are added after the contacts' loop (a loop over zero joints without limits).
-The loops run over contacts and over the entries of y; nothing allocates inside the per-contact loop.
+the callers' floating-point flags apply). V, the phase-1 barrier and the max load work on the *state* ``z = C0 + CT^T x`` of
+:func:`_state_map`: the contact forces, the torque-limited joints' scaled torques (``TD t_hat + TE y``) and the normal
+parts, affine in the variables x (y, and s for phase 1 and the max load), with CT the transposed E, TE, NE. A trial
+point of a line search is then one :func:`_affine` (or ``z + step dz``), and every Hessian is ``CT W^T`` with W the
+per-contact 3 x 3 Hessians applied to CT's columns (:func:`_assemble`, dot products of contiguous rows).
 One difference of method: the Newton direction is solved by Cholesky here (H is positive definite on the
 strictly feasible set, V being convex; a failed Cholesky means a gradient step), by LU in numpy
 (``numpy.linalg.solve``, one call); both give the same direction to round-off whenever H is positive definite.
 
-Why one module of ~800 lines: the compiled kernels call each other (``_minimize`` and ``_controller_step`` call
-``_eval`` and ``_chol_solve``; ``_solve_from`` calls ``_minimize``, ``_state`` and ``_min_eig``; ``_phase1``
-calls ``_barrier`` and ``_state``; ``_sigma3`` and ``_vterms`` are inlined into every caller), and numba's
+Why one module of ~1,300 lines: the compiled kernels call each other (``_minimize`` and ``_controller_step`` call
+``_evalz`` and ``_chol_solve``; ``_solve_from`` calls ``_minimize``, ``_state`` and ``_min_eig``; ``_phase1``
+calls ``_barrier`` and ``_state``; ``_max_load`` calls ``_barrier`` and ``_chol_factor``; ``_sigma3`` and
+``_vterms`` are inlined into every caller), and numba's
 on-disk cache (``cache=True``) is invalidated only by a change of the file that defines the cached function: a
 change of a callee in another module would leave the callers' cached machine code stale ("Cache invalidation
 fails to recognize changes in symbols defined in a different file", numba's notes on caching). One file keeps
-every cached kernel consistent with its callees. Two functions exceed ~80 lines, each for one reason:
-``_minimize`` is one Newton / gradient loop with its line search on preallocated work arrays (split, the pieces
-would pass a dozen arrays back and forth per iteration), and ``_tridiag_min_eig`` is Householder
+every cached kernel consistent with its callees. Some functions exceed ~80 lines, each for one reason:
+``_minimize`` and ``_max_load`` are one Newton loop each with its line search on preallocated work arrays (split,
+the pieces would pass a dozen arrays back and forth per iteration), and ``_tridiag_min_eig`` is Householder
 tridiagonalisation followed by Sturm-count bisection (the one split worth making, into those two steps, when the
 kernels are next recompiled anyway).
 """
@@ -50,7 +53,6 @@ __all__ = ["BACKEND", "pack", "particular", "value", "values", "derivatives", "s
 BACKEND = "numba"
 
 _FM = {"reassoc", "contract"}  # lets LLVM vectorise the sums (round-off-level reordering); inf/nan semantics kept
-_GEMM_MIN_H = 16  # from this h on, sum_i E_i^T M_i E_i is one BLAS product E^T [M_i E_i] (faster than the loops)
 _JACOBI_MAX_H = 8  # min_eig: cyclic Jacobi up to this h, Householder + bisection above
 _NEWTON = int(Method.NEWTON)  # the compiled kernels take the method as a plain int (one specialisation)
 
@@ -115,65 +117,100 @@ def _vterms(s1, s2, s3, wv):
     return i1, i2, i3, wv[0] * (i1 * i1), wv[1] * (i2 * i2), wv[2] * (i3 * i3)
 
 
-@njit(cache=True, fastmath=_FM)
-def _ME(Ei, M, B, h):
-    """B (3, h) = M E_i."""
-    for k in range(3):
-        for j in range(h):
-            B[k, j] = M[k, 0] * Ei[0, j] + M[k, 1] * Ei[1, j] + M[k, 2] * Ei[2, j]
-
-
+# ------------------------------------------------------------------ the state z = C0 + CT^T x and V on it
 @njit(cache=True)
-def _add_gemm(H, E3, Ball, h):
-    """H[:h, :h] += E^T Ball (upper triangle), E = E3 as (3n, h), Ball = the stacked M_i E_i: one BLAS product."""
+def _state_map(P0, pn0, E3, NE, TD, TE, extra):
+    """``(C0 (R,), CT (h + extra, R))``: the state ``z = C0 + CT^T x = (p (3n), T (nl), pn (n))`` of the contact
+    forces ``p_i = P0_i + E_i y``, the limited joints' scaled torques ``T_k = TD_k t_hat + TE_k y`` and the normal parts
+    ``pn_i = pn0_i + NE_i y`` at ``x = (y, extra more variables)`` (their rows zero, for the caller to fill)."""
     n = E3.shape[0]
-    E2 = E3.reshape(3 * n, h)
-    R = np.dot(E2.T, Ball)
-    for j in range(h):
-        for l in range(j, h):
-            H[j, l] += R[j, l]
-
-
-@njit(cache=True, fastmath=_FM)
-def _add_ETME(H, Ei, M, B, h):
-    """H[:h, :h] += E_i^T M E_i (upper triangle only), B (3, h) work space."""
-    for k in range(3):
+    h = E3.shape[2]
+    nl = TE.shape[0]
+    RH = 3 * n + nl
+    CT = np.zeros((h + extra, RH + n))
+    C0 = np.empty(RH + n)
+    for i in range(n):
+        for k in range(3):
+            for j in range(h):
+                CT[j, 3 * i + k] = E3[i, k, j]
+            C0[3 * i + k] = P0[i, k]
         for j in range(h):
-            B[k, j] = M[k, 0] * Ei[0, j] + M[k, 1] * Ei[1, j] + M[k, 2] * Ei[2, j]
-    for j in range(h):
-        e0 = Ei[0, j]
-        e1 = Ei[1, j]
-        e2 = Ei[2, j]
-        for l in range(j, h):
-            H[j, l] += e0 * B[0, l] + e1 * B[1, l] + e2 * B[2, l]
+            CT[j, RH + i] = NE[i, j]
+        C0[RH + i] = pn0[i]
+    for k in range(nl):
+        T0 = 0.0
+        for i in range(n):
+            T0 += TD[k, 3 * i] * P0[i, 0] + TD[k, 3 * i + 1] * P0[i, 1] + TD[k, 3 * i + 2] * P0[i, 2]
+        for j in range(h):
+            CT[j, 3 * n + k] = TE[k, j]
+        C0[3 * n + k] = T0
+    return C0, CT
+
+
+@njit(inline="always")
+def _contact_z(z, i, RH):
+    """Contact i's force p_i and its normal part pn_i from the state z (pn at RH + i)."""
+    return z[3 * i], z[3 * i + 1], z[3 * i + 2], z[RH + i]
+
+
+@njit(inline="always")
+def _put_M(CT, r, m00, m01, m02, m11, m12, m22, W):
+    """W[:, r:r+3] = CT[:, r:r+3] M for the symmetric 3 x 3 M of one contact (its Hessian in p)."""
+    for j in range(CT.shape[0]):
+        e0 = CT[j, r]
+        e1 = CT[j, r + 1]
+        e2 = CT[j, r + 2]
+        W[j, r] = m00 * e0 + m01 * e1 + m02 * e2
+        W[j, r + 1] = m01 * e0 + m11 * e1 + m12 * e2
+        W[j, r + 2] = m02 * e0 + m12 * e1 + m22 * e2
+
+
+@njit(inline="always")
+def _put_rank3(CT, r, ca, a0, a1, a2, cb, b0, b1, b2, cc, c0, c1, c2, dg, W):
+    """:func:`_put_M` of ``M = ca a a^T + cb b b^T + cc c c^T + dg I``, the form of every contact's Hessian in p."""
+    _put_M(CT, r,
+           ca * a0 * a0 + cb * b0 * b0 + cc * c0 * c0 + dg,
+           ca * a0 * a1 + cb * b0 * b1 + cc * c0 * c1,
+           ca * a0 * a2 + cb * b0 * b2 + cc * c0 * c2,
+           ca * a1 * a1 + cb * b1 * b1 + cc * c1 * c1 + dg,
+           ca * a1 * a2 + cb * b1 * b2 + cc * c1 * c2,
+           ca * a2 * a2 + cb * b2 * b2 + cc * c2 * c2 + dg, W)
+
+
+@njit(inline="always")
+def _put_joint(CT, r, c, W):
+    """W[:, r] = c CT[:, r]: a limited joint's second derivative c in its torque."""
+    for j in range(CT.shape[0]):
+        W[j, r] = c * CT[j, r]
 
 
 @njit(cache=True, fastmath=_FM)
-def _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, want, g, H):
-    """V at y; with ``want`` also fills g (h,) and H (h, h) (zeroed here). Returns inf when infeasible.
+def _assemble(CT, GV, W, R, g, H):
+    """``g = CT[:, :R] GV`` and ``H = CT[:, :R] W^T``: the gradient and the Hessian in x from those in the state (the
+    per-contact Hessians applied to CT's columns in W)."""
+    for j in range(CT.shape[0]):
+        acc = 0.0
+        for r in range(R):
+            acc += CT[j, r] * GV[r]
+        g[j] = acc
+    _gram_upper(CT, W, R, H)
+
+
+@njit(cache=True, fastmath=_FM)
+def _evalz(z, n, nl, CT, fmax, fmin, a, wv, Nn, tl, want, GV, W, g, H):
+    """V at the state z (:func:`_state_map`); with ``want`` also g, H in the variables of CT. Returns inf when
+    infeasible.
 
     Per contact the gradient is ``E_i^T (k_r u - (c2 + c3) n)`` and the Hessian ``E_i^T M_i E_i`` with the
     3 x 3 ``M_i = (k_r/r) I + (d1 - k_r/r) u u^T + d2 n n^T + d3 (a u - n)(a u - n)^T`` (u = p/|p|):
-    the same sums as eqs. 25-28, grouped so that E_i is touched once per contact.
+    the same sums as eqs. 25-28, grouped so that E_i is touched once per contact. GV (3n + nl) and W (h, 3n + nl)
+    are work arrays.
     """
-    n = E3.shape[0]
-    h = E3.shape[2]
-    if want:
-        for j in range(h):
-            g[j] = 0.0
-            for l in range(h):
-                H[j, l] = 0.0
+    RH = 3 * n + nl
     V = 0.0
-    p = np.empty(3)
-    gv = np.empty(3)
-    q = np.empty(3)
-    M = np.empty((3, 3))
-    B = np.empty((3, h))
-    gemm = want and h >= _GEMM_MIN_H
-    Ball = np.empty((3 * n if gemm else 0, h))
     for i in range(n):
-        pn = _contact(i, y, P0, pn0, E3, NE, p)
-        r = np.sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2])
+        p0, p1, p2, pn = _contact_z(z, i, RH)
+        r = np.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
         s1, s2, s3 = _sigma3(r, pn, fmax[i], fmin[i], a[i])
         if s1 >= 0.0 or s2 >= 0.0 or s3 >= 0.0:
             return np.inf
@@ -187,31 +224,26 @@ def _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, want, g, H):
         d1 = 3.0 * q1 * (i1 * i1)
         d2 = 3.0 * q2 * (i2 * i2)
         d3 = 3.0 * q3 * (i3 * i3)
-        kr = c1 + a[i] * c3
+        ai = a[i]
+        kr = c1 + ai * c3
         kor = kr / r
         c23 = c2 + c3
         dk = d1 - kor
-        ai = a[i]
-        for k in range(3):
-            u = p[k] / r
-            gv[k] = kr * u - c23 * Nn[i, k]
-            q[k] = ai * u - Nn[i, k]
-            p[k] = u
-        for k in range(3):
-            for l in range(3):
-                M[k, l] = dk * p[k] * p[l] + d2 * Nn[i, k] * Nn[i, l] + d3 * q[k] * q[l]
-            M[k, k] += kor
-        Ei = E3[i]
-        for j in range(h):
-            g[j] += Ei[0, j] * gv[0] + Ei[1, j] * gv[1] + Ei[2, j] * gv[2]
-        if gemm:
-            _ME(Ei, M, Ball[3 * i : 3 * i + 3], h)
-        else:
-            _add_ETME(H, Ei, M, B, h)
-    if gemm:
-        _add_gemm(H, E3, Ball, h)
-    for k in range(tl.shape[0]):  # the torque-limited joints: sigma^+- = +-T - t_lim, dT/dy = TE_k
-        T = _torque(k, y, P0, TD, TE)
+        n0 = Nn[i, 0]
+        n1 = Nn[i, 1]
+        n2 = Nn[i, 2]
+        u0 = p0 / r
+        u1 = p1 / r
+        u2 = p2 / r
+        GV[3 * i] = kr * u0 - c23 * n0
+        GV[3 * i + 1] = kr * u1 - c23 * n1
+        GV[3 * i + 2] = kr * u2 - c23 * n2
+        v0 = ai * u0 - n0
+        v1 = ai * u1 - n1
+        v2 = ai * u2 - n2
+        _put_rank3(CT, 3 * i, dk, u0, u1, u2, d2, n0, n1, n2, d3, v0, v1, v2, kor, W)
+    for k in range(nl):  # the torque-limited joints: sigma^+- = +-T - t_lim, dT/dy = TE_k
+        T = z[3 * n + k]
         sp = T - tl[k]
         sm = -T - tl[k]
         if sp >= 0.0 or sm >= 0.0:
@@ -223,27 +255,94 @@ def _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, want, g, H):
         V += qp + qm
         if not want:
             continue
-        ct = qm * im - qp * ip  # dV/dT = dV/dsigma^+ - dV/dsigma^-, dV/dsigma = -w / sigma^3
-        dt = 3.0 * (qp * (ip * ip) + qm * (im * im))  # d2V/dT2 = 3 w / sigma^4, both sides
-        for j in range(h):
-            tj = TE[k, j]
-            g[j] += ct * tj
-            for l in range(j, h):
-                H[j, l] += dt * tj * TE[k, l]
+        GV[3 * n + k] = qm * im - qp * ip  # dV/dT = dV/dsigma^+ - dV/dsigma^-, dV/dsigma = -w / sigma^3
+        _put_joint(CT, 3 * n + k, 3.0 * (qp * (ip * ip) + qm * (im * im)), W)  # d2V/dT2 = 3 w / sigma^4
     if want:
-        for j in range(h):
-            for l in range(j):
-                H[j, l] = H[l, j]
+        _assemble(CT, GV, W, RH, g, H)
     return 0.5 * V
 
 
+@njit(cache=True)
+def _eval_work(CT):
+    """Work arrays of :func:`_evalz` for the map CT: ``(z, GV, W)``."""
+    n4 = CT.shape[1]
+    return np.empty(n4), np.empty(n4), np.empty((CT.shape[0], n4))
+
+
+@njit(cache=True)
+def _v_start(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, g, H):
+    """V, g, H at y (:func:`_evalz`) with the state map and the work arrays for the steps from it: ``(V, C0, CT, z,
+    GV, W)``."""
+    C0, CT = _state_map(P0, pn0, E3, NE, TD, TE, 0)
+    z, GV, W = _eval_work(CT)
+    _affine(C0, CT, y, z)
+    V = _evalz(z, E3.shape[0], tl.shape[0], CT, fmax, fmin, a, wv, Nn, tl, True, GV, W, g, H)
+    return V, C0, CT, z, GV, W
+
+
+@njit(cache=True)
+def _affine(C0, CT, x, out):
+    """out (R,) = C0 + CT^T x (CT (hh, R): row j is the derivative of the state in x_j); C0 None: CT^T x.
+
+    Without fastmath: each entry is the sum in the order of x, unfused, as the contact forces have always been
+    computed (the iterates of the minimiser then match the numpy backend's as closely as before)."""
+    for r in range(CT.shape[1]):
+        out[r] = 0.0 if C0 is None else C0[r]
+    for j in range(CT.shape[0]):
+        xj = x[j]
+        for r in range(CT.shape[1]):
+            out[r] += CT[j, r] * xj
+
+
+@njit(cache=True, fastmath=_FM)
+def _axpy(z, step, dz, out):
+    """out = z + step dz."""
+    for r in range(z.shape[0]):
+        out[r] = z[r] + step * dz[r]
+
+
+@njit(cache=True, fastmath=_FM)
+def _gram_upper(A, B, R, H):
+    """H = A[:, :R] B[:, :R]^T for a symmetric result: the upper triangle by dot products of rows (four at a time,
+    each row of A loaded once per four), mirrored."""
+    hh = A.shape[0]
+    for j in range(hh):
+        l = j
+        while l + 4 <= hh:
+            a0 = 0.0
+            a1 = 0.0
+            a2 = 0.0
+            a3 = 0.0
+            for r in range(R):
+                c = A[j, r]
+                a0 += c * B[l, r]
+                a1 += c * B[l + 1, r]
+                a2 += c * B[l + 2, r]
+                a3 += c * B[l + 3, r]
+            H[j, l] = a0
+            H[j, l + 1] = a1
+            H[j, l + 2] = a2
+            H[j, l + 3] = a3
+            l += 4
+        while l < hh:
+            acc = 0.0
+            for r in range(R):
+                acc += A[j, r] * B[l, r]
+            H[j, l] = acc
+            l += 1
+    for j in range(hh):
+        for l in range(j):
+            H[j, l] = H[l, j]
+
+
+# ------------------------------------------------------------------------------------------ V and friends
 @njit(cache=True)
 def _derivatives(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl):
     """(V, grad (h,), hess (h, h)); (inf, nan, nan) outside the strictly feasible set."""
     h = E3.shape[2]
     g = np.empty(h)
     H = np.empty((h, h))
-    V = _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, True, g, H)
+    V = _v_start(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, g, H)[0]
     if not np.isfinite(V):
         g[:] = np.nan
         H[:, :] = np.nan
@@ -253,9 +352,7 @@ def _derivatives(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl):
 @njit(cache=True)
 def _value(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl):
     """V at y (inf outside the strictly feasible set)."""
-    dummy_g = np.empty(0)
-    dummy_H = np.empty((0, 0))
-    return _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, False, dummy_g, dummy_H)
+    return _values(y.reshape(1, y.shape[0]), P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl)[0]
 
 
 @njit(cache=True)
@@ -336,8 +433,11 @@ def _values(Y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl):
     out = np.empty(k)
     g0 = np.empty(0)
     H0 = np.empty((0, 0))
+    C0, CT = _state_map(P0, pn0, E3, NE, TD, TE, 0)
+    z, GV, W = _eval_work(CT)
     for t in range(k):
-        out[t] = _eval(Y[t], P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, False, g0, H0)
+        _affine(C0, CT, Y[t], z)
+        out[t] = _evalz(z, E3.shape[0], tl.shape[0], CT, fmax, fmin, a, wv, Nn, tl, False, GV, W, g0, H0)
     return out
 
 
@@ -424,7 +524,9 @@ def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, F, tol, ma
     H = np.empty((h, h))
     gn_ = np.empty(h)
     Hn_ = np.empty((h, h))
-    V = _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, True, g, H)
+    n = E3.shape[0]
+    nl = tl.shape[0]
+    V, C0, CT, z, GV, W = _v_start(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, g, H)
     Y[0] = y
     Vs[0] = V
     if not np.isfinite(V):
@@ -461,7 +563,8 @@ def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, F, tol, ma
             break
         for j in range(h):
             yn[j] = y[j] + alpha0 * d[j]
-        Vn = _eval(yn, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, True, gn_, Hn_)
+        _affine(C0, CT, yn, z)
+        Vn = _evalz(z, n, nl, CT, fmax, fmin, a, wv, Nn, tl, True, GV, W, gn_, Hn_)
         if not Vn <= V + ARMIJO * alpha0 * slope:
             if -alpha0 * slope <= roundoff * V:
                 # V cannot resolve the predicted decrease: take the step if V does not grow and the
@@ -483,14 +586,16 @@ def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, F, tol, ma
                 fr *= 0.5
                 for j in range(h):
                     yn[j] = y[j] + fr * d[j]
-                Vk = _eval(yn, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, False, gn_, Hn_)
+                _affine(C0, CT, yn, z)
+                Vk = _evalz(z, n, nl, CT, fmax, fmin, a, wv, Nn, tl, False, GV, W, gn_, Hn_)
                 if Vk <= V + ARMIJO * fr * slope:
                     found = True
                     break
             if not found:
                 status = _ROUNDOFF if -alpha0 * slope <= roundoff * V else _LINE_SEARCH_FAILED
                 break
-            Vn = _eval(yn, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, True, gn_, Hn_)
+            _affine(C0, CT, yn, z)
+            Vn = _evalz(z, n, nl, CT, fmax, fmin, a, wv, Nn, tl, True, GV, W, gn_, Hn_)
         y[:] = yn
         V = Vn
         g[:] = gn_
@@ -510,7 +615,9 @@ def _controller_step(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, F, m
     h = E3.shape[2]
     g = np.empty(h)
     H = np.empty((h, h))
-    V = _eval(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, True, g, H)
+    n = E3.shape[0]
+    nl = tl.shape[0]
+    V, C0, CT, z, GV, W = _v_start(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, g, H)
     if not np.isfinite(V) or h == 0:
         return y.copy(), V, 0.0, _NOT_MOVED, False
     if np.sqrt(np.dot(g, g)) * F <= STATIONARY * V:
@@ -531,7 +638,8 @@ def _controller_step(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, F, m
     for _ in range(max_reductions + 1):
         for j in range(h):
             yn[j] = y[j] + frac * step[j]
-        Vn = _eval(yn, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, False, g[:0], H[:0, :0])
+        _affine(C0, CT, yn, z)
+        Vn = _evalz(z, n, nl, CT, fmax, fmin, a, wv, Nn, tl, False, GV, W, g[:0], H[:0, :0])
         if Vn <= V * (1.0 + v_roundoff):
             done = True
             break
@@ -553,33 +661,28 @@ def _controller_step(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, F, m
 
 # ------------------------------------------------------------------------------------------ phase 1 (log barrier)
 @njit(cache=True, fastmath=_FM)
-def _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, Fs, t, want, g, H):
-    """f_t(x) = -t s + phi(x), phi the log barrier of the phase-1 cones; inf outside. Fills g, H when want.
+def _barrier(z, s, n, nl, CT, fmax, fmin, a, Nn, tl, Fs, margins, t, want, GV, MV, W, g, H):
+    """``f_t = -t s + phi``, phi the log barrier of every contact's cones and every limited joint's half-lines at the
+    state z (:func:`_state_map`); inf outside. Fills g, H when want (GV, MV (3n + nl), W (rows of CT, 3n + nl): work).
 
-    The y-block of the Hessian of contact i is ``E_i^T M_i E_i`` (M_i 3 x 3) and its (y, s) column
-    ``E_i^T m_i``: the formulas of :func:`powergrasp.kernels._numpy._barrier` grouped per contact.
+    * ``margins`` (phase 1): each constraint keeps the margin ``s F_i`` (a joint ``s t_lim,k``), s is a variable
+      after CT's rows: H is (h + 1) x (h + 1), its (y, s) column ``E_i^T m_i`` per contact.
+    * not ``margins`` (the max load; pass F = 0): the cones themselves, s is CT's last row (the load direction's
+      particular forces move the state): H is that of CT's rows.
+
+    Per contact ``-log(u1^2 - |p|^2) - log(u3^2 - alpha^2 |p|^2) - log(pn - f_min - s F)`` (u1 = f_max - s F, u3 = pn -
+    s F); its Hessian in p ``k1^2 p p^T + k3^2 gam gam^T + (1/l^2 - k3) n n^T + (k1 + k3 alpha^2) I`` (k = 2 / D, gam =
+    u3 n - alpha^2 p): the formulas of :func:`powergrasp.kernels._numpy._barrier` and ``_load_barrier`` grouped per
+    contact.
     """
-    n = E3.shape[0]
-    h = E3.shape[2]
-    s = x[h]
-    if want:
-        for j in range(h + 1):
-            g[j] = 0.0
-            for l in range(h + 1):
-                H[j, l] = 0.0
-        g[h] = -t
+    h = CT.shape[0]
+    RH = 3 * n + nl
     f = -t * s
-    p = np.empty(3)
-    gam = np.empty(3)
-    gv = np.empty(3)
-    mv = np.empty(3)
-    M = np.empty((3, 3))
-    B = np.empty((3, h))
-    gemm = want and h >= _GEMM_MIN_H
-    Ball = np.empty((3 * n if gemm else 0, h))
+    gs = -t
+    hss = 0.0
     for i in range(n):
-        pn = _contact(i, x, P0, pn0, E3, NE, p)
-        pp = p[0] * p[0] + p[1] * p[1] + p[2] * p[2]
+        p0, p1, p2, pn = _contact_z(z, i, RH)
+        pp = p0 * p0 + p1 * p1 + p2 * p2
         Fi = Fs[i]
         ai = a[i]
         a2 = ai * ai
@@ -601,30 +704,29 @@ def _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, Fs, t, want, g, 
         il2 = il * il
         r_h = -u1 * Fi  # s-components of r (max force) and c (friction)
         c_h = -u3 * Fi
-        for k in range(3):
-            gam[k] = u3 * Nn[i, k] - a2 * p[k]
-            # gradient (y part): E^T (k1 p - k3 gam - il n); max-force r_y = -E^T p
-            gv[k] = k1 * p[k] - k3 * gam[k] - il * Nn[i, k]
-            mv[k] = -k1b * r_h * p[k] + k3b * c_h * gam[k] + Fi * (k3 - il2) * Nn[i, k]
-        for k in range(3):
-            for l in range(3):
-                M[k, l] = k1b * p[k] * p[l] + k3b * gam[k] * gam[l] + (il2 - k3) * Nn[i, k] * Nn[i, l]
-            M[k, k] += k1 + k3 * a2
-        Ei = E3[i]
-        for j in range(h):
-            g[j] += Ei[0, j] * gv[0] + Ei[1, j] * gv[1] + Ei[2, j] * gv[2]
-            H[j, h] += Ei[0, j] * mv[0] + Ei[1, j] * mv[1] + Ei[2, j] * mv[2]
-        g[h] += -k1 * r_h - k3 * c_h + il * Fi
-        H[h, h] += k1b * r_h * r_h - k1 * Fi * Fi + k3b * c_h * c_h + (il2 - k3) * Fi * Fi
-        if gemm:
-            _ME(Ei, M, Ball[3 * i : 3 * i + 3], h)
-        else:
-            _add_ETME(H, Ei, M, B, h)
-    if gemm:
-        _add_gemm(H, E3, Ball, h)
-    for k in range(tl.shape[0]):  # the joints' half-lines t_lim (1 - s) -+ T > 0, rows (-+TE_k, -t_lim,k)
-        T = _torque(k, x, P0, TD, TE)
-        ut = tl[k] * (1.0 - s)
+        n0 = Nn[i, 0]
+        n1 = Nn[i, 1]
+        n2 = Nn[i, 2]
+        g0 = u3 * n0 - a2 * p0
+        g1 = u3 * n1 - a2 * p1
+        g2 = u3 * n2 - a2 * p2
+        # gradient (y part): E^T (k1 p - k3 gam - il n); max-force r_y = -E^T p
+        GV[3 * i] = k1 * p0 - k3 * g0 - il * n0
+        GV[3 * i + 1] = k1 * p1 - k3 * g1 - il * n1
+        GV[3 * i + 2] = k1 * p2 - k3 * g2 - il * n2
+        if margins:
+            cn = Fi * (k3 - il2)
+            MV[3 * i] = -k1b * r_h * p0 + k3b * c_h * g0 + cn * n0
+            MV[3 * i + 1] = -k1b * r_h * p1 + k3b * c_h * g1 + cn * n1
+            MV[3 * i + 2] = -k1b * r_h * p2 + k3b * c_h * g2 + cn * n2
+            gs += -k1 * r_h - k3 * c_h + il * Fi
+            hss += k1b * r_h * r_h - k1 * Fi * Fi + k3b * c_h * c_h + (il2 - k3) * Fi * Fi
+        dn = il2 - k3
+        dg = k1 + k3 * a2
+        _put_rank3(CT, 3 * i, k1b, p0, p1, p2, k3b, g0, g1, g2, dn, n0, n1, n2, dg, W)
+    for k in range(nl):  # the joints' half-lines t_lim (1 - s) -+ T > 0, rows (-+TE_k, -t_lim,k)
+        T = z[3 * n + k]
+        ut = tl[k] * (1.0 - s) if margins else tl[k]
         bp = ut - T
         bm = ut + T
         if bp <= 0.0 or bm <= 0.0:
@@ -636,18 +738,25 @@ def _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, Fs, t, want, g, 
         im = 1.0 / bm
         ip2 = ip * ip
         im2 = im * im
-        for j in range(h):
-            tj = TE[k, j]
-            g[j] += (ip - im) * tj
-            for l in range(j, h):
-                H[j, l] += (ip2 + im2) * tj * TE[k, l]
-            H[j, h] += (ip2 - im2) * tl[k] * tj
-        g[h] += (ip + im) * tl[k]
-        H[h, h] += (ip2 + im2) * tl[k] * tl[k]
+        GV[3 * n + k] = ip - im
+        _put_joint(CT, 3 * n + k, ip2 + im2, W)
+        if margins:
+            MV[3 * n + k] = (ip2 - im2) * tl[k]
+            gs += (ip + im) * tl[k]
+            hss += (ip2 + im2) * tl[k] * tl[k]
     if want:
-        for j in range(h + 1):
-            for l in range(j):
-                H[j, l] = H[l, j]
+        _assemble(CT, GV, W, RH, g, H)  # g, H of CT's rows
+        if margins:
+            for j in range(h):
+                acc = 0.0
+                for r in range(RH):
+                    acc += CT[j, r] * MV[r]
+                H[j, h] = acc
+                H[h, j] = acc
+            g[h] = gs
+            H[h, h] = hss
+        else:
+            g[h - 1] -= t
     return f
 
 
@@ -698,8 +807,13 @@ def _phase1(P0, pn0, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, Fs, kappa, mu, lam_c
     H = np.empty((h + 1, h + 1))
     g2 = np.empty(0)
     H2 = np.empty((0, 0))
+    nl = tl.shape[0]
+    C0, CT = _state_map(P0, pn0, E3, NE, TD, TE, 0)
+    z, GV, W = _eval_work(CT)
+    MV = np.empty(GV.shape[0])
     # t0: the s-component of grad phi at the start (so the start is nearly centred in s)
-    _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, Fs, 0.0, True, g, H)
+    _affine(C0, CT, x, z)
+    _barrier(z, x[h], n, nl, CT, fmax, fmin, a, Nn, tl, Fs, True, 0.0, True, GV, MV, W, g, H)
     t_base = max(g[h], PHASE1_T_MIN)
     t = t_base * (PHASE1_EARLY_T if early else 1.0)
     newton = 0
@@ -707,7 +821,8 @@ def _phase1(P0, pn0, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, Fs, kappa, mu, lam_c
     m_prev = -np.inf
     xn = np.empty(h + 1)
     while newton < max_newton:
-        f = _barrier(x, P0, pn0, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, Fs, t, True, g, H)
+        _affine(C0, CT, x, z)
+        f = _barrier(z, x[h], n, nl, CT, fmax, fmin, a, Nn, tl, Fs, True, t, True, GV, MV, W, g, H)
         dx, ok = _chol_solve(H, -g)
         if not ok:
             return x[:h].copy(), x[h], _P1_NUMERICAL, newton, bound
@@ -741,7 +856,8 @@ def _phase1(P0, pn0, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, Fs, kappa, mu, lam_c
         for _ in range(PHASE1_HALVINGS):
             for j in range(h + 1):
                 xn[j] = x[j] + step * dx[j]
-            fn = _barrier(xn, P0, pn0, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, Fs, t, False, g2, H2)
+            _affine(C0, CT, xn, z)
+            fn = _barrier(z, xn[h], n, nl, CT, fmax, fmin, a, Nn, tl, Fs, True, t, False, GV, MV, W, g2, H2)
             if fn <= f + PHASE1_ARMIJO * step * np.dot(g, dx):
                 accepted = True
                 break
@@ -762,158 +878,121 @@ _LOAD_NUMERICAL = int(LoadStatus.NUMERICAL)
 
 
 @njit(cache=True, fastmath=_FM)
-def _load_barrier(x, P0, pn0, E3a, NEa, fmax, fmin, a, Nn, TD, TEa, tl, t, want, g, H):
-    """``f_t(x) = -t s + phi(P0 + E3a x)``, x = (y, s); fills g, H when want (see
-    :func:`powergrasp.kernels._numpy._load_barrier`: the phase-1 cones of :func:`_barrier` without margins)."""
-    n = E3a.shape[0]
-    hh = E3a.shape[2]
-    if want:
-        for j in range(hh):
-            g[j] = 0.0
-            for l in range(hh):
-                H[j, l] = 0.0
-        g[hh - 1] = -t
-    f = -t * x[hh - 1]
-    p = np.empty(3)
-    gam = np.empty(3)
-    gv = np.empty(3)
-    M = np.empty((3, 3))
-    B = np.empty((3, hh))
-    gemm = want and hh >= _GEMM_MIN_H
-    Ball = np.empty((3 * n if gemm else 0, hh))
-    for i in range(n):
-        pn = _contact(i, x, P0, pn0, E3a, NEa, p)
-        pp = p[0] * p[0] + p[1] * p[1] + p[2] * p[2]
-        a2 = a[i] * a[i]
-        D1 = fmax[i] * fmax[i] - pp
-        D3 = pn * pn - a2 * pp
-        l2 = pn - fmin[i]
-        if D1 <= 0.0 or pn <= 0.0 or D3 <= 0.0 or l2 <= 0.0:
-            return np.inf
-        f -= np.log(D1) + np.log(D3) + np.log(l2)
-        if not want:
-            continue
-        k1 = 2.0 / D1
-        k3 = 2.0 / D3
-        il = 1.0 / l2
-        for k in range(3):
-            gam[k] = pn * Nn[i, k] - a2 * p[k]
-            gv[k] = k1 * p[k] - k3 * gam[k] - il * Nn[i, k]
-        for k in range(3):
-            for l in range(3):
-                M[k, l] = k1 * k1 * p[k] * p[l] + k3 * k3 * gam[k] * gam[l] + (il * il - k3) * Nn[i, k] * Nn[i, l]
-            M[k, k] += k1 + k3 * a2
-        Ei = E3a[i]
-        for j in range(hh):
-            g[j] += Ei[0, j] * gv[0] + Ei[1, j] * gv[1] + Ei[2, j] * gv[2]
-        if gemm:
-            _ME(Ei, M, Ball[3 * i : 3 * i + 3], hh)
-        else:
-            _add_ETME(H, Ei, M, B, hh)
-    if gemm:
-        _add_gemm(H, E3a, Ball, hh)
-    for k in range(tl.shape[0]):  # the joints' half-lines t_lim -+ T > 0
-        T = _torque(k, x, P0, TD, TEa)
-        bp = tl[k] - T
-        bm = tl[k] + T
-        if bp <= 0.0 or bm <= 0.0:
-            return np.inf
-        f -= np.log(bp) + np.log(bm)
-        if not want:
-            continue
-        ip = 1.0 / bp
-        im = 1.0 / bm
-        for j in range(hh):
-            tj = TEa[k, j]
-            g[j] += (ip - im) * tj
-            for l in range(j, hh):
-                H[j, l] += (ip * ip + im * im) * tj * TEa[k, l]
-    if want:
-        for j in range(hh):
-            for l in range(j):
-                H[j, l] = H[l, j]
-    return f
+def _chol_factor(H, Lw, d):
+    """Lw (lower) with Lw Lw^T = S H S, S = diag(d) = diag(H)^-1/2 (Jacobi equilibration); False if not PD."""
+    m = H.shape[0]
+    for j in range(m):
+        if not H[j, j] > 0.0:
+            return False
+        d[j] = 1.0 / np.sqrt(H[j, j])
+    for j in range(m):
+        dj = d[j]
+        acc = H[j, j] * dj * dj
+        for k in range(j):
+            acc -= Lw[j, k] * Lw[j, k]
+        if not acc > 0.0:
+            return False
+        ljj = np.sqrt(acc)
+        Lw[j, j] = ljj
+        inv = 1.0 / ljj
+        for i in range(j + 1, m):
+            acc = H[i, j] * d[i] * dj
+            for k in range(j):
+                acc -= Lw[i, k] * Lw[j, k]
+            Lw[i, j] = acc * inv
+    return True
 
 
 @njit(cache=True, fastmath=_FM)
-def _chol_solve_scaled(H, b):
-    """:func:`_chol_solve` on the Jacobi-equilibrated ``S H S`` (S = diag(H)^-1/2): the barrier Hessians of the max
-    load are ill-conditioned mostly by scale near the optimum, where the unscaled Cholesky can fail on round-off."""
-    m = H.shape[0]
-    d = np.empty(m)
-    for j in range(m):
-        if not H[j, j] > 0.0:
-            return np.zeros(m), False
-        d[j] = 1.0 / np.sqrt(H[j, j])
-    Hs = np.empty((m, m))
-    bs = np.empty(m)
+def _chol_apply(Lw, d, b, out):
+    """out = H^-1 b from the factor of _chol_factor."""
+    m = b.shape[0]
     for i in range(m):
-        bs[i] = b[i] * d[i]
-        for j in range(m):
-            Hs[i, j] = H[i, j] * d[i] * d[j]
-    z, ok = _chol_solve(Hs, bs)
+        acc = b[i] * d[i]
+        for k in range(i):
+            acc -= Lw[i, k] * out[k]
+        out[i] = acc / Lw[i, i]
+    for i in range(m - 1, -1, -1):  # L^T u = v by columns of L^T (rows of L: contiguous)
+        ui = out[i] / Lw[i, i]
+        out[i] = ui
+        for k in range(i):
+            out[k] -= Lw[i, k] * ui
     for i in range(m):
-        z[i] *= d[i]
-    return z, ok
+        out[i] *= d[i]
 
 
 @njit(cache=True)
 def _max_load(y0, P0, pn0, L, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, rel_tol, mu, lam_center, max_newton, s_cap):
-    """The barrier method of :func:`powergrasp.kernels._numpy.max_load`. Returns ``(y, s, status (int), newton,
-    bound, multipliers, joint_multipliers)``."""
+    """The barrier method of :func:`powergrasp.kernels._numpy.max_load` (the same iterates to round-off). Returns
+    ``(y, s, status (int), newton, bound, multipliers, joint_multipliers)``.
+
+    The variables x = (y, s) act on the state z = C0 + CT^T x (:func:`_affine`): the contact forces, the limited
+    joints' torques and the normal parts, the load direction's particular forces L being the last row of CT. A
+    trial point of a line search is z + step dz (dz = CT^T dx, once per step), so each trial costs O(n); the
+    Hessian is factored once per iterate and serves the Newton step and the predictor's tangent."""
     n = E3.shape[0]
     h = E3.shape[2]
     hh = h + 1
     nl = tl.shape[0]
-    E3a = np.empty((n, 3, hh))
-    NEa = np.empty((n, hh))
+    R = 4 * n + nl
+    RH = 3 * n + nl
+    C0, CT = _state_map(P0, pn0, E3, NE, TD, TE, 1)  # the last row: the load direction's particular forces L
     for i in range(n):
         acc = 0.0
         for k in range(3):
-            for j in range(h):
-                E3a[i, k, j] = E3[i, k, j]
-            E3a[i, k, h] = L[i, k]
+            CT[h, 3 * i + k] = L[i, k]
             acc += Nn[i, k] * L[i, k]
-        for j in range(h):
-            NEa[i, j] = NE[i, j]
-        NEa[i, h] = acc
-    TEa = np.empty((nl, hh))
+        CT[h, RH + i] = acc
     for k in range(nl):
         acc = 0.0
         for i in range(n):
-            acc += TD[k, 3 * i] * L[i, 0] + TD[k, 3 * i + 1] * L[i, 1] + TD[k, 3 * i + 2] * L[i, 2]
-        for j in range(h):
-            TEa[k, j] = TE[k, j]
-        TEa[k, h] = acc
+            for c in range(3):
+                acc += TD[k, 3 * i + c] * L[i, c]
+        CT[h, 3 * n + k] = acc
     nu = PHASE1_NU * n + PHASE1_NU_JOINT * nl
     x = np.zeros(hh)
     for j in range(h):
         x[j] = y0[j]
+    z = np.empty(R)
+    dz = np.empty(R)
+    zn = np.empty(R)
+    GV = np.empty(RH)
+    MV = np.empty(RH)
+    W = np.empty((hh, RH))
+    F0 = np.zeros(n)  # no margins: the cones themselves
     g = np.empty(hh)
     H = np.empty((hh, hh))
-    g2 = np.empty(0)
-    H2 = np.empty((0, 0))
+    Lw = np.zeros((hh, hh))
+    dvec = np.empty(hh)
+    dx = np.empty(hh)
+    xdot = np.empty(hh)
+    es = np.zeros(hh)
+    es[h] = 1.0
+    mg = np.empty(hh)
     mult = np.zeros((n, 3))
     jmult = np.zeros(nl)
     upper = np.inf
-    f = _load_barrier(x, P0, pn0, E3a, NEa, fmax, fmin, a, Nn, TD, TEa, tl, 0.0, True, g, H)
+    _affine(C0, CT, x, z)
+    f = _barrier(z, x[h], n, nl, CT, fmax, fmin, a, Nn, tl, F0, False, 0.0, True, GV, MV, W, g, H)
     if not f < np.inf:
         return x[:h].copy(), 0.0, _LOAD_NOT_FEASIBLE, 0, upper, mult, jmult
     t = max(g[h], PHASE1_T_MIN)
     first = True
-    frac = 1.0  # the predictor's starting fraction of the tangent step
+    frac = 1.0
     newton = 0
     status = _LOAD_STEP_LIMIT
-    xn = np.empty(hh)
     while newton < max_newton:
         if x[h] > s_cap:
             status = _LOAD_UNBOUNDED
             break
-        f = _load_barrier(x, P0, pn0, E3a, NEa, fmax, fmin, a, Nn, TD, TEa, tl, t, True, g, H)
-        dx, ok = _chol_solve_scaled(H, -g)
-        if not ok:
+        _affine(C0, CT, x, z)
+        f = _barrier(z, x[h], n, nl, CT, fmax, fmin, a, Nn, tl, F0, False, t, True, GV, MV, W, g, H)
+        if not _chol_factor(H, Lw, dvec):
             status = _LOAD_NUMERICAL
             break
+        for j in range(hh):
+            mg[j] = -g[j]
+        _chol_apply(Lw, dvec, mg, dx)
         slope = np.dot(g, dx)
         lam = np.sqrt(max(-slope, 0.0))
         if lam <= lam_center:
@@ -921,24 +1000,22 @@ def _max_load(y0, P0, pn0, L, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, rel_tol, mu
             if upper - x[h] <= rel_tol * x[h]:
                 status = _LOAD_FOUND
                 break
-            # predictor: the tangent of the central path, dx/dt = H^-1 e_s, to the next t (halved into the domain,
-            # kept only where it lowers f at the new t)
-            es = np.zeros(hh)
-            es[h] = 1.0
-            xdot, ok = _chol_solve_scaled(H, es)
+            _chol_apply(Lw, dvec, es, xdot)
             t_new = mu * t
-            if first and ok and xdot[h] > 0.0:  # from the analytic centre: t = 1 / (its Dikin half-width in s)
+            if first and xdot[h] > 0.0:
                 t_new = max(t_new, 1.0 / np.sqrt(xdot[h]))
             first = False
-            f_here = _load_barrier(x, P0, pn0, E3a, NEa, fmax, fmin, a, Nn, TD, TEa, tl, t_new, False, g2, H2)
+            f_here = _barrier(z, x[h], n, nl, CT, fmax, fmin, a, Nn, tl, F0, False, t_new, False, GV, MV, W, g, H)
+            _affine(None, CT, xdot, dz)
             moved = False
-            for kk in range(PREDICT_HALVINGS if ok else 0):
+            for kk in range(PREDICT_HALVINGS):
                 step = frac * (t_new - t)
-                for j in range(hh):
-                    xn[j] = x[j] + step * xdot[j]
-                fn = _load_barrier(xn, P0, pn0, E3a, NEa, fmax, fmin, a, Nn, TD, TEa, tl, t_new, False, g2, H2)
+                _axpy(z, step, dz, zn)
+                fn = _barrier(zn, x[h] + step * xdot[h], n, nl, CT, fmax, fmin, a, Nn, tl, F0, False, t_new, False, GV,
+                              MV, W, g, H)
                 if fn < f_here:
-                    x[:] = xn
+                    for j in range(hh):
+                        x[j] = x[j] + step * xdot[j]
                     moved = True
                     if kk == 0:
                         frac = min(1.0, 2.0 * frac)
@@ -948,12 +1025,13 @@ def _max_load(y0, P0, pn0, L, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, rel_tol, mu
                 frac = 1.0
             t = t_new
             continue
+        _affine(None, CT, dx, dz)
         step = 1.0
         accepted = False
         for _ in range(PHASE1_HALVINGS):
-            for j in range(hh):
-                xn[j] = x[j] + step * dx[j]
-            fn = _load_barrier(xn, P0, pn0, E3a, NEa, fmax, fmin, a, Nn, TD, TEa, tl, t, False, g2, H2)
+            _axpy(z, step, dz, zn)
+            fn = _barrier(zn, x[h] + step * dx[h], n, nl, CT, fmax, fmin, a, Nn, tl, F0, False, t, False, GV, MV, W,
+                          g, H)
             if fn <= f + PHASE1_ARMIJO * step * slope:
                 accepted = True
                 break
@@ -962,16 +1040,17 @@ def _max_load(y0, P0, pn0, L, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, rel_tol, mu
         if not accepted:
             status = _LOAD_NUMERICAL
             break
-        x[:] = xn
-    p = np.empty(3)
-    for i in range(n):  # the barrier's dual estimates at x
-        pn = _contact(i, x, P0, pn0, E3a, NEa, p)
-        pp = p[0] * p[0] + p[1] * p[1] + p[2] * p[2]
+        for j in range(hh):
+            x[j] = x[j] + step * dx[j]
+    _affine(C0, CT, x, z)
+    for i in range(n):
+        p0, p1, p2, pn = _contact_z(z, i, RH)
+        pp = p0 * p0 + p1 * p1 + p2 * p2
         mult[i, 0] = 2.0 * fmax[i] / (t * (fmax[i] * fmax[i] - pp))
         mult[i, 1] = 1.0 / (t * (pn - fmin[i]))
         mult[i, 2] = 2.0 * pn / (t * (pn * pn - a[i] * a[i] * pp))
     for k in range(nl):
-        T = _torque(k, x, P0, TD, TEa)
+        T = z[3 * n + k]
         jmult[k] = 1.0 / (t * (tl[k] - T)) + 1.0 / (t * (tl[k] + T))
     return x[:h].copy(), x[h], status, newton, max(upper - x[h], 0.0), mult, jmult
 

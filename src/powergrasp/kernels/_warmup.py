@@ -23,7 +23,7 @@ __all__ = ["exercise", "uncompiled", "main"]
 
 
 def _grasps():
-    """Small grasps: fig. 6 of the paper (h = 4) and a random one with h >= 16 (the BLAS branch of the Hessians)."""
+    """Small grasps: fig. 6 of the paper (h = 4) and a random one with h >= 16 (as large as the bundled hands)."""
     import numpy as np
 
     from ..grasp import Grasp
