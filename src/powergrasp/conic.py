@@ -201,15 +201,13 @@ def max_min_margin(cost: ForceCost, w) -> ConicResult:
     return _solve(cost, P0, np.zeros_like(P0), S, cache_key="max_min_margin", St=cost.t_lim)
 
 
-def max_load_multiple(cost: ForceCost, direction, base=None, *, start=None, method: str = "auto") -> ConicResult:
+def max_load_multiple(cost: ForceCost, direction, base=None, *, method: str = "auto") -> ConicResult:
     """Largest s such that the load ``base + s * direction`` is resisted (every ``sigma <= 0``) by some y.
 
     Args:
         cost: The grasp's cost (only its constraints, the joints' torque limits included, and E, G_K^R are used).
         direction: Load direction d (6,) (force; moment about the grasp origin).
         base: Load always present (6,), default zero.
-        start: A strictly feasible y under ``base`` (h,) for the barrier (found by the barrier phase 1 when
-            missing); pass it when solving many directions on one base (or use :func:`max_load_multiples`).
         method: ``"barrier"`` (the kernel :meth:`~powergrasp.kernels.Kernels.max_load`, then Clarabel where it
             cannot certify s to :data:`LOAD_RTOL`), ``"clarabel"``, or ``"auto"`` (the barrier with the compiled
             backend, Clarabel with numpy, where Clarabel is faster).
@@ -217,14 +215,12 @@ def max_load_multiple(cost: ForceCost, direction, base=None, *, start=None, meth
     ``s`` is in units of ``direction``. The caller must check first that d is
     resistible in principle (:meth:`powergrasp.analysis.Analysis.equilibrium`).
     """
-    return max_load_multiples(cost, np.asarray(direction, dtype=float).reshape(1, 6), base, start=start,
-                              method=method)[0]
+    return max_load_multiples(cost, np.asarray(direction, dtype=float).reshape(1, 6), base, method=method)[0]
 
 
-def max_load_multiples(cost: ForceCost, directions, base=None, *, start=None,
-                       method: str = "auto") -> list[ConicResult]:
-    """:func:`max_load_multiple` for each row of ``directions`` (k, 6) on one base: one start and one set of load
-    terms shared by all."""
+def max_load_multiples(cost: ForceCost, directions, base=None, *, method: str = "auto") -> list[ConicResult]:
+    """:func:`max_load_multiple` for each row of ``directions`` (k, 6) on one base: one strictly feasible start (the
+    barrier phase 1) and one set of load terms shared by all."""
     D = np.asarray(directions, dtype=float).reshape(-1, 6)
     base = np.zeros(6) if base is None else np.asarray(base, dtype=float).reshape(6)
     if method not in ("auto", "barrier", "clarabel"):
@@ -232,7 +228,7 @@ def max_load_multiples(cost: ForceCost, directions, base=None, *, start=None,
     Ls = (-(D @ cost.G_KR.T)).reshape(len(D), cost.n, 3)  # the particular forces of each direction
     out: list[ConicResult | None] = [None] * len(D)
     if method == "barrier" or (method == "auto" and cost.backend == "numba"):
-        out = _barrier_loads(cost, Ls, base, start)
+        out = _barrier_loads(cost, Ls, base)
     P0 = None
     done: list[ConicResult] = []
     for k, res in enumerate(out):
@@ -257,7 +253,7 @@ LOAD_S_CAP = 1e12
 """Multiples of the largest f_max beyond which a load multiple counts as unbounded (then Clarabel decides)."""
 
 
-def _barrier_loads(cost: ForceCost, Ls: np.ndarray, base: np.ndarray, start) -> list[ConicResult | None]:
+def _barrier_loads(cost: ForceCost, Ls: np.ndarray, base: np.ndarray) -> list[ConicResult | None]:
     """The barrier max load (kernel) per direction's particular forces ``Ls`` (k, n, 3); None where it does not apply
     or cannot certify s (then Clarabel)."""
     from .kernels import LoadStatus
@@ -265,13 +261,12 @@ def _barrier_loads(cost: ForceCost, Ls: np.ndarray, base: np.ndarray, start) -> 
     out: list[ConicResult | None] = [None] * len(Ls)
     if cost.n == 0 or not np.all(np.isfinite(cost.f_max)):
         return out
-    if start is None:
-        from .optimize import barrier_start  # optimize imports this module
+    from .optimize import barrier_start  # optimize imports this module
 
-        found = barrier_start(cost, base)
-        if found is None:
-            return out
-        start = found.y
+    found = barrier_start(cost, base)
+    if found is None:
+        return out
+    start = found.y
     P0, pn0 = cost.load_terms(base)
     caps = LOAD_S_CAP * float(np.max(cost.f_max)) / np.maximum(np.abs(Ls).reshape(len(Ls), -1).max(axis=1), 1e-300)
     runs = [cost.kernels.max_load(start, P0, pn0, L, cost.K, LOAD_RTOL, LOAD_MU, LOAD_CENTERED, LOAD_MAX_NEWTON,

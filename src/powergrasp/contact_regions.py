@@ -47,6 +47,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .geometry import tangent_basis
+
 __all__ = [
     "Region",
     "touching_region",
@@ -216,16 +218,6 @@ def cone_normal(kind: str, size, point: np.ndarray, u: np.ndarray, eps: float) -
     return n / np.linalg.norm(n)
 
 
-def _plane_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit vectors spanning the plane normal to ``n`` (deterministic)."""
-    k = int(np.argmin(np.abs(n)))
-    a = np.zeros(3)
-    a[k] = 1.0
-    e1 = np.cross(n, a)
-    e1 /= np.linalg.norm(e1)
-    return e1, np.cross(n, e1)
-
-
 def _polygon_moments(xy: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
     """Area, centroid (2,) and central second moments (2, 2) per unit area of a simple polygon (ordered)."""
     x, y = xy[:, 0], xy[:, 1]
@@ -308,7 +300,8 @@ def touching_region(
     w = np.asarray(witness, dtype=float)
     n = np.asarray(normal, dtype=float)
     n = n / np.linalg.norm(n)
-    e1, e2 = _plane_basis(n)
+    (t1,), (t2,) = tangent_basis(n)
+    e1, e2 = t2, -t1  # the tangent plane's axes, the first ray along n x (the world axis least aligned with n)
     step = diagonal / SCAN_STEPS
 
     def inside(x: np.ndarray) -> bool:

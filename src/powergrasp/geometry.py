@@ -19,7 +19,7 @@ from .errors import InputError
 from .resources import resolve_uri
 from .urdf_xml import UrdfGeometry, UrdfInfo
 
-__all__ = ["LinkShape", "link_shapes", "closest_on_shape", "snap_point", "coal_geometry"]
+__all__ = ["LinkShape", "link_shapes", "closest_on_shape", "snap_point", "coal_geometry", "tangent_basis"]
 
 
 @dataclass(frozen=True)
@@ -185,3 +185,15 @@ def coal_geometry(shape: LinkShape):
         bvh.endModel()
         return bvh
     raise InputError(f"unknown shape kind {g.kind}")
+
+
+def tangent_basis(normals) -> tuple[np.ndarray, np.ndarray]:
+    """``(t1, t2)`` (n, 3): t1 = the world axis least aligned with n (first on ties) projected on the tangent
+    plane, normalised; ``t2 = n x t1`` (the first friction-cone edge of :mod:`powergrasp.quality` leans towards t1;
+    the rays of :mod:`powergrasp.contact_regions` start along it)."""
+    N = np.asarray(normals, dtype=float).reshape(-1, 3)
+    j = np.argmin(np.abs(N), axis=1)
+    e = np.eye(3)[j]
+    t1 = e - np.einsum("ni,ni->n", e, N)[:, None] * N
+    t1 /= np.linalg.norm(t1, axis=1)[:, None]
+    return t1, np.cross(N, t1)

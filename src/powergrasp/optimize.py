@@ -247,11 +247,8 @@ def check_phase1(phase1: str) -> None:
 
 def check_load(cost: ForceCost, w) -> None:
     """:class:`InfeasibleError` (field ``load``) unless the load w is in R(G)
-    (:meth:`~powergrasp.analysis.Analysis.equilibrium`): the first test of every phase 1 and warm start.
-
-    Skipped, with the same outcome, when the test passes for every load (:attr:`ForceCost.every_load_in_range
-    <powergrasp.cost.ForceCost.every_load_in_range>`) and w is finite and not tiny (``1e-280 < w.w < inf``: no
-    overflow or underflow can move the residual)."""
+    (:meth:`~powergrasp.analysis.Analysis.equilibrium`): the first test of every phase 1 and warm start (skipped
+    where :func:`_equilibrium` knows its outcome)."""
     eq = _equilibrium(cost, w)
     if eq is not None and not eq.ok:
         raise InfeasibleError(

@@ -37,6 +37,7 @@ import numpy as np
 
 from .analysis import Analysis, analyze
 from .errors import InputError
+from .geometry import tangent_basis
 from .grasp import Grasp
 from .linalg import rank_split
 
@@ -62,17 +63,6 @@ PLANES = (("fx", "fy"), ("fy", "fz"), ("fz", "fx"), ("mx", "my"), ("my", "mz"), 
 
 
 # ----------------------------------------------------------------------------------------------- classic metrics
-
-
-def tangent_basis(normals) -> tuple[np.ndarray, np.ndarray]:
-    """``(t1, t2)`` (n, 3): t1 = the world axis least aligned with n (first on ties) projected on the tangent
-    plane, normalised; ``t2 = n x t1``. The first cone edge leans towards t1."""
-    N = np.asarray(normals, dtype=float).reshape(-1, 3)
-    j = np.argmin(np.abs(N), axis=1)
-    e = np.eye(3)[j]
-    t1 = e - np.einsum("ni,ni->n", e, N)[:, None] * N
-    t1 /= np.linalg.norm(t1, axis=1)[:, None]
-    return t1, np.cross(N, t1)
 
 
 def cone_edges(normals, mu, count: int = CONE_EDGES) -> np.ndarray:
@@ -348,8 +338,6 @@ def max_loads(grasp: Grasp, directions, analysis: Analysis | None = None, *, len
     direction is not resistible at all (not in R(G)), ``inf`` where it is unbounded. ``limiting[k]``: the
     ``contact.constraint`` names that bound s_k.
     """
-    from .optimize import robustness_many
-
     a = analysis if analysis is not None else analyze(grasp)
     L = _default_length(grasp) if length is None else float(length)
     g = grasp
@@ -357,11 +345,13 @@ def max_loads(grasp: Grasp, directions, analysis: Analysis | None = None, *, len
         g = _without_torque_limits(grasp)
         a = full_analysis(a if g is grasp else analyze(g, a.tol))
     w0 = np.zeros(6) if base is None else np.asarray(base, dtype=float).reshape(6)
-    out = _loads(g, a, _wrench(np.asarray(directions, dtype=float), L), w0, robustness_many)
+    out = _loads(g, a, _wrench(np.asarray(directions, dtype=float), L), w0)
     return out.values, out.limiting, out.notes
 
 
-def _loads(grasp: Grasp, analysis: Analysis, D: np.ndarray, w0: np.ndarray, robustness_many: Any) -> _Loads:
+def _loads(grasp: Grasp, analysis: Analysis, D: np.ndarray, w0: np.ndarray) -> _Loads:
+    from .optimize import robustness_many  # lazily, as this module's other uses of optimize
+
     vals = np.empty(len(D))
     lim: list[tuple[str, ...]] = []
     notes: list[str] = []

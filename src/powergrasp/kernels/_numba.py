@@ -42,8 +42,7 @@ from numba import njit  # noqa: E402
 from . import (  # noqa: E402
     ARMIJO, BACKTRACK_HALVINGS, PHASE1_ARMIJO, PHASE1_EARLY_LAM, PHASE1_EARLY_T, PHASE1_HALVINGS, PHASE1_NU,
     PHASE1_NU_JOINT, PHASE1_S_OFFSET, PHASE1_T_MIN, PREDICT_HALVINGS, STATIONARY, V_ROUNDOFF, V_TINY, LoadStatus,
-    Method, Packed,
-    Phase1Status, Status, StepReason, pack_arrays,
+    Method, Packed, Phase1Status, Status, StepReason, pack_arrays,
 )
 
 __all__ = ["BACKEND", "pack", "particular", "value", "values", "derivatives", "state", "forces_state", "joint_state",
@@ -761,35 +760,61 @@ def _barrier(z, s, n, nl, CT, fmax, fmin, a, Nn, tl, Fs, margins, t, want, GV, M
 
 
 @njit(cache=True, fastmath=_FM)
-def _chol_solve(H, b):
-    """(H^-1 b, ok) by Cholesky; ok False when H is not numerically positive definite."""
+def _chol_factor(H, Lw, d):
+    """Lw (lower) with Lw Lw^T = S H S, S = diag(d) = diag(H)^-1/2 (Jacobi equilibration); False if not PD."""
     m = H.shape[0]
-    L = np.zeros((m, m))
     for j in range(m):
-        acc = H[j, j]
+        if not H[j, j] > 0.0:
+            return False
+        d[j] = 1.0 / np.sqrt(H[j, j])
+    for j in range(m):
+        dj = d[j]
+        acc = H[j, j] * dj * dj
         for k in range(j):
-            acc -= L[j, k] * L[j, k]
+            acc -= Lw[j, k] * Lw[j, k]
         if not acc > 0.0:
-            return np.zeros(m), False
-        L[j, j] = np.sqrt(acc)
+            return False
+        ljj = np.sqrt(acc)
+        Lw[j, j] = ljj
+        inv = 1.0 / ljj
         for i in range(j + 1, m):
-            acc = H[i, j]
+            acc = H[i, j] * d[i] * dj
             for k in range(j):
-                acc -= L[i, k] * L[j, k]
-            L[i, j] = acc / L[j, j]
-    z = np.empty(m)
+                acc -= Lw[i, k] * Lw[j, k]
+            Lw[i, j] = acc * inv
+    return True
+
+
+@njit(cache=True, fastmath=_FM)
+def _chol_apply(Lw, d, b, out):
+    """out = H^-1 b from the factor of _chol_factor."""
+    m = b.shape[0]
     for i in range(m):
-        acc = b[i]
+        acc = b[i] * d[i]
         for k in range(i):
-            acc -= L[i, k] * z[k]
-        z[i] = acc / L[i, i]
-    xx = np.empty(m)
-    for i in range(m - 1, -1, -1):
-        acc = z[i]
-        for k in range(i + 1, m):
-            acc -= L[k, i] * xx[k]
-        xx[i] = acc / L[i, i]
-    return xx, True
+            acc -= Lw[i, k] * out[k]
+        out[i] = acc / Lw[i, i]
+    for i in range(m - 1, -1, -1):  # L^T u = v by columns of L^T (rows of L: contiguous)
+        ui = out[i] / Lw[i, i]
+        out[i] = ui
+        for k in range(i):
+            out[k] -= Lw[i, k] * ui
+    for i in range(m):
+        out[i] *= d[i]
+
+
+@njit(cache=True)
+def _chol_solve(H, b):
+    """(H^-1 b, ok) by the Cholesky factor of :func:`_chol_factor`; ok False when H is not numerically positive
+    definite."""
+    m = H.shape[0]
+    Lw = np.zeros((m, m))
+    d = np.empty(m)
+    out = np.zeros(m)
+    if not _chol_factor(H, Lw, d):
+        return out, False
+    _chol_apply(Lw, d, b, out)
+    return out, True
 
 
 @njit(cache=True)
@@ -877,50 +902,6 @@ _LOAD_STEP_LIMIT = int(LoadStatus.STEP_LIMIT)
 _LOAD_NUMERICAL = int(LoadStatus.NUMERICAL)
 
 
-@njit(cache=True, fastmath=_FM)
-def _chol_factor(H, Lw, d):
-    """Lw (lower) with Lw Lw^T = S H S, S = diag(d) = diag(H)^-1/2 (Jacobi equilibration); False if not PD."""
-    m = H.shape[0]
-    for j in range(m):
-        if not H[j, j] > 0.0:
-            return False
-        d[j] = 1.0 / np.sqrt(H[j, j])
-    for j in range(m):
-        dj = d[j]
-        acc = H[j, j] * dj * dj
-        for k in range(j):
-            acc -= Lw[j, k] * Lw[j, k]
-        if not acc > 0.0:
-            return False
-        ljj = np.sqrt(acc)
-        Lw[j, j] = ljj
-        inv = 1.0 / ljj
-        for i in range(j + 1, m):
-            acc = H[i, j] * d[i] * dj
-            for k in range(j):
-                acc -= Lw[i, k] * Lw[j, k]
-            Lw[i, j] = acc * inv
-    return True
-
-
-@njit(cache=True, fastmath=_FM)
-def _chol_apply(Lw, d, b, out):
-    """out = H^-1 b from the factor of _chol_factor."""
-    m = b.shape[0]
-    for i in range(m):
-        acc = b[i] * d[i]
-        for k in range(i):
-            acc -= Lw[i, k] * out[k]
-        out[i] = acc / Lw[i, i]
-    for i in range(m - 1, -1, -1):  # L^T u = v by columns of L^T (rows of L: contiguous)
-        ui = out[i] / Lw[i, i]
-        out[i] = ui
-        for k in range(i):
-            out[k] -= Lw[i, k] * ui
-    for i in range(m):
-        out[i] *= d[i]
-
-
 @njit(cache=True)
 def _max_load(y0, P0, pn0, L, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, rel_tol, mu, lam_center, max_newton, s_cap):
     """The barrier method of :func:`powergrasp.kernels._numpy.max_load` (the same iterates to round-off). Returns
@@ -953,12 +934,10 @@ def _max_load(y0, P0, pn0, L, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, rel_tol, mu
     x = np.zeros(hh)
     for j in range(h):
         x[j] = y0[j]
-    z = np.empty(R)
+    z, GV, W = _eval_work(CT)
     dz = np.empty(R)
     zn = np.empty(R)
-    GV = np.empty(RH)
-    MV = np.empty(RH)
-    W = np.empty((hh, RH))
+    MV = np.empty(GV.shape[0])
     F0 = np.zeros(n)  # no margins: the cones themselves
     g = np.empty(hh)
     H = np.empty((hh, hh))
