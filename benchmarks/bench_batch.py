@@ -29,19 +29,23 @@ SETTINGS = {"root": "robot0:palm", "defaults": {"mu": 0.5, "f_min": 0.1, "f_max"
 
 
 def _per_row(ctx, rows, repeats: int) -> tuple[float, float]:
-    """Median (wall, CPU) seconds per row over ``repeats`` passes (first pass untimed). The CPU time of this
-    process is the per-core cost when other programs share the cores."""
+    """Median (wall, CPU) seconds per row over ``repeats`` passes (first pass untimed), on one core: one BLAS
+    thread (as each worker of a pool filling the cores has; a second thread would only spin on another core). The
+    CPU time of this thread is the per-core cost when other programs share the cores."""
+    from threadpoolctl import threadpool_limits
+
     from powergrasp.batch.worker import evaluate_row
 
-    for i, r in enumerate(rows):
-        evaluate_row(ctx, r, i)
-    ts, cs = [], []
-    for _ in range(repeats):
-        t0, c0 = time.perf_counter(), time.process_time()
+    with threadpool_limits(limits=1, user_api="blas"):
         for i, r in enumerate(rows):
             evaluate_row(ctx, r, i)
-        ts.append((time.perf_counter() - t0) / len(rows))
-        cs.append((time.process_time() - c0) / len(rows))
+        ts, cs = [], []
+        for _ in range(repeats):
+            t0, c0 = time.perf_counter(), time.thread_time()
+            for i, r in enumerate(rows):
+                evaluate_row(ctx, r, i)
+            ts.append((time.perf_counter() - t0) / len(rows))
+            cs.append((time.thread_time() - c0) / len(rows))
     return statistics.median(ts), statistics.median(cs)
 
 

@@ -228,15 +228,18 @@ def test_minimize_descends_and_reports_named_status(grasps, backend, method):
         assert np.all(np.diff(Vs) <= Vs[1:] * contract.V_ROUNDOFF), f"{backend} {name}: V grew"
         if method == "newton":
             assert status in (Status.CONVERGED, Status.ROUNDOFF), f"{backend} {name}: {status!r}"
-        # the solve_from kernel is minimize + state + min_eig in one call
-        out = c.kernels.solve_from(y0, P0, pn0, c.K, c.force_scale, c.F, 1e-8, 300, m, np.eye(c.h), ROUNDOFF)
-        m0, Y2, Vs2, _, status2, it2, g2, H2, _, P2, sig2, me = out
+        # the solve_from kernel is particular + minimize + state in one call
+        out = c.kernels.solve_from(y0, np.array(w, float), c.G3, c.DT, c.K, c.force_scale, c.F, 1e-8, 300, m, np.eye(c.h), ROUNDOFF)
+        m0, y2, V2, _, status2, it2, gn2, H2, _, P2, sig2, tau2 = out
         assert (status2, it2) == (status, it), f"{backend} {name}: solve_from vs minimize"
-        close(Y2, Y, f"{backend} {name}: solve_from iterates", rtol=0, atol_scale=0)
+        close(y2, Y[-1], f"{backend} {name}: solve_from last iterate", rtol=0, atol_scale=0)
+        close(V2, Vs[-1], f"{backend} {name}: solve_from V", rtol=0, atol_scale=0)
+        close(gn2, np.linalg.norm(gr), f"{backend} {name}: solve_from gradient norm", rtol=1e-14)
         P, sig = c.kernels.state(Y[-1], P0, pn0, c.K)
         close(P2, P, f"{backend} {name}: solve_from P", rtol=0, atol_scale=0)
         close(sig2, sig, f"{backend} {name}: solve_from sigma", rtol=0, atol_scale=0)
-        close(me, c.kernels.min_eig(H), f"{backend} {name}: solve_from min_eig", rtol=1e-14)
+        close(H2, H, f"{backend} {name}: solve_from Hessian", rtol=0, atol_scale=0)
+        close(tau2, g.D.T @ P.ravel(), f"{backend} {name}: solve_from torques", rtol=1e-13)
         close(m0, c.kernels.min_margin(c.kernels.state(y0, P0, pn0, c.K)[1], c.force_scale),
               f"{backend} {name}: solve_from start margin", rtol=0, atol_scale=0)
 
@@ -252,8 +255,8 @@ def test_minimize_status_codes(fig6, backend):
     assert st == Status.MAX_ITER, backend
     st = c.kernels.minimize(np.zeros(c.h), P0, pn0, c.K, c.F, 1e-8, 10, Method.NEWTON, Z, ROUNDOFF)[3]
     assert st == Status.NOT_FEASIBLE, backend
-    out = c.kernels.solve_from(np.zeros(c.h), P0, pn0, c.K, c.force_scale, c.F, 1e-8, 10, Method.NEWTON, Z, ROUNDOFF)
-    assert out[4] == Status.NOT_FEASIBLE and not out[0] > 0 and out[1].shape == (0, c.h), backend
+    out = c.kernels.solve_from(np.zeros(c.h), np.array(w, float), c.G3, c.DT, c.K, c.force_scale, c.F, 1e-8, 10, Method.NEWTON, Z, ROUNDOFF)
+    assert out[4] == Status.NOT_FEASIBLE and not out[0] > 0 and np.isnan(out[2]), backend
 
 
 @pytest.mark.parametrize("method", ["newton", "gradient"])
@@ -316,6 +319,7 @@ def test_backends_same_phase1_and_optimum(grasps):
         assert sn.iterations == sb.iterations and sn.converged and sb.converged, name
         for f in ("y", "V", "forces", "margins", "torques"):
             close(getattr(sb, f), getattr(sn, f), f"numba vs numpy {name}: optimum {f}")
+        close(sb.hessian, sn.hessian, f"numba vs numpy {name}: optimum Hessian", rtol=1e-8)
         close(sb.min_hess_eig, sn.min_hess_eig, f"numba vs numpy {name}: min_hess_eig", rtol=1e-8)
 
 

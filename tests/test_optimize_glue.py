@@ -2,9 +2,10 @@
 
 - :attr:`ForceCost.every_load_in_range` (check_load skips the per-load equilibrium test) is True only where that test
   passes for every load, and a load outside R(G), a nan or an infinite load is still refused;
-- the packed output of the compiled ``solve_from`` (one array, viewed) equals minimize + state, also for a start that
-  is not strictly feasible;
-- the result built without the dataclass's ``__init__`` is the dataclass's own;
+- the packed output of the compiled ``solve_from`` (one array, viewed) equals particular + minimize + state, also for
+  a start that is not strictly feasible;
+- the result built without the dataclass's ``__init__`` is the dataclass's own (its Hessian V's at y, the smallest
+  eigenvalue computed when first read);
 - ``cost_for``'s memo of its last answer returns what the cache returns (other grasp, analysis, weights, backend).
 """
 
@@ -66,22 +67,24 @@ def test_solve_from_views_equal_minimize_and_state(fig6, backend):
     P0, pn0 = c.load_terms(w)
     y0 = optimize(fig6, load=w, backend=backend, phase1="barrier").start
     Z = _eye(c.h)
-    out = c.kernels.solve_from(y0, P0, pn0, c.K, c.force_scale, c.F, 1e-8, 50, Method.NEWTON, Z, ROUNDOFF)
-    m0, Y, Vs, fb, status, it, g, H, slope, P, sig, me = out
+    out = c.kernels.solve_from(y0, w, c.G3, c.DT, c.K, c.force_scale, c.F, 1e-8, 50, Method.NEWTON, Z, ROUNDOFF)
+    m0, y, V, fb, status, it, gnorm, H, slope, P, sig, tau = out
     Y2, Vs2, fb2, status2, it2, g2, H2, slope2 = c.kernels.minimize(y0, P0, pn0, c.K, c.F, 1e-8, 50, Method.NEWTON, Z,
                                                                    ROUNDOFF)
     assert isinstance(status, Status) and status == status2 and it == it2 and slope == slope2
-    for x, x2 in ((Y, Y2), (Vs, Vs2), (fb, fb2), (g, g2), (H, H2)):
+    for x, x2 in ((y, Y2[-1]), (fb, fb2), (H, H2)):
         assert x.shape == x2.shape and np.array_equal(x, x2)
+    assert V == Vs2[-1] and gnorm == pytest.approx(np.linalg.norm(g2), rel=1e-15)
     Pe, sige = c.kernels.state(Y2[-1], P0, pn0, c.K)
-    assert np.array_equal(P, Pe) and np.array_equal(sig, sige) and me == c.kernels.min_eig(H2)
+    assert np.array_equal(P, Pe) and np.array_equal(sig, sige)
+    assert np.allclose(tau, fig6.D.T @ P.ravel(), rtol=1e-14, atol=1e-14 * np.abs(fig6.D).sum() * np.abs(P).max())
     # not strictly feasible: nothing minimised, P and sigma those of the start
     ybad = np.full(c.h, 1e3)
-    m0, Y, Vs, fb, status, it, g, H, slope, P, sig, me = c.kernels.solve_from(
-        ybad, P0, pn0, c.K, c.force_scale, c.F, 1e-8, 50, Method.NEWTON, Z, ROUNDOFF)
+    m0, y, V, fb, status, it, gnorm, H, slope, P, sig, tau = c.kernels.solve_from(
+        ybad, w, c.G3, c.DT, c.K, c.force_scale, c.F, 1e-8, 50, Method.NEWTON, Z, ROUNDOFF)
     Pb, sigb = c.kernels.state(ybad, P0, pn0, c.K)
-    assert status == Status.NOT_FEASIBLE and not m0 > 0 and Y.shape == (0, c.h) and Vs.shape == (0,) and it == 0
-    assert np.array_equal(P, Pb) and np.array_equal(sig, sigb)
+    assert status == Status.NOT_FEASIBLE and not m0 > 0 and it == 0 and np.isnan(V) and np.isnan(gnorm)
+    assert np.array_equal(P, Pb) and np.array_equal(sig, sigb) and np.allclose(tau, fig6.D.T @ Pb.ravel())
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
@@ -91,6 +94,13 @@ def test_the_result_is_the_dataclass_own(fig6, backend):
     assert sorted(vars(sol)) == sorted(names)
     again = ForceSolution(**{k: getattr(sol, k) for k in names})
     assert again == sol and dataclasses.replace(sol) == sol
+    # the Hessian is V's at the optimum; its smallest eigenvalue is computed when first read, and kept
+    c = cost_for(fig6, backend=backend)
+    _, _, H = c.derivatives(sol.y, sol.load)
+    assert np.allclose(sol.hessian, H, rtol=1e-12, atol=0)
+    lam = sol.min_hess_eig
+    assert lam == pytest.approx(np.linalg.eigvalsh(0.5 * (H + H.T))[0], rel=1e-10) and lam > 0
+    assert vars(sol)["min_hess_eig"] == lam and again.min_hess_eig == lam
     with pytest.raises(dataclasses.FrozenInstanceError):
         sol.V = 0.0  # type: ignore[misc]
     # the solution's arrays are its own: changing them changes neither the next warm start nor a later solution

@@ -36,7 +36,8 @@ def standin_solution(analysis: Analysis, y: np.ndarray | None = None) -> ForceSo
     sigma, V = ForceCost(g, analysis).forces_state(forces)
     return ForceSolution(
         feasible=bool(np.all(sigma < 0)), converged=False, iterations=0, grad_norm=float("nan"), V=float(V[0]), y=y,
-        forces=forces, torques=g.D.T @ forces.ravel(), margins=sigma[0], min_hess_eig=float("nan"),
+        forces=forces, torques=g.D.T @ forces.ravel(), margins=sigma[0],
+        hessian=np.full((analysis.h, analysis.h), np.nan),
         message="stand-in forces (not optimised)", load=g.load if g.load is not None else np.zeros(6),
     )
 

@@ -16,11 +16,11 @@ change when lengths are rescaled or the scene is moved rigidly.
 
 Two routes give the same numbers: the paper's, dense (``analyze(..., dense=True)``: the null spaces of the
 full G and Q, O(n^3)), and a reduced one, the default (:func:`_fast_parts`: K applied contact by contact, N(Q)
-parametrised by the joint motions, O(n (m + 6)^2) time and O(n (m + 6)) memory for m << n; for many joints one
-symmetric eigenproblem instead of SVDs, :func:`~powergrasp.linalg.left_singular`); A, Q, B and the
-uncontrollable basis are built on first access, and so, for many joints (m >= ``linalg.GRAM_COLUMNS``), are E',
-its rank decision, ``E_angle_sin`` and the full singular values of Q, once a certificate has shown the rank of Q
-and the agreement of E with E' (:func:`_rank_Q_certified`, :func:`_agreement_certified`).
+parametrised by the joint motions, O(n (m + 6)^2) time and O(n (m + 6)) memory for m << n; one symmetric
+eigenproblem instead of an SVD, :func:`~powergrasp.linalg.left_singular`); A, Q, B and the uncontrollable basis
+are built on first access, and so, in the reduced route, are E', its rank decision, ``E_angle_sin`` and the full
+singular values of Q, once a certificate has shown the rank of Q and the agreement of E with E'
+(:func:`_rank_Q_certified`, :func:`_agreement_certified`; where they cannot, all are computed at once).
 Bases whose columns are not fixed by the mathematics (a
 singular vector's sign, a rotation inside a repeated singular value, any basis of the uncontrollable forces)
 are oriented by one rule, :func:`orient_basis`, in both routes, so E (and with it every y) is the same whichever
@@ -37,7 +37,7 @@ import numpy as np
 from .blas import blas_threads
 from .grasp import Grasp, grasp_matrix
 from .linalg import (
-    GRAM_COLUMNS, RankDecision, decide, left_singular, normalize_columns, null_basis, range_basis, rank_split, readable_basis,
+    RankDecision, decide, left_singular, normalize_columns, null_basis, range_basis, rank_split, readable_basis,
     skew, stiffness_blocks, subspace_sin,
 )
 
@@ -127,7 +127,7 @@ class Analysis:
     """Result of :func:`analyze`. Matrices follow the paper's symbols.
 
     ``A``, ``Q``, ``B`` and ``uncontrollable`` are (3n)^2-sized for large grasps and no kernel reads them: they are
-    built on first access (and then kept). For a grasp of many joints the reduced route also defers ``E_check``,
+    built on first access (and then kept). Where its certificates decide, the reduced route also defers ``E_check``,
     ``E_angle_sin`` and the entries ``"Q"`` and ``"E_check"`` of ``decisions`` (each computed on first access, the
     same numbers as computed at once; ``E_agrees`` was then shown by a certificate).
     ``repr()`` shows the dimensions and key numbers; in a notebook the
@@ -369,8 +369,8 @@ def _build_E_angle_sin(a: Analysis) -> float:
 for _name, _build, _doc in (
     ("E_check", _build_E_check,
      "Basis of R((I - G_K^R G) K D), the controllable internal forces by the second route (3n x h when they "
-     "agree), oriented like E. For a large grasp (m >= linalg.GRAM_COLUMNS, reduced route) built on first access; "
-     "``E_agrees`` was then decided by a certificate (:func:`_agreement_certified`)."),
+     "agree), oriented like E. By the reduced route built on first access where ``E_agrees`` was decided by a "
+     "certificate (:func:`_agreement_certified`)."),
     ("E_angle_sin", _build_E_angle_sin, "Sine of the largest principal angle between R(E) and R(E_check)."),
     ("A", _build_A, "Orthonormal basis of N(G), the internal forces (3n x g)."),
     ("Q", _build_Q, "``Q = [A, -K D, K G^T]`` (3n x (g + m + 6))."),
@@ -420,20 +420,26 @@ def orient_basis(U: np.ndarray, s: np.ndarray | None = None, T: np.ndarray | Non
         s = np.asarray(s, dtype=float)[:k]
         gapped = np.flatnonzero(s[:-1] - s[1:] > ORIENT_CLUSTER * max(float(s[0]), 1e-300)) + 1
         edges = [0, *gapped.tolist(), k]
-    out = U.copy()
-    singles = [a for a, b in zip(edges[:-1], edges[1:]) if b - a == 1]
+    all_single = len(edges) == k + 1  # no cluster (almost always)
+    singles = list(range(k)) if all_single else [a for a, b in zip(edges[:-1], edges[1:]) if b - a == 1]
     if singles:
         cols = np.asarray(singles)
-        Rs = np.abs(R[:, cols])
+        Ra = np.abs(R)
+        Rs = Ra if all_single else Ra[:, cols]
         big = Rs.max(axis=0) if Rs.shape[0] else np.zeros(cols.size)
         first = np.argmax(Rs > ORIENT_ROW * big, axis=0)
         flip = R[first, cols] < 0
-        unread = ~(big > 1e-12 * max(1.0, float(np.abs(R).max(initial=0.0))))  # T U_j = 0: read U_j itself
+        unread = ~(big > 1e-12 * max(1.0, float(Ra.max(initial=0.0))))  # T U_j = 0: read U_j itself
         if unread.any():
             Uu = np.abs(U[:, cols[unread]])
             fu = np.argmax(Uu > ORIENT_ROW * Uu.max(axis=0), axis=0)
             flip[unread] = U[fu, cols[unread]] < 0
+        if all_single:
+            return U * np.where(flip, -1.0, 1.0)  # an exact negation of the flipped columns
+        out = U.copy()
         out[:, cols[flip]] *= -1.0
+    else:
+        out = U.copy()
     for a, b in zip(edges[:-1], edges[1:]):
         if b - a > 1:
             out[:, a:b] = U[:, a:b] @ _echelon(R[:, a:b], U[:, a:b])
@@ -485,11 +491,30 @@ def _unit_free_G(grasp: Grasp) -> tuple[np.ndarray, np.ndarray, float]:
         ``(Gc, centroid, L)``.
     """
     P = grasp.points
-    c = P.mean(axis=0) if grasp.n else np.zeros(3)
-    L = float(np.sqrt(np.mean(np.sum((P - c) ** 2, axis=1)))) if grasp.n else 1.0
-    if not L > 0:
-        L = 1.0
+    c, L = _centroid_scale(P)
     Gc = grasp_matrix(P, c)
+    Gc[3:] /= L
+    return Gc, c, L
+
+
+def _centroid_scale(P: np.ndarray) -> tuple[np.ndarray, float]:
+    """(contact centroid c, length scale L: the root mean square distance from c, 1 when 0) of the points P (n, 3),
+    as ``np.add.reduce / n`` (what ``np.mean`` computes, the same bits, without its dispatch)."""
+    n = P.shape[0]
+    if not n:
+        return np.zeros(3), 1.0
+    c = np.add.reduce(P, axis=0) / n
+    L = float(np.sqrt(np.add.reduce(np.add.reduce((P - c) ** 2, axis=1)) / n))
+    return c, (L if L > 0 else 1.0)
+
+
+def _unit_free_from(G: np.ndarray, grasp: Grasp) -> tuple[np.ndarray, np.ndarray, float]:
+    """:func:`_unit_free_G` from the grasp matrix G (moments about the origin o) by the row operation
+    ``Gc[3:] = (G[3:] - S(c - o) G[:3]) / L`` (S(p - c) = S(p - o) - S(c - o)): the same matrix to round-off, for the
+    reduced route (whose G_c only decides ranks and spans subspaces), without building a second grasp matrix."""
+    c, L = _centroid_scale(grasp.points)
+    Gc = G.copy()
+    Gc[3:] -= skew(c - grasp.origin) @ G[:3]
     Gc[3:] /= L
     return Gc, c, L
 
@@ -507,14 +532,16 @@ def stiffness_right_inverse(grasp: Grasp, tol: float = DEFAULT_TOL) -> np.ndarra
     return _dense_right_inverse(grasp, tol, _unit_free_G(grasp))
 
 
-def _dense_right_inverse(grasp: Grasp, tol: float, unit_free: tuple[np.ndarray, np.ndarray, float]) -> np.ndarray:
-    """:func:`stiffness_right_inverse` from the unit-free ``(Gc, c, L)`` of :func:`_unit_free_G`."""
+def _dense_right_inverse(grasp: Grasp, tol: float, unit_free: tuple[np.ndarray, np.ndarray, float],
+                         T: np.ndarray | None = None) -> np.ndarray:
+    """:func:`stiffness_right_inverse` from the unit-free ``(Gc, c, L)`` of :func:`_unit_free_G` (``T``: its
+    :func:`_to_unit_free` when already at hand)."""
     Gc, c, L = unit_free
     K = grasp.K
     M = Gc @ K @ Gc.T
     U, s, Vt, d = rank_split(M, tol)
     inv = (Vt[: d.rank].T / s[: d.rank]) @ U[:, : d.rank].T
-    return K @ Gc.T @ inv @ _to_unit_free(grasp, c, L)
+    return K @ Gc.T @ inv @ (_to_unit_free(grasp, c, L) if T is None else T)
 
 
 def _to_unit_free(grasp: Grasp, c: np.ndarray, L: float) -> np.ndarray:
@@ -525,20 +552,27 @@ def _to_unit_free(grasp: Grasp, c: np.ndarray, L: float) -> np.ndarray:
     return T
 
 
-def _right_inverse(grasp: Grasp, Gc: np.ndarray, c: np.ndarray, L: float, KGcT: np.ndarray,
-                   tol: float) -> tuple[np.ndarray, np.ndarray, int]:
-    """(G_K^R, ``(Gc K Gc^T)^+ T``, the rank of ``Gc K Gc^T``) from the unit-free ``Gc`` (centroid c, length L) and
-    ``K Gc^T``: ``G_K^R = K Gc^T (Gc K Gc^T)^+ T`` (T: :func:`_to_unit_free`)."""
+def _right_inverse(Gc: np.ndarray, T: np.ndarray, KGcT: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray, int]:
+    """(G_K^R, ``(Gc K Gc^T)^+ T``, the rank of ``Gc K Gc^T``) from the unit-free ``Gc``, its map ``T``
+    (:func:`_to_unit_free`) and ``K Gc^T``: ``G_K^R = K Gc^T (Gc K Gc^T)^+ T``. ``Gc K Gc^T`` is symmetric positive
+    semidefinite: its eigenvalues are its singular values, its pseudo-inverse ``V diag(1/lam) V^T`` over the kept ones
+    (one 6 x 6 symmetric eigenproblem, the same matrix as from the SVD to round-off)."""
     M = Gc @ KGcT
-    U, s, Vt, d = rank_split(M, tol)
-    inv = (Vt[: d.rank].T / s[: d.rank]) @ U[:, : d.rank].T
-    invT = inv @ _to_unit_free(grasp, c, L)
+    lam, V = np.linalg.eigh(0.5 * (M + M.T))
+    lam, V = lam[::-1], V[:, ::-1]  # descending; a negative eigenvalue is round-off, far below the tolerance
+    d = decide(np.abs(lam), tol)
+    invT = ((V[:, : d.rank] / lam[: d.rank]) @ V[:, : d.rank].T) @ T
     return KGcT @ invT, invT, d.rank
 
 
-def stiffness_apply(K: np.ndarray, X: np.ndarray, blocks: np.ndarray | None = None) -> np.ndarray:
+def stiffness_apply(K: np.ndarray, X: np.ndarray, blocks: np.ndarray | None = None,
+                    diagonal: np.ndarray | None = None) -> np.ndarray:
     """``K @ X`` for X (3n, k), contact by contact when K is block-diagonal (``blocks`` from
-    :func:`stiffness_blocks`; found here when not given): O(n k) instead of O(n^2 k)."""
+    :func:`stiffness_blocks`; found here when not given): O(n k) instead of O(n^2 k). ``diagonal``: the diagonal of
+    a diagonal K as a (3n, 1) column (:func:`stiffness_diagonal`), which makes the product a row scaling (the same
+    numbers: each block product adds exact zeros)."""
+    if diagonal is not None:
+        return diagonal * X
     if blocks is None:
         blocks = stiffness_blocks(K)
     if blocks is None:
@@ -548,24 +582,41 @@ def stiffness_apply(K: np.ndarray, X: np.ndarray, blocks: np.ndarray | None = No
     return np.matmul(blocks, X.reshape(n, 3, k)).reshape(3 * n, k)
 
 
+def stiffness_diagonal(blocks: np.ndarray | None) -> np.ndarray | None:
+    """The diagonal (3n, 1) of K when its 3 x 3 ``blocks`` (:func:`stiffness_blocks`) are diagonal (every
+    contacts file's stiffness), else None."""
+    if blocks is None:
+        return None
+    flat = blocks.reshape(blocks.shape[0], 9)
+    if np.any(flat[:, _OFF_DIAGONAL]):
+        return None
+    return flat[:, ::4].reshape(-1, 1)
+
+
+_OFF_DIAGONAL = np.array([1, 2, 3, 5, 6, 7])
+"""Positions of the off-diagonal entries in a flattened 3 x 3 block."""
+
+
 def _equilibrium_map(grasp: Grasp, G_KR: np.ndarray, G: np.ndarray | None = None,
-                     frame: tuple[np.ndarray, float] | None = None) -> np.ndarray:
+                     frame: tuple[np.ndarray, float] | None = None, T: np.ndarray | None = None) -> np.ndarray:
     """(12, 6): rows 0-5 map w to the unit-free residual ``T (w - G G_K^R w)``, rows 6-11 to ``T w``.
 
     ``T``: a wrench about the grasp origin -> the wrench about the contact centroid, moments divided by
     the length scale (as in :func:`stiffness_right_inverse`). ``G``, ``frame`` (c, L): grasp.G and the
-    unit-free frame when already at hand.
+    unit-free frame when already at hand (``T``: its :func:`_to_unit_free`).
     """
-    c, L = _unit_free_G(grasp)[1:] if frame is None else frame
-    T = _to_unit_free(grasp, c, L)
+    if T is None:
+        c, L = _unit_free_G(grasp)[1:] if frame is None else frame
+        T = _to_unit_free(grasp, c, L)
     return np.vstack([T @ (np.eye(6) - (grasp.G if G is None else G) @ G_KR), T])
 
 
 def _residual(R: np.ndarray, w) -> float:
     """Relative residual of the load w from the map of :func:`_equilibrium_map` (0 for w = 0)."""
     w = np.asarray(w, dtype=float).reshape(6)
-    nw = float(np.linalg.norm(R[6:] @ w))
-    return float(np.linalg.norm(R[:6] @ w)) / nw if nw > 0 else 0.0
+    b, a = R[6:] @ w, R[:6] @ w
+    nw = float(np.sqrt(b.dot(b)))  # np.linalg.norm of a vector (the same bits), without its dispatch
+    return float(np.sqrt(a.dot(a))) / nw if nw > 0 else 0.0
 
 
 def equilibrium_tolerance(grasp: Grasp, tol: float = DEFAULT_TOL, L: float | None = None) -> float:
@@ -678,6 +729,8 @@ def _internal_forces(grasp: Grasp, tol: float,
 
 def _wrench_null(Wn: np.ndarray, c: np.ndarray, L: float, origin: np.ndarray) -> np.ndarray:
     """N(G^T) (6 x (6 - rank G)) about the grasp origin from N(Gc^T) (``Wn``, unit-free, about the centroid c)."""
+    if not Wn.size:
+        return Wn
     T = np.eye(6)  # unit-free wrench about c -> wrench about o (force; moment)
     T[3:, 3:] *= L
     T[3:, :3] = skew(c - origin)
@@ -747,6 +800,7 @@ class _Parts:
     frame: tuple[np.ndarray, float]
     reduced: dict | None = None
     agrees: bool | None = None  # E_agrees shown without E' (which is then built on access); None: from E and E'
+    T: np.ndarray | None = None  # _to_unit_free(grasp, *frame)
 
 
 _Q_GUARD = 1e-5
@@ -807,9 +861,42 @@ def _rank_Q_certified(Vr: np.ndarray, Gn: np.ndarray, columns: int, tol: float) 
     problem (:func:`_Q_singular_values` without Dn), so ``s_min(Qn) >= s_min([A, Gn])``; and ``s_max(Qn)^2 <=
     ||Qn||_F^2 = columns`` (its nonzero columns have unit norm). When ``s_min([A, Gn])`` exceeds twice the guard
     and the tolerance times ``sqrt(columns)``, :func:`_rank_Q` passes its guard and decides rank 3n (its own
-    eigenvalues are accurate to ~1e-16 s_max^2 / s_min far inside the factor 2)."""
+    eigenvalues are accurate to ~1e-16 s_max^2 / s_min far inside the factor 2).
+
+    ``s_min([A, Gn])`` is first bounded from below in O(n) (:func:`_AGn_lower_bound`, no eigenproblem of the
+    rank G + 6 columns); only when that bound does not clear the threshold is it computed."""
+    need = 2.0 * max(_Q_GUARD, tol) * np.sqrt(columns)
+    if _AGn_lower_bound(Vr, Gn) > need:
+        return True
     lo = float(_Q_singular_values(Vr, Gn[:, :0], Gn)[-1])
-    return lo > 2.0 * max(_Q_GUARD, tol) * np.sqrt(columns)
+    return lo > need
+
+
+def _AGn_lower_bound(Vr: np.ndarray, Gn: np.ndarray) -> float:
+    """A lower bound of ``s_min([A, Gn])`` (the 3n-th singular value; A: orthonormal basis of N(Gc), Vr: orthonormal
+    rows spanning its complement) from the r x 6 block ``B = Vr Gn`` alone.
+
+    A unit x = A a + Vr^T b (|a|^2 + |b|^2 = 1) has ``x^T (A A^T + Gn Gn^T) x = |a|^2 + |C^T a + B^T b|^2``
+    (C = A^T Gn) ``>= t^2 + max(0, sigma u - c t)^2`` with t = |a|, u = |b|, sigma = s_r(B) (its smallest of r
+    singular values: |B^T b| >= sigma u) and c >= ||C||_2. Where sigma u >= c t this is the quadratic form of
+    ``[[1 + c^2, -c sigma], [-c sigma, sigma^2]]``, at least its smaller eigenvalue ``sigma^2 / lam_max`` (the
+    determinant is sigma^2); where sigma u < c t it is at least t^2 > sigma^2 / (sigma^2 + c^2), the form's value on
+    the line sigma u = c t, again at least that eigenvalue. With ``c^2 = ||C||_F^2 = ||Gn||_F^2 - ||B||_F^2`` (A and
+    Vr^T together are orthogonal; a larger c only lowers the bound). 0 when r = 0."""
+    r = Vr.shape[0]
+    if r == 0:
+        return 0.0
+    B = Vr @ Gn
+    if r > B.shape[1]:
+        return 0.0
+    nB = float(np.vdot(B, B))
+    # sigma^2: the smallest eigenvalue of B B^T (r x r), less its round-off (a few eps ||B||_F^2)
+    sigma2 = max(0.0, float(np.linalg.eigvalsh(B @ B.T)[0]) - 1e-13 * nB)
+    gg = float(np.vdot(Gn, Gn))
+    c2 = max(0.0, gg - nB) + 2.3e-16 * Gn.shape[0] * gg  # rounded up by the error bound of the two sums
+    tr = 1.0 + c2 + sigma2
+    lam_max = 0.5 * (tr + np.sqrt(max(tr * tr - 4.0 * sigma2, 0.0)))
+    return max(0.0, float(np.sqrt(sigma2 / lam_max)) * (1.0 - 1e-10))
 
 
 def _agreement_certified(s: np.ndarray, h: int, W: np.ndarray, Mx: np.ndarray, tol: float) -> bool:
@@ -834,7 +921,7 @@ def _fast_check(red: dict) -> tuple[np.ndarray, RankDecision]:
     if got is None:
         W = red["W"]
         with blas_threads(W.shape[0] * (W.shape[1] + 12) ** 2):
-            Uw, sw = left_singular(W, red["Vr"])
+            Uw, sw = left_singular(W, red["Vr"], gram=1)
             dE2 = decide(sw, red["tol"], ref=1.0)
             got = red["result"] = (_oriented(Uw[:, : dE2.rank], dE2, red["D"]), dE2)
     return got
@@ -920,15 +1007,18 @@ def _fast_parts(grasp: Grasp, tol: float) -> _Parts | None:
     ``T = I + M^T M`` (S11 = W^T W + T) and ``Z = W T^-1/2``, ``W S11^-1 W^T = Z (Z^T Z + I)^-1 Z^T``: the left
     singular vectors of Z with ``s = s_Z / sqrt(1 + s_Z^2)`` (no Cholesky factor, no triangular solve; T^-1/2 from
     the 6 x 6 eigenproblem of M M^T). E' is the range of W itself (:func:`_E_check`'s matrix). Both are then
-    oriented as the dense route orients them. With many joints (m >= ``GRAM_COLUMNS``) the full singular values of
-    Q and E' (with its decision) are deferred when :func:`_rank_Q_certified` and :func:`_agreement_certified`
-    show what they decide.
+    oriented as the dense route orients them. The full singular values of Q and E' (with its decision) are
+    deferred when :func:`_rank_Q_certified` and :func:`_agreement_certified` show what they decide (for any number
+    of joints: at a dozen contacts each LAPACK call avoided is a tenth of the analysis). Small matrices take the
+    column Gram too (``left_singular(..., gram=1)``: one m x m eigenproblem instead of an SVD, the SVD where the
+    Gram would lose digits).
     """
     n, m = grasp.n, grasp.m
     n3 = 3 * n
     if n < 3:
         return None
-    Gc, c, L = _unit_free_G(grasp)
+    G = grasp.G
+    Gc, c, L = _unit_free_from(G, grasp)
     U_G, sG, Vt_G = np.linalg.svd(Gc, full_matrices=False)
     dG = decide(sG, tol)
     r = dG.rank
@@ -939,16 +1029,16 @@ def _fast_parts(grasp: Grasp, tol: float) -> _Parts | None:
     Wn_o = _wrench_null(U_G[:, r:], c, L, grasp.origin)
     K = grasp.K
     Kb = stiffness_blocks(K)
-    G_KR, invT, rank_M = _right_inverse(grasp, Gc, c, L, stiffness_apply(K, Gc.T, Kb), tol)
+    Kd = stiffness_diagonal(Kb)
+    T_uf = _to_unit_free(grasp, c, L)
+    G_KR, invT, rank_M = _right_inverse(Gc, T_uf, stiffness_apply(K, Gc.T, Kb, Kd), tol)
     if rank_M != r:
         return None
-    G = grasp.G
-    Dn, sD = normalize_columns(stiffness_apply(K, grasp.D, Kb))
-    Gn, sgn0 = normalize_columns(stiffness_apply(K, G.T, Kb))
-    # a large grasp (many joints): the full singular values of Q and of E' only on access (decisions, E_check)
-    defer = m >= GRAM_COLUMNS
+    Dn, sD = normalize_columns(stiffness_apply(K, grasp.D, Kb, Kd))
+    Gn, sgn0 = normalize_columns(stiffness_apply(K, G.T, Kb, Kd))
+    # the full singular values of Q and E' (with its decision) only on access, where certificates show what they decide
     pending: dict = {}
-    if defer and _rank_Q_certified(Vr, Gn, g + int(np.count_nonzero(sD)) + int(np.count_nonzero(sgn0)), tol):
+    if _rank_Q_certified(Vr, Gn, g + int(np.count_nonzero(sD)) + int(np.count_nonzero(sgn0)), tol):
         pending["Q"] = (_Q_decision, (Vr, Dn, Gn, tol))
         rank_Q = n3
     else:
@@ -966,7 +1056,7 @@ def _fast_parts(grasp: Grasp, tol: float) -> _Parts | None:
     if q and m:
         # M = Gn^+ P Dn: P Dn = K Gc^T y (y = (Gc K Gc^T)^+ T G Dn) and Gn = K Gc^T T_o^T diag(1/sgn) (G = T_o Gc),
         # so Gn x3 = P Dn x2 for x3 = diag(sgn) T_o^-T y + N(Gn), N(Gn) = diag(sgn) T_o^-T N(Gc^T); M: orthogonal to it.
-        To_invT = _to_unit_free(grasp, c, L).T  # T_o^-1 is the map to the unit-free wrench
+        To_invT = T_uf.T  # T_o^-1 is the map to the unit-free wrench
         Mx = sgn[:, None] * (To_invT @ (invT @ GDn))
         if r < 6:
             Nw = np.linalg.qr(sgn[:, None] * (To_invT @ U_G[:, r:]))[0]
@@ -978,7 +1068,7 @@ def _fast_parts(grasp: Grasp, tol: float) -> _Parts | None:
         lam_m, Qm = np.linalg.eigh(Mx @ Mx.T)
         root = np.sqrt(1.0 + np.clip(lam_m, 0.0, None))
         Z = W - ((W @ Mx.T) @ Qm / (root * (1.0 + root))) @ (Qm.T @ Mx)
-        U, sz = left_singular(Z, Vr)
+        U, sz = left_singular(Z, Vr, gram=1)
         s = sz / np.sqrt(1.0 + sz * sz)
         reduced = {"W": W, "Mx": Mx, "Nw": Nw, "scale": np.concatenate([sD, sgn0])}
     else:
@@ -995,7 +1085,7 @@ def _fast_parts(grasp: Grasp, tol: float) -> _Parts | None:
     if "Q" not in pending:
         ready["Q"] = dQ
     lazy: dict = {}
-    if defer and q and _agreement_certified(s, dE.rank, W, Mx, tol):
+    if q and _agreement_certified(s, dE.rank, W, Mx, tol):
         pending["E_check"] = (_check_decision, (check,))
         agrees = True
     elif m:
@@ -1007,7 +1097,8 @@ def _fast_parts(grasp: Grasp, tol: float) -> _Parts | None:
     if "E_check" in pending:
         reduced = {**(reduced or {}), "check": check}
     return _Parts(E=_oriented(E, dE, D), E_check=lazy.pop("E_check", None), G_KR=G_KR, q=q, g=g,
-                  decisions=_Decisions(ready, pending), lazy=lazy, G=G, frame=(c, L), reduced=reduced, agrees=agrees)
+                  decisions=_Decisions(ready, pending), lazy=lazy, G=G, frame=(c, L), reduced=reduced, agrees=agrees,
+                  T=T_uf)
 
 
 def _dense_parts(grasp: Grasp, tol: float) -> _Parts:
@@ -1022,19 +1113,22 @@ def _dense_parts(grasp: Grasp, tol: float) -> _Parts:
     Q = np.hstack([A, -KD, K @ G.T])
     B, dQ = _null_Q(Q, tol)
     E, dE = _controllable(A, B[:g], n, tol)
-    G_KR = _dense_right_inverse(grasp, tol, unit_free)
+    _, c, L = unit_free
+    T_uf = _to_unit_free(grasp, c, L)
+    G_KR = _dense_right_inverse(grasp, tol, unit_free, T_uf)
     E_check, dE2 = _E_check(A, G_KR, G, KD, tol)
     decisions = {"G": dG, "wrench_null": Wn_o, "Q": dQ, "E": dE, "E_check": dE2}
-    _, c, L = unit_free
     return _Parts(E=_oriented(E, dE, D), E_check=_oriented(E_check, dE2, D), G_KR=G_KR, q=B.shape[1], g=g,
-                  decisions=decisions, lazy={"A": A, "Q": Q, "B": B}, G=G, frame=(c, L))
+                  decisions=decisions, lazy={"A": A, "Q": Q, "B": B}, G=G, frame=(c, L), T=T_uf)
 
 
 DENSE_CONTACTS = 16
-"""Up to this many contacts :func:`analyze` takes the paper's dense route by default: as fast as the reduced one at
-this size (both cost well under a millisecond of linear algebra; Python overhead dominates), and bit for bit the
-numbers earlier versions computed (up to the sign rule of :func:`orient_basis`, an exact negation), which matters
-where a trajectory is compared at round-off (two kernel backends stepping the same controller)."""
+"""Up to this many contacts :func:`analyze` takes the paper's dense route by default: bit for bit the numbers earlier
+versions computed (up to the sign rule of :func:`orient_basis`, an exact negation), which matters where a trajectory
+is compared at round-off (two kernel backends stepping the same controller: with the reduced route's E, equal to this
+one's to round-off, the fig. 6 gradient controller at zeta = 1e5 reduces one step more in numba than in numpy). The
+reduced route (``dense=False``) is about twice as fast at this size (fewer and smaller LAPACK calls, E' deferred):
+callers that analyse many grasps (``powergrasp batch``) ask for it; its numbers agree with these to round-off."""
 
 
 def analyze(grasp: Grasp, tol: float = DEFAULT_TOL, *, dense: bool | None = None) -> Analysis:
@@ -1082,7 +1176,7 @@ def analyze(grasp: Grasp, tol: float = DEFAULT_TOL, *, dense: bool | None = None
         if grasp.load is not None:
             t_hat = -G_KR @ np.asarray(grasp.load, dtype=float)
             tau_hat = grasp.D.T @ t_hat
-        eq_map = _equilibrium_map(grasp, G_KR, parts.G, parts.frame)
+        eq_map = _equilibrium_map(grasp, G_KR, parts.G, parts.frame, parts.T)
         resid = None if grasp.load is None else _residual(eq_map, grasp.load)
         eq_tol = equilibrium_tolerance(grasp, tol, parts.frame[1])
 

@@ -152,8 +152,9 @@ def link_placements(hand: Hand, q: np.ndarray, links, hand_pose: np.ndarray | No
     hand.frame_positions(q)
     out = {}
     Rh = None if hand_pose is None else np.asarray(hand_pose, dtype=float)
+    oMf = hand.data.oMf
     for link in links:
-        M = hand.data.oMf[hand._frame_id(link)]  # checks the name
+        M = oMf[hand._frame_id(link)]  # checks the name
         R, p = np.array(M.rotation), np.array(M.translation)
         if Rh is not None:
             R, p = Rh[:3, :3] @ R, Rh[:3, :3] @ p + Rh[:3, 3]
@@ -168,6 +169,40 @@ def _half(s: LinkShape):
     g = s.geometry
     verts = None if s.mesh is None else np.asarray(s.mesh.vertices)
     return lambda R: half_extent(g.kind, g.size, R, verts)
+
+
+_PRIMITIVES = ("sphere", "cylinder", "box")
+"""Link geometries whose exact distance query is cheap (coal's own shapes)."""
+
+_RADII: dict[int, tuple[LinkShape, float]] = {}
+"""id(shape) -> (shape, its :func:`~powergrasp.mesh.bounding_radius`): the link shapes a caller keeps (a batch
+worker's) are measured once."""
+
+
+def _radius(s: LinkShape) -> float:
+    got = _RADII.get(id(s))
+    if got is not None and got[0] is s:
+        return got[1]
+    from .mesh import bounding_radius
+
+    g = s.geometry
+    r = bounding_radius(g.kind, g.size, None if s.mesh is None else np.asarray(s.mesh.vertices))
+    if len(_RADII) > 4096:
+        _RADII.clear()
+    _RADII[id(s)] = (s, r)
+    return r
+
+
+def _mesh_candidates(obj: MeshObject, shapes: list[LinkShape], placements: dict, reach: float) -> np.ndarray:
+    """(shapes, bodies) mask of the mesh bodies each link shape may come within ``reach`` of
+    (:meth:`MeshObject.candidates`: the shapes' bounding balls, all at once)."""
+    if not shapes:
+        return np.zeros((0, len(obj.shape.bodies)), dtype=bool)
+    R = np.stack([placements[s.link][0] for s in shapes])
+    p = np.stack([placements[s.link][1] for s in shapes])
+    o = np.stack([s.geometry.origin[:3, 3] for s in shapes])
+    centres = np.einsum("sij,sj->si", R, o) + p
+    return obj.candidates(centres, np.array([_radius(s) for s in shapes]), reach)
 
 
 def _transform(R, t):
@@ -186,7 +221,7 @@ def _round_up(d: float) -> float:
 def find_contacts(
     hand: Hand, q: np.ndarray, obj: Primitive | MeshObject, tol: float, links=None, *, tol_name: str = "the tolerance",
     hand_pose: np.ndarray | None = None, shapes: list[LinkShape] | None = None, geometries: list | None = None,
-    near_misses: bool = True, regions: bool = False,
+    near_misses: bool = True, regions: bool = False, _balls: bool = True,
 ) -> tuple[list[FoundContact], list[str], tuple[str, float] | None]:
     """Link shapes within ``tol`` of the object.
 
@@ -213,6 +248,11 @@ def find_contacts(
         distance)`` of the closest shape overall (to explain an empty result).
         The warnings name every near miss: a link with no contact whose gap is within
         :data:`NEAR_MISS_FACTOR` times the tolerance, with the tolerance that would include it.
+
+    On a mesh, the shapes whose bounding balls are beyond reach of every body's box are skipped at once, and a
+    link mesh is tested against a body only when its bounding ball may come within reach (a point query first:
+    ``_balls``); a shape so skipped is farther than any contact or near miss, and when nothing touches the search
+    is made again without the balls, so ``nearest`` is the same.
     """
     import coal
 
@@ -235,12 +275,19 @@ def find_contacts(
     if geometries is None:
         geometries = [coal_geometry(s) for s in shapes]
     reach = NEAR_MISS_FACTOR * tol if near_misses else tol
-    for s, geom in zip(shapes, geometries):
+    keep = None if mesh_obj is None else _mesh_candidates(mesh_obj, shapes, placements, reach)
+    balls = False  # a link mesh was tested against its bounding ball first
+    for k, (s, geom) in enumerate(zip(shapes, geometries)):
+        if keep is not None and not keep[k].any():  # every body's box beyond reach: nearest() would find none
+            continue
         R, p = placements[s.link]
         T = s.geometry.origin
         Rw, tw = R @ T[:3, :3], R @ T[:3, 3] + p
-        if mesh_obj is not None:
-            hit = mesh_obj.nearest(geom, Rw, tw, _half(s), reach)
+        if mesh_obj is not None and keep is not None:
+            ball = _radius(s) if _balls and s.geometry.kind not in _PRIMITIVES else None  # a link mesh: costly
+            balls = balls or ball is not None
+            cand = None if keep[k].all() else np.flatnonzero(keep[k])
+            hit = mesh_obj.nearest(geom, Rw, tw, _half(s), reach, bodies=cand, ball=ball, points_within=tol)
             if hit is None:
                 continue
             d, w_link, pt, n_in = hit
@@ -264,6 +311,11 @@ def find_contacts(
             found.append(FoundContact(s.link, pt, n_in, d))
         if d < -tol:
             warnings.append(f"link {s.link} penetrates the object by {-d:.3g} (more than the tolerance {tol:g})")
+    if balls and not found:  # the nearest shape may be one the balls skipped: search exactly
+        more, again, nearest = find_contacts(hand, q, obj, tol, links, tol_name=tol_name, hand_pose=hand_pose,
+                                             shapes=shapes, geometries=geometries, near_misses=near_misses,
+                                             regions=regions, _balls=False)
+        return more, warnings + again, nearest  # (no contact: no warning of this search yet but link_shapes')
     touching = {c.link for c in found}
     for link, d in sorted(near.items(), key=lambda kv: kv[1]):
         if link not in touching:

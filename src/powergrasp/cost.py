@@ -148,7 +148,8 @@ class ForceCost:
         self.G3 = np.array(self.G_KR.reshape(n, 3, 6))
         self.last_y: np.ndarray | None = None
         self.limited_joints = tuple(int(k) for k in self.joints)
-        self.DT = grasp.D.T  # D^T (a view): the joint torques D^T t of a solution
+        self.n_limited = len(self.limited_joints)  # the number of torque-limited joints
+        self.DT = np.ascontiguousarray(grasp.D.T)  # D^T (m, 3n): the joint torques D^T t of a solution (kernel solve_from)
         self._all_loads: bool | None = None
 
     # ----------------------------------------------------------------- load
@@ -200,11 +201,6 @@ class ForceCost:
         if self._all_loads is None:
             self._all_loads = self.analysis.every_load_in_range()
         return self._all_loads
-
-    @property
-    def n_limited(self) -> int:
-        """Number of torque-limited joints."""
-        return int(self.joints.size)
 
     def joint_state(self, forces) -> np.ndarray:
         """sigma (k, l, 2) of the torque-limited joints under k sets of contact forces (k, n, 3) or (k, 3n)

@@ -27,7 +27,8 @@ def grasp_matrix(points: np.ndarray, origin: np.ndarray | Sequence[float] = (0.0
     o = np.asarray(origin, dtype=float).reshape(3)
     n = P.shape[0]
     G = np.zeros((6, 3 * n))
-    G[:3] = np.tile(np.eye(3), n)
+    for k in range(3):  # the identity blocks (np.tile of eye(3) costs tens of microseconds)
+        G[k, k::3] = 1.0
     G[3:] = skew(P - o).transpose(1, 0, 2).reshape(3, 3 * n)
     return G
 

@@ -50,7 +50,7 @@ def decide(s: np.ndarray, tol: float, ref: float | None = None) -> RankDecision:
     """The rank decision on singular values ``s`` (descending): ``s_i > tol * (ref or s_max)``, and its gap."""
     if s.size == 0 or s[0] == 0.0:
         return RankDecision(0, tol, s, float("inf"))
-    r = int(np.sum(s > tol * (s[0] if ref is None else ref)))
+    r = int(np.count_nonzero(s > tol * (s[0] if ref is None else ref)))
     if 0 < r < s.size:
         gap = float(s[r - 1] / s[r]) if s[r] > 0 else float("inf")
     else:
@@ -106,7 +106,8 @@ GRAM_GUARD = 1e-2
 times the largest (then the vectors and values agree with the SVD's to ~1e-12); otherwise the SVD answers."""
 
 
-def left_singular(M: np.ndarray, outside: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def left_singular(M: np.ndarray, outside: np.ndarray | None = None,
+                  gram: int = GRAM_COLUMNS) -> tuple[np.ndarray, np.ndarray]:
     """``(U, s)`` of the thin SVD ``M = U diag(s) V^T`` (s: the k = min(N, m) singular values, descending; U: a
     column per singular value at least up to the last nonzero one), in about half the time of the SVD for many
     columns.
@@ -120,12 +121,13 @@ def left_singular(M: np.ndarray, outside: np.ndarray | None = None) -> tuple[np.
     (U = M V / s). A Gram matrix cannot tell a small singular value from round-off (its eigenvalues carry errors
     of ~1e-16 times the largest), so its answer is kept only when every eigenvalue is above :data:`GRAM_GUARD`
     squared times the largest; otherwise the SVD answers. Columns come in the SVD's order; their signs are open,
-    as the SVD's are.
+    as the SVD's are. ``gram``: the number of columns from which a Gram answers (a small matrix, where the fixed
+    cost of each LAPACK call dominates, may take the column Gram too: one small eigenproblem instead of an SVD).
     """
     M = np.asarray(M, dtype=float)
     N, m = M.shape
     k = min(N, m)
-    if m >= GRAM_COLUMNS and k:
+    if m >= gram and k:
         r = 0 if outside is None else outside.shape[0]
         if outside is not None and r and m > N - r > 0:
             H = _Reflectors(outside.T)  # Q = H_0 ... H_{r-1} = [basis of R(outside^T), A]: A^T M = (Q^T M)[r:]
@@ -189,13 +191,16 @@ def normalize_columns(M: np.ndarray, tiny: float = 1e-300) -> tuple[np.ndarray, 
     """
     M = np.asarray(M, dtype=float)
     with np.errstate(over="ignore", under="ignore"):
-        scale = np.linalg.norm(M, axis=0)
-    big = np.abs(M).max(axis=0) if M.shape[0] else np.zeros(M.shape[1])
-    extreme = (big > 0) & ((scale < 1e-150) | ~np.isfinite(scale))  # the plain norm under- or overflows there
-    if extreme.any():
-        scale[extreme] = big[extreme] * np.linalg.norm(M[:, extreme] / big[extreme], axis=0)
-    safe = np.where(scale > tiny, scale, 1.0)
-    return M / safe, np.where(scale > tiny, scale, 0.0)
+        scale = np.sqrt(np.add.reduce(M * M, axis=0))  # np.linalg.norm(M, axis=0), without its dispatch
+    suspect = (scale < 1e-150) | ~np.isfinite(scale)  # the plain norm may under- or overflow there
+    if suspect.any() and M.shape[0]:
+        cols = np.flatnonzero(suspect)
+        big = np.abs(M[:, cols]).max(axis=0)
+        cols, big = cols[big > 0], big[big > 0]
+        if cols.size:
+            scale[cols] = big * np.linalg.norm(M[:, cols] / big, axis=0)
+    keep = scale > tiny
+    return M / np.where(keep, scale, 1.0), np.where(keep, scale, 0.0)
 
 
 def subspace_sin(U: np.ndarray, W: np.ndarray) -> float:
@@ -224,6 +229,9 @@ round-off); up to it the SVD of R as always (the same digits as earlier versions
 def skew(v: np.ndarray) -> np.ndarray:
     """Cross-product matrix: ``skew(v) @ x == np.cross(v, x)``. Works on (..., 3)."""
     v = np.asarray(v, dtype=float)
+    if v.shape == (3,):  # one vector: the same entries, without the (..., 3, 3) assignments
+        x, y, z = v.tolist()
+        return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
     S = np.zeros(v.shape[:-1] + (3, 3))
     S[..., 0, 1] = -v[..., 2]
     S[..., 0, 2] = v[..., 1]

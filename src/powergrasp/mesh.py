@@ -23,8 +23,10 @@ approximated by the bodies' own surfaces, so a link touching two pieces where th
 from __future__ import annotations
 
 import io
+import math
 import os
 from dataclasses import dataclass, field
+from functools import cached_property, lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -33,7 +35,8 @@ import numpy as np
 from . import files
 from .errors import InputError
 
-__all__ = ["MAX_MESH_BYTES", "MESH_SUFFIXES", "MeshShape", "MeshObject", "read_mesh", "mesh_shape", "half_extent"]
+__all__ = ["MAX_MESH_BYTES", "MESH_SUFFIXES", "MeshShape", "MeshObject", "read_mesh", "mesh_shape", "half_extent",
+           "bounding_radius"]
 
 MAX_MESH_BYTES = 256 * 1024 * 1024
 """The largest object mesh file read [bytes]."""
@@ -193,10 +196,44 @@ def half_extent(kind: str, size, R: np.ndarray, vertices: np.ndarray | None = No
         return np.abs(R) @ (0.5 * np.asarray(size, dtype=float))
     if kind == "cylinder":
         u = R[:, 2]
-        return 0.5 * float(size[1]) * np.abs(u) + float(size[0]) * np.sqrt(np.clip(1.0 - u * u, 0.0, 1.0))
+        # np.clip(1 - u u, 0, 1) as minimum(maximum(.)): the same numbers, a tenth of the time
+        return 0.5 * float(size[1]) * np.abs(u) + float(size[0]) * np.sqrt(np.minimum(np.maximum(1.0 - u * u, 0.0), 1.0))
     if vertices is not None and len(vertices):
         return np.abs(np.asarray(vertices, dtype=float) @ R.T).max(axis=0)
     return np.full(3, np.inf)
+
+
+def bounding_radius(kind: str, size, vertices: np.ndarray | None = None) -> float:
+    """The radius of a ball about a shape's origin that holds the shape (``inf`` when unknown): every half size of
+    :func:`half_extent` is at most this, whatever the rotation."""
+    if kind == "sphere":
+        return float(size[0])
+    if kind == "box":
+        return 0.5 * float(np.linalg.norm(np.asarray(size, dtype=float)))
+    if kind == "cylinder":
+        return float(np.hypot(float(size[0]), 0.5 * float(size[1])))
+    if vertices is not None and len(vertices):
+        return float(np.sqrt((np.asarray(vertices, dtype=float) ** 2).sum(axis=1).max()))
+    return math.inf
+
+
+def _box_gap(c: list, a: list, lo: list, hi: list) -> float:
+    """The distance between the box ``c +- a`` and the box ``[lo, hi]`` (3 floats each), computed as the array
+    expression of :meth:`MeshObject.nearest` computes it: ``sqrt(sum(max(0, max(lo - (c + a), (c - a) - hi))^2))``
+    left to right, each operation correctly rounded: the same number."""
+    s = 0.0
+    for k in range(3):
+        g = max(0.0, max(lo[k] - (c[k] + a[k]), (c[k] - a[k]) - hi[k]))
+        s += g * g
+    return math.sqrt(s)
+
+
+@lru_cache(maxsize=1)
+def _point() -> Any:
+    """A coal sphere of radius 0 (point queries)."""
+    import coal
+
+    return coal.Sphere(0.0)
 
 
 def _transform(R, t):
@@ -228,7 +265,35 @@ class MeshObject:
         T = np.asarray(self.pose, dtype=float)
         return T[:3, :3].T @ (np.asarray(point, dtype=float) - T[:3, 3])
 
-    def nearest(self, geometry: Any, R: np.ndarray, t: np.ndarray, half: Any, reach: float):
+    @cached_property
+    def _placed(self) -> tuple[np.ndarray, Any, Any]:
+        """The pose as an array, as a coal transform, and a distance request (made once per placed mesh)."""
+        import coal
+
+        T = np.asarray(self.pose, dtype=float)
+        return T, _transform(T[:3, :3], T[:3, 3]), coal.DistanceRequest()
+
+    def candidates(self, centres: np.ndarray, radii: np.ndarray, reach: float) -> np.ndarray:
+        """(shapes, bodies) mask of the bodies whose bounding box may lie within ``reach`` of a shape held in the ball
+        of radius ``radii[s]`` about the world point ``centres[s]`` (:func:`bounding_radius`); the others are beyond
+        ``reach`` of the shape's bounding box, so :meth:`nearest` skips them anyway (every shape tested at once; a
+        margin of 1e-9 of the coordinates' size covers the rounding)."""
+        T = self._placed[0]
+        X = np.asarray(centres, dtype=float).reshape(-1, 3)
+        C = (X - T[:3, 3]) @ T[:3, :3]  # the centres in the mesh frame
+        r = np.asarray(radii, dtype=float).reshape(-1, 1, 1)
+        sh = self.shape
+        lo, hi = sh.lo[None], sh.hi[None]
+        d = np.maximum(0.0, np.maximum(lo - (C[:, None] + r), (C[:, None] - r) - hi))
+        gaps = np.sqrt((d * d).sum(axis=2))
+        finite = r[np.isfinite(r)]
+        size = max(float(np.abs(X).max(initial=0.0)), float(np.abs(T[:3, 3]).max()), float(np.abs(C).max(initial=0.0)),
+                   float(np.abs(sh.lo).max(initial=0.0)), float(np.abs(sh.hi).max(initial=0.0)),
+                   float(finite.max(initial=0.0)), abs(float(reach)))
+        return gaps <= reach + 1e-9 * size
+
+    def nearest(self, geometry: Any, R: np.ndarray, t: np.ndarray, half: Any, reach: float,
+                bodies: np.ndarray | None = None, ball: float | None = None, points_within: float | None = None):
         """Exact distance from a shape (coal geometry placed at ``(R, t)`` in the world) to the mesh.
 
         Args:
@@ -236,24 +301,43 @@ class MeshObject:
                 a frame in which the shape's rotation is ``R_local`` (:func:`half_extent`).
             reach: Bodies whose bounding box is farther than this from the shape's are skipped (their distance
                 exceeds it).
+            bodies: The indices of the bodies to consider (default all): those :meth:`candidates` keeps (the
+                others are beyond ``reach``: the same result).
+            ball: The radius of a ball about ``t`` holding the shape (:func:`bounding_radius`), for a shape whose
+                exact query is costly (a link mesh): a body farther than ``reach + ball`` from ``t`` (a point query,
+                with a margin of 1e-3 of ``ball + reach`` for the solver's tolerance) is beyond ``reach`` and skipped.
+            points_within: Only a distance at most this gets its points and normal (the others: ``None``, for a
+                caller that needs them only then; default: always).
 
         Returns:
             ``(distance, witness point on the shape, point on the mesh, unit normal into the object)`` in the
-            world (distance < 0: penetration), or ``None`` when every body is beyond ``reach``.
+            world (distance < 0: penetration), or ``None`` when every body is beyond ``reach`` (its bounding box, or
+            with ``ball`` its distance).
         """
         import coal
 
-        T = np.asarray(self.pose, dtype=float)
+        T, T_obj, req = self._placed
         c = T[:3, :3].T @ (np.asarray(t, dtype=float) - T[:3, 3])  # the shape's centre in the mesh frame
         a = np.asarray(half(T[:3, :3].T @ np.asarray(R, dtype=float)), dtype=float)
-        T_obj = _transform(T[:3, :3], T[:3, 3])
         T_shape = _transform(R, t)
-        req = coal.DistanceRequest()
         best = None
         sh = self.shape
-        gaps = np.sqrt((np.maximum(0.0, np.maximum(sh.lo - (c + a), (c - a) - sh.hi)) ** 2).sum(axis=1))
-        for i in np.flatnonzero(gaps <= reach):
+        index = range(len(sh.bodies)) if bodies is None else [int(i) for i in bodies]
+        if len(index) <= 8:  # a few boxes: the same operations on Python floats (the same bits), no array overhead
+            near = [i for i in index if _box_gap(c.tolist(), a.tolist(), sh.lo[i].tolist(), sh.hi[i].tolist()) <= reach]
+        else:
+            lo, hi = (sh.lo, sh.hi) if bodies is None else (sh.lo[bodies], sh.hi[bodies])
+            gaps = np.sqrt((np.maximum(0.0, np.maximum(lo - (c + a), (c - a) - hi)) ** 2).sum(axis=1))
+            near = [index[k] for k in np.flatnonzero(gaps <= reach)]
+        centre = None
+        for i in near:
             body = sh.bodies[i]
+            if ball is not None:  # a lower bound first: dist(shape, body) >= dist(t, body) - ball
+                if centre is None:
+                    centre = _transform(np.eye(3), t)
+                d0 = float(coal.distance(_point(), centre, body.geometry, T_obj, req, coal.DistanceResult()))
+                if d0 - ball > reach + 1e-3 * (ball + reach):
+                    continue
             res = coal.DistanceResult()
             d = float(coal.distance(geometry, T_shape, body.geometry, T_obj, req, res))
             if best is None or d < best[0]:
@@ -261,6 +345,8 @@ class MeshObject:
         if best is None:
             return None
         d, res, body = best
+        if points_within is not None and d > points_within:
+            return d, None, None, None
         w_link = np.asarray(res.getNearestPoint1(), dtype=float)
         w_obj = np.asarray(res.getNearestPoint2(), dtype=float)
         if body.convex:
@@ -269,7 +355,8 @@ class MeshObject:
             n_in = (w_obj - w_link) / max(float(np.linalg.norm(w_obj - w_link)), 1e-300)
         else:  # a BVH in contact: the normal of the nearest triangle (coal's sign is not reliable there)
             n_in = -self.face_normal(w_obj, body)
-        return d, w_link, w_obj, n_in / np.linalg.norm(n_in)
+        flat = n_in.ravel(order="K")
+        return d, w_link, w_obj, n_in / math.sqrt(flat.dot(flat))  # n_in / np.linalg.norm(n_in), its steps
 
     def face_normal(self, point, body: _Body | None = None) -> np.ndarray:
         """The outward normal (world) of the triangle nearest to a world ``point``."""

@@ -28,10 +28,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from dataclasses import field as dc_field
+from functools import cached_property
 
 import numpy as np
 
 from .analysis import Analysis, Equilibrium
+from .backend import kernels
 from .conic import ConicResult, max_load_multiples, max_min_margin
 from .cost import _DEFAULT_WEIGHTS, CONSTRAINTS, TORQUE, ForceCost, Weights, cost_for
 from .errors import InfeasibleError, InputError, excerpt
@@ -91,7 +93,7 @@ class ForceSolution:
         forces: Contact forces p_i the hand applies, (n, 3) [force].
         torques: Joint torques ``D^T t``, (m,) [force*length or force].
         margins: sigma values (n, 3), columns max_force, min_normal, friction [force]; all < 0.
-        min_hess_eig: Smallest eigenvalue of the Hessian at y (> 0 at a strict minimum).
+        hessian: The Hessian of V at y, (h, h) [1/force^4] (its smallest eigenvalue: :attr:`min_hess_eig`).
         message: Human-readable summary of how the run ended.
         load: The load w (6,) used.
         method: ``"newton"`` or ``"gradient"``.
@@ -117,7 +119,7 @@ class ForceSolution:
     forces: np.ndarray
     torques: np.ndarray
     margins: np.ndarray
-    min_hess_eig: float
+    hessian: np.ndarray
     message: str
     load: np.ndarray
     method: str = "newton"
@@ -128,6 +130,12 @@ class ForceSolution:
     start_from: str = ""
     joint_margins: np.ndarray = dc_field(default_factory=lambda: np.zeros(0))
     limited_joints: tuple[int, ...] = ()
+
+    @cached_property
+    def min_hess_eig(self) -> float:
+        """Smallest eigenvalue of :attr:`hessian` (> 0 at a strict minimum; ``inf`` for h = 0), computed when first
+        read (kernel ``min_eig``): the one part of the result that costs O(h^3) and that only diagnostics read."""
+        return float(kernels().min_eig(self.hessian))
 
     @property
     def min_margin(self) -> float:
@@ -184,7 +192,7 @@ def describe_constraints(grasp: Grasp, active) -> str:
 
 def _resolve(grasp, analysis, load, weights, backend=None) -> tuple[ForceCost, np.ndarray]:
     w = grasp.load if load is None else load
-    w = np.zeros(6) if w is None else np.asarray(w, dtype=float).reshape(6)
+    w = np.zeros(6) if w is None else np.array(w, dtype=float).reshape(6)  # a writeable copy of its own
     return cost_for(grasp, analysis, weights or _DEFAULT_WEIGHTS, backend), w
 
 
@@ -267,10 +275,10 @@ def _equilibrium(cost: ForceCost, w) -> Equilibrium | None:
     outcome is known to pass: every load passes (:attr:`ForceCost.every_load_in_range
     <powergrasp.cost.ForceCost.every_load_in_range>`) and w is finite and not tiny (``1e-280 < w.w < inf``: no
     overflow or underflow can move the residual)."""
-    v = np.asarray(w, dtype=float).reshape(6)
-    ww = float(np.dot(v, v))
-    if 1e-280 < ww < math.inf and cost.every_load_in_range:
-        return None
+    if cost.every_load_in_range:
+        r = math.hypot(*np.asarray(w, dtype=float).reshape(6).tolist())  # |w| without a BLAS call (~10 us cold)
+        if 1e-280 < r * r < math.inf:  # (r * r: inf, not OverflowError, above ~1.3e154)
+            return None
     return cost.analysis.equilibrium(w)
 
 
@@ -474,12 +482,25 @@ def _fallbacks(fb: np.ndarray, it: int) -> tuple[str, ...]:
     return tuple(f"iteration {k}: Hessian not positive definite, gradient step instead" for k in np.flatnonzero(fb))
 
 
+_TOL_TEXT: dict[float, str] = {}
+
+
+def _tol_text(tol: float) -> str:
+    """``f"{tol:g}"``, kept per tolerance (a float's ``g`` formatting costs about a microsecond per optimum)."""
+    text = _TOL_TEXT.get(tol)
+    if text is None:
+        if len(_TOL_TEXT) > 64:
+            _TOL_TEXT.clear()
+        text = _TOL_TEXT[tol] = f"{tol:g}"
+    return text
+
+
 def _ending(status, r: float, V: float, slope: float, tol: float, max_iter: int) -> tuple[str, bool]:
     """``(message, converged)`` of a run that ended with ``status`` at relative gradient r."""
     if status == _CONVERGED:
-        msg, conv = f"converged: relative gradient {r:.2e} <= {tol:g}", True
+        msg, conv = f"converged: relative gradient {r:.2e} <= " + _tol_text(tol), True
     elif status == _MAX_ITER:
-        msg, conv = f"NOT converged: {max_iter} iterations, relative gradient {r:.2e} > {tol:g}", False
+        msg, conv = f"NOT converged: {max_iter} iterations, relative gradient {r:.2e} > " + _tol_text(tol), False
     elif status == _ROUNDOFF:
         msg, conv = (f"converged to round-off: relative gradient {r:.2e} > {tol:g}, but the step fails the line "
                      f"search while the decrease it predicts ({-slope / V:.1e} V) is below what V resolves "
@@ -532,10 +553,10 @@ def optimize(
     cost, w = _resolve(grasp, analysis, load, weights, backend)
     _check_method(method)
     check_phase1(phase1)
-    P0, pn0 = cost.load_terms(w)
     Zm = _eye(cost.h) if Z is None else np.ascontiguousarray(Z, dtype=float)
-    args = (P0, pn0, cost.K, cost.force_scale, cost.F, float(tol), int(max_iter), _METHODS[method], Zm, ROUNDOFF)
-    # one kernel call: check the start, minimise, evaluate forces, margins and the smallest Hessian eigenvalue
+    args = (w, cost.G3, cost.DT, cost.K, cost.force_scale, cost.F, float(tol), int(max_iter), _METHODS[method], Zm,
+            ROUNDOFF)
+    # one kernel call: the load terms, check the start, minimise, evaluate forces, margins and torques
     out = None
     how = ""
     if y0 is not None:
@@ -552,12 +573,10 @@ def optimize(
             start, origin, how = quick_start(cost, w, phase1=phase1)
     if out is None:
         out = cost.kernels.solve_from(start, *args)
-    start_margin, Y, Vs, fb, status, it, g, H, slope, forces, margins, min_eig = out
+    start_margin, y, V, fb, status, it, gnorm, H, slope, forces, margins, torques = out  # views of one buffer
     if status == _NOT_FEASIBLE:
         check_start(cost, start, w)  # raises, naming the violated constraints
         raise InputError("the start is not strictly feasible", field="y0")  # pragma: no cover (nan margins)
-    y, V = Y[-1], float(Vs[-1])  # views of the kernel's own buffer (as forces and margins): nothing to copy
-    gnorm = math.sqrt(np.dot(g, g))  # np.dot: g @ g's own dot loop without the ufunc machinery
     it, conv, msg, events = _outcome(cost, status, gnorm, V, slope, fb, it, tol, max_iter)
     if not cost.analysis.E_agrees:
         events = events + (
@@ -567,21 +586,21 @@ def optimize(
     cost.last_y = y.copy()  # the warm start of the next optimize(..., warm=True) of this grasp
     return _solution(
         feasible=True,
-        converged=bool(conv),
-        iterations=int(it),
+        converged=conv,
+        iterations=it,
         grad_norm=gnorm,
-        V=float(V),
+        V=V,
         y=y,
         forces=forces,
-        torques=cost.DT @ forces.ravel(),
+        torques=torques,
         margins=margins,
-        min_hess_eig=float(min_eig),
+        hessian=H,
         message=msg,
         load=w,
         method=method,
         start=start,  # private to this solution: y0 copied by start_vector, the replaced last_y, a phase-1 point
-        start_margin=float(start_margin),
-        events=tuple(events),
+        start_margin=start_margin,
+        events=events,
         phase1=how,
         start_from=origin,
         joint_margins=cost.joint_margins(_joint_sigma(cost, forces)) if cost.n_limited else _NO_JOINTS,

@@ -224,19 +224,22 @@ class _Reader:
             raise self.err(fieldname, f"must be a list of {length} numbers, got {got(value)}")
         if len(value) != length:
             raise self.err(fieldname, f"must have {length} components, got {len(value)}")
+        if all((type(v) is float or type(v) is int) and -MAX_NUMBER <= v <= MAX_NUMBER for v in value):
+            return np.array([float(v) for v in value])  # plain numbers within the rule: what number() returns
         return np.array([self.number(v, f"{fieldname}[{i}]") for i, v in enumerate(value)])
 
     def direction(self, value: Any, fieldname: str) -> np.ndarray:
         """A nonzero 3-vector, normalised (scaled by its largest component first: no overflow, no underflow)."""
         v = self.vector(value, fieldname, 3)
-        big = float(np.abs(v).max())
-        norm = big * float(np.linalg.norm(v / big)) if big > 0 else 0.0
+        big = max(abs(x) for x in v.tolist())  # float(np.abs(v).max())
+        u = v / big if big > 0 else v
+        length = math.sqrt(u.dot(u))  # np.linalg.norm(u), computed once
+        norm = big * length if big > 0 else 0.0
         if norm < 1e-9:
             raise self.err(fieldname, "is zero: a normal must point into the object")
         if abs(norm - 1.0) > 1e-6:
             self.warn(fieldname, f"not a unit vector (norm {norm:g}); normalised")
-        u = v / big
-        return u / np.linalg.norm(u)
+        return u / length
 
     def choice(self, value: Any, fieldname: str, choices: tuple[str, ...]) -> str:
         """One of the strings ``choices`` (a did-you-mean hint otherwise)."""
@@ -425,20 +428,31 @@ def parse_spec(text: str, source: str = "<contacts>", base: str | None = None) -
 
 
 def parse_document(doc: dict, source: str = "<contacts>", base: str | None = None, *,
-                   contacts_required: bool = True) -> GraspSpec:
+                   contacts_required: bool = True, settings: GraspSpec | None = None) -> GraspSpec:
     """Validate a contacts document already read (a mapping: a YAML file's top level, a batch row merged with its
     settings). ``contacts_required=False`` accepts a document without ``contacts:`` (``contacts`` is then ``()``:
-    they are found from the object)."""
+    they are found from the object).
+
+    ``settings``: the spec of a document already validated whose ``actuated``, ``root``, ``transmission``,
+    ``torque_limits`` and ``hand`` ``doc`` shares (a batch row merged with its settings): those are taken from it,
+    not read again."""
     rd = _Reader(source)
     rd.mapping(doc, "", TOP_KEYS)
     conf_raw = rd.mapping(doc.get("configuration"), "configuration", _AnyKey())
     configuration = {str(k): rd.number(v, f"configuration.{key_text(k)}") for k, v in conf_raw.items()}
-    actuated, root, transmission = _joints(rd, doc)
+    if settings is None:
+        actuated, root, transmission = _joints(rd, doc)
+    else:
+        actuated, root, transmission = settings.actuated, settings.root, settings.transmission
     obj = rd.mapping(doc.get("object"), "object", OBJECT_KEYS)
     origin = rd.vector(obj["origin"], "object.origin", 3) if "origin" in obj else np.zeros(3)
     object_spec = rd.object_shape(obj, origin, base)
     hand_pose = rd.pose(doc["hand_pose"], "hand_pose") if doc.get("hand_pose") is not None else None
-    torque_limits = rd.torque_limits(doc["torque_limits"]) if doc.get("torque_limits") is not None else None
+    torque_limits: str | Mapping[str, float] | None
+    if settings is None:
+        torque_limits = rd.torque_limits(doc["torque_limits"]) if doc.get("torque_limits") is not None else None
+    else:
+        torque_limits = settings.torque_limits
     dflt, k_default = _defaults(rd, doc.get("defaults"))
     if contacts_required or doc.get("contacts") is not None:
         contacts = _contacts(rd, doc.get("contacts"), dflt, k_default)
@@ -447,7 +461,7 @@ def parse_document(doc: dict, source: str = "<contacts>", base: str | None = Non
     load = None
     if doc.get("load") is not None:
         load = rd.wrench(rd.mapping(doc["load"], "load", LOAD_KEYS), "load", origin)
-    hand = _hand_stamp(rd, doc.get("hand"))
+    hand = _hand_stamp(rd, doc.get("hand")) if settings is None else settings.hand
     return GraspSpec(
         source=source,
         contacts=contacts,

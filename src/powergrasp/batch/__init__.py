@@ -69,7 +69,21 @@ def make_job(hand: str | os.PathLike[str], settings: Any = None, *, folder: str 
     hand_path = resolve_hand(hand)
     hand_text = os.path.abspath(hand_path) if os.path.exists(str(hand_path)) else str(hand_path)
     return Job(hand=hand_text, settings=doc, settings_source=src, folder=os.path.abspath(folder), source=source,
-               tol=float(tol), max_load=max_load, backend=backend, quality=quality)
+               tol=float(tol), max_load=max_load, backend=_job_backend(backend), quality=quality)
+
+
+def _job_backend(backend: str | None) -> str:
+    """The one backend of every worker of a batch: ``auto`` (or ``None``, the environment's choice) is decided here,
+    once, as numba when it can be imported (the workers wait for, or do, its compilation), else numpy. Every row
+    then comes from the same kernels, whatever the engine and the number of workers: with ``auto`` left to each
+    worker, one that starts while the compiled kernels are being built would answer with the numpy kernels, whose
+    numbers agree with numba's to round-off only."""
+    from ..backend import env_backend, numba_available, resolve_backend
+
+    name = (env_backend() or "auto") if backend is None else str(backend).strip().lower()
+    if name == "auto":
+        return "numba" if numba_available() else "numpy"
+    return resolve_backend(name)
 
 
 def _chunks(rows: list, size: int, skip: set[int]) -> Iterator[tuple[int, int, list]]:

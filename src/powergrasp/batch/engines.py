@@ -7,8 +7,10 @@ the engine and the number of workers (the ``time_s`` column aside).
 
 * :class:`SerialEngine`: this process (``workers=0``; the Python API's default).
 * :class:`LocalEngine`: ``workers`` processes (default: every core, :func:`os.process_cpu_count`), started by
-  ``spawn``; each loads the job once (the hand, the kernels) before its first chunk. Ctrl-C in the driver stops
-  them; they ignore it themselves (the driver decides what is kept).
+  ``spawn``; each loads the job once (the hand, the kernels) before its first chunk. Each chunk is shared by the
+  workers (one task of consecutive rows each, the chunk written when all are done), so none is left waiting while
+  another finishes the last chunk. Ctrl-C in the driver stops them; they ignore it themselves (the driver decides
+  what is kept).
 * :class:`DaskEngine`: a running ``dask.distributed`` scheduler (``tcp://host:8786``); each chunk is one task,
   retried on another worker when its worker dies (the scheduler's rescheduling, plus ``retries`` for errors).
   The workers need powergrasp and the same files (hand, meshes) at the same paths.
@@ -54,9 +56,16 @@ class SerialEngine:
             on_done(k, start, evaluate_chunk(job, start, rows))
 
 
-def _init_worker(job: Job) -> None:
-    """A pool process: Ctrl-C is the driver's to handle; load the job (hand, kernels) once."""
+def _init_worker(job: Job, blas_threads: int | None = None) -> None:
+    """A pool process: Ctrl-C is the driver's to handle; ``blas_threads`` BLAS threads (one per worker when the
+    workers fill the cores: theirs would only compete, and wait spinning); load the job (hand, kernels) once."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if blas_threads is not None:
+        from ..blas import library
+
+        lib = library()
+        if lib is not None and lib.set_threads is not None:
+            lib.set_threads(blas_threads)
     context(job)
 
 
@@ -79,8 +88,29 @@ def _bounded(chunks: Iterable[Chunk], submit: Callable[[Chunk], Any], wait_one: 
             finish(fut)
 
 
+def pieces(start: int, rows: list, workers: int) -> list[tuple[int, list]]:
+    """A chunk's rows as ``workers`` tasks of consecutive rows ``(start, rows)`` (at least one row each): the
+    workers share every chunk, so none waits for another's last chunk (the chunk is still written as one)."""
+    n = len(rows)
+    size = max(1, -(-n // max(1, workers)))
+    return [(start + i, rows[i : i + size]) for i in range(0, n, size)] or [(start, rows)]
+
+
+class _Pieces:
+    """The tasks of one chunk (:func:`pieces`); done when all are, its records in row order."""
+
+    def __init__(self, k: int, start: int, futures: list):
+        self.k, self.start, self.futures = k, start, futures
+
+    def done(self) -> bool:
+        return all(f.done() for f in self.futures)
+
+    def records(self) -> list:
+        return [r for f in self.futures for r in f.result()]
+
+
 class LocalEngine:
-    """A pool of ``workers`` local processes."""
+    """A pool of ``workers`` local processes (each chunk split in ``workers`` tasks: :func:`pieces`)."""
 
     name = "local"
 
@@ -98,8 +128,9 @@ class LocalEngine:
 
         if self._pool is None or self._job_key != job.key:
             self.close()
+            threads = max(1, default_workers() // self.workers)  # the cores each worker may use
             self._pool = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"),
-                                             initializer=_init_worker, initargs=(job,))
+                                             initializer=_init_worker, initargs=(job, threads))
             self._job_key = job.key
         return self._pool
 
@@ -113,21 +144,21 @@ class LocalEngine:
         from concurrent.futures import FIRST_COMPLETED, wait
 
         pool = self._pool_for(job)
-        meta: dict = {}
 
-        def submit(chunk: Chunk):
+        def submit(chunk: Chunk) -> _Pieces:
             k, start, rows = chunk
-            fut = pool.submit(evaluate_chunk, job, start, rows)
-            meta[fut] = (k, start)
-            return fut
+            return _Pieces(k, start, [pool.submit(evaluate_chunk, job, s, r) for s, r in
+                                      pieces(start, rows, self.workers)])
 
         def wait_one(pending: set):
-            done, rest = wait(pending, return_when=FIRST_COMPLETED)
-            return done, rest
+            while True:
+                done = {c for c in pending if c.done()}
+                if done:
+                    return done, pending - done
+                wait([f for c in pending for f in c.futures if not f.done()], return_when=FIRST_COMPLETED)
 
-        def finish(fut) -> None:
-            k, start = meta.pop(fut)
-            on_done(k, start, fut.result())
+        def finish(chunk: _Pieces) -> None:
+            on_done(chunk.k, chunk.start, chunk.records())
 
         ok = False
         try:

@@ -50,7 +50,8 @@ class Job:
         tol: Largest link-object gap counted as contact when a row has no contacts [length].
         max_load: Compute the largest multiple of the load direction (the settings' or row's load).
         quality: Add the classic quality metrics (:func:`powergrasp.quality.classic`: force closure, epsilon).
-        backend: The kernel backend (``None``: the library's choice).
+        backend: The kernel backend of every worker, ``numba`` or ``numpy`` (:func:`powergrasp.batch.make_job` decides
+            ``auto`` once for the whole batch).
     """
 
     hand: str
@@ -72,7 +73,8 @@ class Job:
 
 
 class Context:
-    """A job loaded in a worker: hand, link shapes, D's column names, kernels, meshes (LRU)."""
+    """A job loaded in a worker: hand, the settings' spec (a row's shared sections are taken from it, not read
+    again), link shapes, D's column names, kernels, meshes (LRU)."""
 
     def __init__(self, job: Job):
         from ..backend import kernels
@@ -210,11 +212,12 @@ def _spec(ctx: Context, row: dict, index: int):
     if "__error__" in row:
         raise InputError(row["__error__"], file=job.source, field=None)
     doc, source = _document(job, row, index)
+    shared = ctx.settings_spec  # the settings' sections no row can change: validated once per worker
     if doc.get("contacts") is not None:
-        return parse_document(doc, source, job.folder)
-    spec = parse_document(doc, source, job.folder, contacts_required=False)
+        return parse_document(doc, source, job.folder, settings=shared)
+    spec = parse_document(doc, source, job.folder, contacts_required=False, settings=shared)
     doc["contacts"] = _found_contacts(ctx, spec, doc, source)
-    return parse_document(doc, source, job.folder)
+    return parse_document(doc, source, job.folder, settings=shared)
 
 
 def _empty(ctx: Context, grasp_id: str) -> dict:
@@ -241,7 +244,7 @@ def evaluate_row(ctx: Context, row: dict, index: int) -> dict:
         grasp = loaded.grasp
         rec["warnings"] = "; ".join(loaded.warnings)
         rec["n"], rec["m"] = grasp.n, grasp.m
-        a = analyze(grasp)
+        a = analyze(grasp, dense=False)  # the reduced route: the dense one's numbers to round-off, ~2x faster
         rec.update(rank_G=a.rank_G, g=a.g, q=a.q, h=a.h)
         try:
             sol = optimize(grasp, a, backend=ctx.job.backend)

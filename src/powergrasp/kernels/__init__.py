@@ -261,11 +261,15 @@ class Kernels(Protocol):
         slope)``.
         """
 
-    def solve_from(self, y0, P0, pn0, K: Packed, Fs, F, tol, max_iter, method, Z, roundoff) -> tuple:
-        """Check y0, :func:`minimize` from it and evaluate the result, in one call.
+    def solve_from(self, y0, w, G3, DT, K: Packed, Fs, F, tol, max_iter, method, Z, roundoff) -> tuple:
+        """The load terms of w (:func:`particular`, G3 = G_K^R as (n, 3, 6)), then check y0, :func:`minimize` from
+        it and evaluate the result, in one call.
 
-        Returns ``(m0, Y, Vs, hess_fallback, status, k, g, H, slope, P, sigma, min_eig)``; m0 the smallest
-        normalised margin of y0, the joints' included (when not > 0: status NOT_FEASIBLE, P and sigma those of y0).
+        Returns ``(m0, y, V, hess_fallback, status, k, gnorm, H, slope, P, sigma, torques)``: m0 the smallest
+        normalised margin of y0, the joints' included (when not > 0: status NOT_FEASIBLE, P, sigma and the torques
+        those of y0, y, V and gnorm nan); then of the :func:`minimize` run the last iterate y (h,), its V, ``||g||``
+        and H (h, h), its status and k, and the contact forces P (n, 3), sigma (n, 3) and the joint torques
+        ``DT P`` (m,) at y (DT = D^T, (m, 3n), C-contiguous).
         """
 
     def controller_step(self, y, P0, pn0, K: Packed, F, method, Z, step_scale, max_reductions,

@@ -17,7 +17,7 @@ strictly feasible set, V being convex; a failed Cholesky means a gradient step),
 (``numpy.linalg.solve``, one call); both give the same direction to round-off whenever H is positive definite.
 
 Why one module of ~1,300 lines: the compiled kernels call each other (``_minimize`` and ``_controller_step`` call
-``_evalz`` and ``_chol_solve``; ``_solve_from`` calls ``_minimize``, ``_state`` and ``_min_eig``; ``_phase1``
+``_evalz`` and ``_chol_solve``; ``_solve_from`` calls ``particular``, ``_minimize`` and ``_state``; ``_phase1``
 calls ``_barrier`` and ``_state``; ``_max_load`` calls ``_barrier`` and ``_chol_factor``; ``_sigma3`` and
 ``_vterms`` are inlined into every caller), and numba's
 on-disk cache (``cache=True``) is invalidated only by a change of the file that defines the cached function: a
@@ -114,6 +114,17 @@ def _vterms(s1, s2, s3, wv):
     i2 = 1.0 / s2
     i3 = 1.0 / s3
     return i1, i2, i3, wv[0] * (i1 * i1), wv[1] * (i2 * i2), wv[2] * (i3 * i3)
+
+
+@njit(inline="always")
+def _dot(u, v):
+    """u . v of two 1-D arrays, summed in order: a BLAS ``ddot`` call per product of h numbers costs microseconds when
+    its code is not in the cache, longer than the product. (The controller step keeps ``np.dot``, as the numpy
+    backend's: its step decisions at the edge of V's round-off then match that backend's to the step.)"""
+    acc = 0.0
+    for j in range(u.shape[0]):
+        acc += u[j] * v[j]
+    return acc
 
 
 # ------------------------------------------------------------------ the state z = C0 + CT^T x and V on it
@@ -537,7 +548,7 @@ def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, F, tol, ma
     slope = 0.0
     yn = np.empty(h)
     while True:
-        gn = np.sqrt(np.dot(g, g))
+        gn = np.sqrt(_dot(g, g))
         if gn * F <= tol * V:
             status = _CONVERGED
             break
@@ -546,7 +557,7 @@ def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, F, tol, ma
             break
         if method == _NEWTON:
             d, ok = _chol_solve(H, -g)
-            if not ok or not np.dot(g, d) < 0.0:
+            if not ok or not _dot(g, d) < 0.0:
                 sc = F * F / max(V, V_TINY)
                 for j in range(h):
                     d[j] = -g[j] * sc
@@ -555,8 +566,8 @@ def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, F, tol, ma
         else:
             d = -(Z @ g)
             curv = np.dot(d, H @ d)
-            alpha0 = -np.dot(g, d) / curv if curv > 0.0 else 1.0
-        slope = np.dot(g, d)
+            alpha0 = -_dot(g, d) / curv if curv > 0.0 else 1.0
+        slope = _dot(g, d)
         if not slope < 0.0:
             status = _NO_DESCENT
             break
@@ -568,7 +579,7 @@ def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, F, tol, ma
             if -alpha0 * slope <= roundoff * V:
                 # V cannot resolve the predicted decrease: take the step if V does not grow and the
                 # gradient shrinks (the Newton step is reliable there), else stop: optimal to round-off
-                if Vn <= V * (1.0 + V_ROUNDOFF) and np.dot(gn_, gn_) < np.dot(g, g):
+                if Vn <= V * (1.0 + V_ROUNDOFF) and _dot(gn_, gn_) < _dot(g, g):
                     y[:] = yn
                     V = Vn
                     g[:] = gn_
@@ -851,7 +862,7 @@ def _phase1(P0, pn0, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, Fs, kappa, mu, lam_c
         dx, ok = _chol_solve(H, -g)
         if not ok:
             return x[:h].copy(), x[h], _P1_NUMERICAL, newton, bound
-        lam2 = -np.dot(g, dx)
+        lam2 = -_dot(g, dx)
         lam = np.sqrt(max(lam2, 0.0))
         if early:
             m = _margin_y(x, P0, _state(x[:h], P0, pn0, E3, NE, fmax, fmin, a)[1], Fs, TD, TE, tl)
@@ -862,7 +873,7 @@ def _phase1(P0, pn0, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, Fs, kappa, mu, lam_c
                     gb = g.copy()
                     gb[h] += t - t_base
                     db, okb = _chol_solve(H, -gb)
-                    lam_e = np.sqrt(max(-np.dot(gb, db), 0.0)) if okb else np.inf
+                    lam_e = np.sqrt(max(-_dot(gb, db), 0.0)) if okb else np.inf
                 if lam_e <= PHASE1_EARLY_LAM or m <= 2.0 * m_prev:
                     return x[:h].copy(), m, _P1_FOUND, newton, np.inf
             m_prev = m
@@ -883,7 +894,7 @@ def _phase1(P0, pn0, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, Fs, kappa, mu, lam_c
                 xn[j] = x[j] + step * dx[j]
             _affine(C0, CT, xn, z)
             fn = _barrier(z, xn[h], n, nl, CT, fmax, fmin, a, Nn, tl, Fs, True, t, False, GV, MV, W, g2, H2)
-            if fn <= f + PHASE1_ARMIJO * step * np.dot(g, dx):
+            if fn <= f + PHASE1_ARMIJO * step * _dot(g, dx):
                 accepted = True
                 break
             step *= 0.5
@@ -972,7 +983,7 @@ def _max_load(y0, P0, pn0, L, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, rel_tol, mu
         for j in range(hh):
             mg[j] = -g[j]
         _chol_apply(Lw, dvec, mg, dx)
-        slope = np.dot(g, dx)
+        slope = _dot(g, dx)
         lam = np.sqrt(max(-slope, 0.0))
         if lam <= lam_center:
             upper = min(upper, x[h] + (nu + (lam + np.sqrt(nu)) * lam / (1.0 - lam)) / t)
@@ -1222,62 +1233,56 @@ def minimize(y0, P0, pn0, K: Packed, F, tol, max_iter, method, Z, roundoff):
 
 
 @njit(cache=True)
-def _solve_from(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, Fs, F, tol, max_iter, method, Z, roundoff):
-    """Check y0, minimise from it, evaluate the end point. Returns ``(m0, out, fb, status (int code), k, slope,
-    min_eig)``: ``out`` packs Y (r, h), Vs (r,), g (h,), H (h, h), P (n, 3), sigma (n, 3), with r = k + 1 rows (0 when
-    y0 is not strictly feasible; P and sigma then those of y0), which :func:`solve_from` returns as views: one array
-    to box instead of six (each costs microseconds)."""
+def _solve_from(y0, w, G3, DT, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, Fs, F, tol, max_iter, method, Z, roundoff):
+    """The particular forces of the load w (:func:`particular`), then check y0, minimise from it, evaluate the end
+    point. Returns ``(m0, out, fb, status (int code), k, slope, V, gnorm)``: ``out`` packs y (h,), H (h, h),
+    P (n, 3), sigma (n, 3) and the joint torques ``D^T t`` (m,) of the last iterate (y0's P, sigma and torques when
+    y0 is not strictly feasible), which :func:`solve_from` returns as views: one array to box instead of five (each
+    costs microseconds). The torques are summed here: a BLAS call of this size costs more than the whole minimiser
+    step when its code is not in the cache."""
     n = E3.shape[0]
     h = E3.shape[2]
+    m = DT.shape[0]
+    P0, pn0 = particular(w, G3, Nn)
+    out = np.empty(h + h * h + 6 * n + m)
     P, sig = _state(y0, P0, pn0, E3, NE, fmax, fmin, a)
     m0 = _margin_y(y0, P0, sig, Fs, TD, TE, tl)
-    if not m0 > 0.0:
-        out = np.empty(h + h * h + 6 * n)
-        o = h + h * h
-        for i in range(n):
-            for k in range(3):
-                out[o + 3 * i + k] = P[i, k]
-                out[o + 3 * n + 3 * i + k] = sig[i, k]
-        return m0, out, np.zeros(0, dtype=np.bool_), _NOT_FEASIBLE, 0, 0.0, np.nan
-    Y, Vs, fb, status, it, g, H, slope = _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, F, tol, max_iter,
-                                                   method, Z, roundoff)
-    r = Y.shape[0]
-    Pf, sigf = _state(Y[r - 1], P0, pn0, E3, NE, fmax, fmin, a)
-    out = np.empty(r * (h + 1) + h + h * h + 6 * n)
-    o = 0
-    for k in range(r):
+    if m0 > 0.0:
+        Y, Vs, fb, status, it, g, H, slope = _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, F, tol,
+                                                       max_iter, method, Z, roundoff)
+        V = Vs[it]
+        gnorm = np.sqrt(_dot(g, g))
         for j in range(h):
-            out[o] = Y[k, j]
-            o += 1
-    for k in range(r):
-        out[o] = Vs[k]
-        o += 1
-    for j in range(h):
-        out[o] = g[j]
-        o += 1
-    for j in range(h):
-        for k in range(h):
-            out[o] = H[j, k]
-            o += 1
+            out[j] = Y[it, j]
+            for k in range(h):
+                out[h + h * j + k] = H[j, k]
+        P, sig = _state(Y[it], P0, pn0, E3, NE, fmax, fmin, a)
+    else:
+        fb = np.zeros(0, dtype=np.bool_)
+        status, it, slope, V, gnorm = _NOT_FEASIBLE, 0, 0.0, np.nan, np.nan
+    o = h + h * h
     for i in range(n):
         for k in range(3):
-            out[o + 3 * i + k] = Pf[i, k]
-            out[o + 3 * n + 3 * i + k] = sigf[i, k]
-    return m0, out, fb, status, it, slope, _min_eig(H)
+            out[o + 3 * i + k] = P[i, k]
+            out[o + 3 * n + 3 * i + k] = sig[i, k]
+    o += 6 * n
+    for q in range(m):
+        acc = 0.0
+        for i in range(n):
+            acc += DT[q, 3 * i] * P[i, 0] + DT[q, 3 * i + 1] * P[i, 1] + DT[q, 3 * i + 2] * P[i, 2]
+        out[o + q] = acc
+    return m0, out, fb, status, it, slope, V, gnorm
 
 
-def solve_from(y0, P0, pn0, K: Packed, Fs, F, tol, max_iter, method, Z, roundoff):
-    m0, out, fb, status, it, slope, me = _solve_from(y0, P0, pn0, *_arrays(K), Fs, F, tol, max_iter, int(method), Z,
-                                                     roundoff)
+def solve_from(y0, w, G3, DT, K: Packed, Fs, F, tol, max_iter, method, Z, roundoff):
+    m0, out, fb, status, it, slope, V, gnorm = _solve_from(y0, w, G3, DT, *_arrays(K), Fs, F, tol, max_iter, int(method),
+                                                           Z, roundoff)
     n, _, h = K.E3.shape
-    r = 0 if status == _NOT_FEASIBLE else it + 1
-    a = r * h
-    b = a + r
-    c = b + h
-    d = c + h * h
+    c = h + h * h
+    d = c + 3 * n
     e = d + 3 * n
-    return (m0, out[:a].reshape(r, h), out[a:b], fb, _STATUS_OF[status], it, out[b:c], out[c:d].reshape(h, h), slope,
-            out[d:e].reshape(n, 3), out[e:].reshape(n, 3), me)
+    return (m0, out[:h], V, fb, _STATUS_OF[status], it, gnorm, out[h:c].reshape(h, h), slope, out[c:d].reshape(n, 3),
+            out[d:e].reshape(n, 3), out[e:])
 
 
 def controller_step(y, P0, pn0, K: Packed, F, method, Z, step_scale, max_reductions, v_roundoff):

@@ -307,23 +307,25 @@ def _margin_y(y, P0, sig, Fs, K: Packed) -> float:
     return min_margin(sig, Fs, _joint_sigma(_T_of_y(y, P0, K), K).T, K.t_lim)
 
 
-def solve_from(y0, P0, pn0, K: Packed, Fs, F, tol, max_iter, method, Z, roundoff):
-    """Check y0, minimise from it and evaluate the result, in one call.
+def solve_from(y0, w, G3, DT, K: Packed, Fs, F, tol, max_iter, method, Z, roundoff):
+    """The particular forces of the load w (:func:`particular`), then check y0, minimise from it and evaluate the
+    result, in one call.
 
-    Returns ``(m0, Y, Vs, hess_fallback, status, k, g, H, slope, P, sigma, min_eig)``: m0 the smallest
-    normalised margin of y0 (when not > 0, status NOT_FEASIBLE and nothing was minimised: P, sigma are those of y0),
-    then :func:`minimize`'s outputs, the contact forces P (n, 3) and sigma (n, 3) at the last iterate and
-    the smallest eigenvalue of its Hessian.
+    Returns ``(m0, y, V, hess_fallback, status, k, gnorm, H, slope, P, sigma, torques)``: m0 the smallest normalised
+    margin of y0 (when not > 0, status NOT_FEASIBLE and nothing was minimised: P, sigma and the torques are those of
+    y0, y, V, gnorm nan), then of :func:`minimize`'s run the last iterate y, its V, ``||g||`` and H, and the contact
+    forces P (n, 3), sigma (n, 3) and the joint torques ``DT P`` (m,) there.
     """
+    P0, pn0 = particular(w, G3, K.normals)
     P, sig = state(y0, P0, pn0, K)
     m0 = _margin_y(y0, P0, sig, Fs, K)
     h = K.E3.shape[2]
     if not m0 > 0:
-        return (m0, np.empty((0, h)), np.empty(0), np.zeros(0, bool), Status.NOT_FEASIBLE, 0, np.empty(h), np.empty((h, h)), 0.0,
-                P, sig, float("nan"))
+        return (m0, np.full(h, np.nan), float("nan"), np.zeros(0, bool), Status.NOT_FEASIBLE, 0, float("nan"),
+                np.full((h, h), np.nan), 0.0, P, sig, DT @ P.ravel())
     Y, Vs, fb, status, it, g, H, slope = minimize(y0, P0, pn0, K, F, tol, max_iter, method, Z, roundoff)
     Pf, sigf = state(Y[-1], P0, pn0, K)
-    return m0, Y, Vs, fb, status, it, g, H, slope, Pf, sigf, min_eig(H)
+    return m0, Y[-1], float(Vs[-1]), fb, status, it, math.sqrt(float(np.dot(g, g))), H, slope, Pf, sigf, DT @ Pf.ravel()
 
 
 def controller_step(y, P0, pn0, K: Packed, F, method, Z, step_scale, max_reductions, v_roundoff):
