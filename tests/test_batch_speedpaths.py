@@ -160,3 +160,26 @@ def test_a_chunk_shared_by_the_workers_is_its_rows_in_order():
         assert [x for _, r in parts for x in r] == rows
         assert [s for s, _ in parts] == [100 + sum(len(r) for _, r in parts[:i]) for i in range(len(parts))]
     assert pieces(0, [], 2) == [(0, [])]
+
+
+def test_auto_is_decided_once_for_the_whole_batch(monkeypatch):
+    """Every worker of a batch gets the same named backend: ``auto`` (or unset) becomes numba when it can be imported,
+    else numpy, in the job itself; a named backend stays; a bad environment value is exit 2 naming the variable."""
+    from powergrasp.backend import ENV, numba_available
+    from powergrasp.batch import make_job
+
+    settings = {"load": {"force": [0, 0, -1]}}
+    fig6 = str(ROOT / "urdf" / "fig6_two_fingers.urdf")
+    expected = "numba" if numba_available() else "numpy"
+    monkeypatch.delenv(ENV, raising=False)
+    for asked in (None, "auto", " AUTO "):
+        assert make_job(fig6, settings, backend=asked).backend == expected, asked
+    assert make_job(fig6, settings, backend="numpy").backend == "numpy"
+    monkeypatch.setenv(ENV, "numpy")
+    assert make_job(fig6, settings).backend == "numpy"  # the environment's choice, decided here too
+    monkeypatch.setenv(ENV, "fortran")
+    with pytest.raises(InputError) as e:
+        make_job(fig6, settings)
+    assert ENV in str(e.value.field)
+    with pytest.raises(InputError):
+        make_job(fig6, settings, backend="fortran")
