@@ -482,25 +482,12 @@ def _fallbacks(fb: np.ndarray, it: int) -> tuple[str, ...]:
     return tuple(f"iteration {k}: Hessian not positive definite, gradient step instead" for k in np.flatnonzero(fb))
 
 
-_TOL_TEXT: dict[float, str] = {}
-
-
-def _tol_text(tol: float) -> str:
-    """``f"{tol:g}"``, kept per tolerance (a float's ``g`` formatting costs about a microsecond per optimum)."""
-    text = _TOL_TEXT.get(tol)
-    if text is None:
-        if len(_TOL_TEXT) > 64:
-            _TOL_TEXT.clear()
-        text = _TOL_TEXT[tol] = f"{tol:g}"
-    return text
-
-
 def _ending(status, r: float, V: float, slope: float, tol: float, max_iter: int) -> tuple[str, bool]:
     """``(message, converged)`` of a run that ended with ``status`` at relative gradient r."""
     if status == _CONVERGED:
-        msg, conv = f"converged: relative gradient {r:.2e} <= " + _tol_text(tol), True
+        msg, conv = f"converged: relative gradient {r:.2e} <= {tol:g}", True
     elif status == _MAX_ITER:
-        msg, conv = f"NOT converged: {max_iter} iterations, relative gradient {r:.2e} > " + _tol_text(tol), False
+        msg, conv = f"NOT converged: {max_iter} iterations, relative gradient {r:.2e} > {tol:g}", False
     elif status == _ROUNDOFF:
         msg, conv = (f"converged to round-off: relative gradient {r:.2e} > {tol:g}, but the step fails the line "
                      f"search while the decrease it predicts ({-slope / V:.1e} V) is below what V resolves "

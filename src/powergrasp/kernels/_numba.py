@@ -379,7 +379,8 @@ def _state(y, P0, pn0, E3, NE, fmax, fmin, a):
 
 @njit(cache=True)
 def _forces_torque(P, t, q, TD):
-    """The scaled torque ``TD_q t`` of limited joint q under the contact forces P[t] (n, 3)."""
+    """Row q of a torque map times the contact forces P[t] (n, 3): ``TD_q t`` (a limited joint's scaled torque, or with
+    TD = D^T the joint torque of column q)."""
     T = 0.0
     for i in range(P.shape[1]):
         T += TD[q, 3 * i] * P[t, i, 0] + TD[q, 3 * i + 1] * P[t, i, 1] + TD[q, 3 * i + 2] * P[t, i, 2]
@@ -1266,11 +1267,9 @@ def _solve_from(y0, w, G3, DT, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, Fs, F,
             out[o + 3 * i + k] = P[i, k]
             out[o + 3 * n + 3 * i + k] = sig[i, k]
     o += 6 * n
+    P1 = P.reshape(1, n, 3)
     for q in range(m):
-        acc = 0.0
-        for i in range(n):
-            acc += DT[q, 3 * i] * P[i, 0] + DT[q, 3 * i + 1] * P[i, 1] + DT[q, 3 * i + 2] * P[i, 2]
-        out[o + q] = acc
+        out[o + q] = _forces_torque(P1, 0, q, DT)
     return m0, out, fb, status, it, slope, V, gnorm
 
 
