@@ -31,7 +31,11 @@ SETTINGS = {"root": "robot0:palm", "defaults": {"mu": 0.5, "f_min": 0.1, "f_max"
 def _per_row(ctx, rows, repeats: int) -> tuple[float, float]:
     """Median (wall, CPU) seconds per row over ``repeats`` passes (first pass untimed), on one core: one BLAS
     thread (as each worker of a pool filling the cores has; a second thread would only spin on another core). The
-    CPU time of this thread is the per-core cost when other programs share the cores."""
+    CPU time of this thread is the per-core cost when other programs share the cores. What this process has loaded is
+    frozen out of the garbage collector's sight while timing, as a pool worker does after loading its job
+    (``engines._init_worker``): else every row's collections walk the benchmark's own objects too."""
+    import gc
+
     from threadpoolctl import threadpool_limits
 
     from powergrasp.batch.worker import evaluate_row
@@ -39,6 +43,8 @@ def _per_row(ctx, rows, repeats: int) -> tuple[float, float]:
     with threadpool_limits(limits=1, user_api="blas"):
         for i, r in enumerate(rows):
             evaluate_row(ctx, r, i)
+        gc.collect()
+        gc.freeze()
         ts, cs = [], []
         for _ in range(repeats):
             t0, c0 = time.perf_counter(), time.thread_time()
@@ -46,6 +52,7 @@ def _per_row(ctx, rows, repeats: int) -> tuple[float, float]:
                 evaluate_row(ctx, r, i)
             ts.append((time.perf_counter() - t0) / len(rows))
             cs.append((time.thread_time() - c0) / len(rows))
+        gc.unfreeze()
     return statistics.median(ts), statistics.median(cs)
 
 

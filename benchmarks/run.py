@@ -44,6 +44,7 @@ import numpy as np  # noqa: E402
 import powergrasp  # noqa: E402
 from powergrasp.analysis import analyze  # noqa: E402
 from powergrasp.backend import numba_available  # noqa: E402
+from powergrasp.blas import blas_threads  # noqa: E402
 from powergrasp.control import controller_step  # noqa: E402
 from powergrasp.cost import ForceCost, cost_for  # noqa: E402
 from powergrasp.loading import build_grasp, load_grasp  # noqa: E402
@@ -407,10 +408,17 @@ def bench_analysis(opts) -> list[Row]:
     a128 = analyze(g128)
     t128 = median_time(lambda: analyze(g128), opts.repeats, warmup=1, budget=opts.analysis_budget)
     t128_dense = single_call(lambda: None, lambda _: analyze(g128, dense=True))  # the paper's dense route, once
+    # E's columns are singular vectors (ordered by singular value): at h = 378 they need one symmetric eigenproblem
+    # of that size, whatever the route; timed alone, in the same way, to show the floor it sets
+    Cg = np.random.default_rng(0).normal(size=(a128.h, g128.m))
+    Cg = Cg @ Cg.T
+    with blas_threads(0):
+        t_eigh = median_time(lambda: np.linalg.eigh(Cg), opts.repeats, warmup=1, budget=opts.analysis_budget)
     rows.append(Row(f"sphere full hand (n=128, m={g128.m}, h={a128.h})", "analysis: analyze", t128,
                     targets=[("≤ 20 ms", t128 <= 20e-3)],
                     note=f"benchmarks/synthetic.py synthetic_hand(128); dense route (dense=True) {fmt_t(t128_dense)} "
-                         "once",
+                         f"once; a bare {a128.h} x {a128.h} numpy.linalg.eigh (E's singular vectors need one) "
+                         f"{fmt_t(t_eigh)}",
                     first_ours=single_call(lambda: synthetic_hand(128), analyze)))
     # 2,000 contacts, 16 joints, in a new process (peak memory; stopped after a time limit)
     n_big, m_big = 2000, 16

@@ -103,8 +103,11 @@ def test_plain_numbers_shortcut_equals_the_number_rule_bit_for_bit():
 @needs_dataset
 def test_mesh_broad_phases_keep_every_shape_the_exact_test_keeps():
     """MeshObject.candidates never drops a (shape, body) pair whose exact box gap is within reach; the balls of the
-    link meshes change no contact, and when nothing touches, the same nearest link is named."""
-    from powergrasp.contact_search import _half, _mesh_candidates, find_contacts, link_placements, pose_matrix
+    link meshes change no contact, and when nothing touches, the same nearest link is named. MeshObject.nearest_many
+    (every shape's box against every body's at once, find_contacts' query) answers, shape by shape, what
+    MeshObject.nearest answers (the same distance, witness points and normal)."""
+    from powergrasp.contact_search import _half, _mesh_candidates, _radius, _stacked, find_contacts, link_placements
+    from powergrasp.contact_search import pose_matrix
     from powergrasp.geometry import coal_geometry, link_shapes
     from powergrasp.loading import load_hand
     from powergrasp.mesh import MeshObject, mesh_shape
@@ -136,6 +139,19 @@ def test_mesh_broad_phases_keep_every_shape_the_exact_test_keeps():
                 sh = obj.shape
                 gaps = np.sqrt((np.maximum(0.0, np.maximum(sh.lo - (c + a), (c - a) - sh.hi)) ** 2).sum(axis=1))
                 assert np.all(keep[k][gaps <= reach]), (s.link, gaps, keep[k])
+            Rw = np.array([pl[s.link][0] @ s.geometry.origin[:3, :3] for s in shapes])
+            tw = np.array([pl[s.link][0] @ s.geometry.origin[:3, 3] + pl[s.link][1] for s in shapes])
+            balls = [_radius(s) if s.geometry.kind == "mesh" else None for s in shapes]
+            many = obj.nearest_many(geoms, Rw, tw, _stacked(shapes).halves, reach, keep=keep, balls=balls,
+                                    points_within=reach)
+            for k, s in enumerate(shapes):
+                one = obj.nearest(geoms[k], Rw[k], tw[k], _half(s), reach, bodies=np.flatnonzero(keep[k]),
+                                  ball=balls[k], points_within=reach) if keep[k].any() else None
+                if one is None or many[k] is None:
+                    assert one is None and many[k] is None, s.link
+                    continue
+                assert many[k][0] == one[0] and all((a is None and b is None) or np.array_equal(a, b)
+                                                    for a, b in zip(many[k][1:], one[1:])), s.link
         fast = find_contacts(hand, q, obj, 2e-3, hand_pose=T, shapes=shapes, geometries=geoms, near_misses=False)
         slow = find_contacts(hand, q, obj, 2e-3, hand_pose=T, shapes=shapes, geometries=geoms, near_misses=False,
                              _balls=False)

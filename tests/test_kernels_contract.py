@@ -229,8 +229,9 @@ def test_minimize_descends_and_reports_named_status(grasps, backend, method):
         if method == "newton":
             assert status in (Status.CONVERGED, Status.ROUNDOFF), f"{backend} {name}: {status!r}"
         # the solve_from kernel is particular + minimize + state in one call
-        out = c.kernels.solve_from(y0, np.array(w, float), c.G3, c.DT, c.K, c.force_scale, c.F, 1e-8, 300, m, np.eye(c.h), ROUNDOFF)
-        m0, y2, V2, _, status2, it2, gn2, H2, _, P2, sig2, tau2 = out
+        out = c.kernels.solve_from(y0, np.array(w, float), c.S, c.F, 1e-8, 300, m, np.eye(c.h), ROUNDOFF)
+        m0, y2, V2, _, status2, it2, gn2, H2, _, P2, sig2, tau2, ww2 = out
+        close(ww2, float(np.dot(w, w)), f"{backend} {name}: solve_from w.w", rtol=1e-15)
         assert (status2, it2) == (status, it), f"{backend} {name}: solve_from vs minimize"
         close(y2, Y[-1], f"{backend} {name}: solve_from last iterate", rtol=0, atol_scale=0)
         close(V2, Vs[-1], f"{backend} {name}: solve_from V", rtol=0, atol_scale=0)
@@ -255,7 +256,7 @@ def test_minimize_status_codes(fig6, backend):
     assert st == Status.MAX_ITER, backend
     st = c.kernels.minimize(np.zeros(c.h), P0, pn0, c.K, c.F, 1e-8, 10, Method.NEWTON, Z, ROUNDOFF)[3]
     assert st == Status.NOT_FEASIBLE, backend
-    out = c.kernels.solve_from(np.zeros(c.h), np.array(w, float), c.G3, c.DT, c.K, c.force_scale, c.F, 1e-8, 10, Method.NEWTON, Z, ROUNDOFF)
+    out = c.kernels.solve_from(np.zeros(c.h), np.array(w, float), c.S, c.F, 1e-8, 10, Method.NEWTON, Z, ROUNDOFF)
     assert out[4] == Status.NOT_FEASIBLE and not out[0] > 0 and np.isnan(out[2]), backend
 
 

@@ -1,17 +1,20 @@
 """The shortcuts of optimize()'s Python glue give the answers of the long way (issue 15: cold and warm speed).
 
 - :attr:`ForceCost.every_load_in_range` (check_load skips the per-load equilibrium test) is True only where that test
-  passes for every load, and a load outside R(G), a nan or an infinite load is still refused;
+  passes for every load, and a load outside R(G), a nan or an infinite load is still refused, also by a warm start
+  (which tests the load's size from the kernel's ``w.w`` after the kernel call);
 - the packed output of the compiled ``solve_from`` (one array, viewed) equals particular + minimize + state, also for
   a start that is not strictly feasible;
 - the result built without the dataclass's ``__init__`` is the dataclass's own (its Hessian V's at y, the smallest
-  eigenvalue computed when first read);
+  eigenvalue computed when first read, its message written when first read and kept through pickle);
 - ``cost_for``'s memo of its last answer returns what the cache returns (other grasp, analysis, weights, backend).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import pickle
+import re
 
 import numpy as np
 import pytest
@@ -58,6 +61,32 @@ def test_a_nan_or_infinite_load_is_still_refused(fig6, backend):
         with pytest.raises(InfeasibleError) as e:
             optimize(fig6, a, load=w, backend=backend)
         assert e.value.field == "load"
+        # warm: the kernel runs first and reports w.w; the same refusal, with the same message
+        optimize(fig6, a, load=fig6.load, backend=backend)
+        with pytest.raises(InfeasibleError) as e2:
+            optimize(fig6, a, load=w, warm=True, backend=backend)
+        assert e2.value.field == "load" and str(e2.value) == str(e.value)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_warm_start_still_refuses_a_load_outside_the_range_of_G(backend):
+    rng = np.random.default_rng(7)
+    for _ in range(50):  # two contacts (rank G = 5: some loads are not in R(G)) that can squeeze without a load
+        g = random_grasp(rng, n=2, m=6)
+        a = analyze(g)
+        try:
+            optimize(g, a, load=np.zeros(6), backend=backend)  # an optimum to start the next one from
+            break
+        except InfeasibleError:
+            continue
+    assert a.rank_G < 6
+    bad = next(w for w in rng.normal(size=(50, 6)) if not a.equilibrium(w).ok)
+    assert cost_for(g, a, backend=backend).last_y is not None
+    with pytest.raises(InfeasibleError) as e:
+        optimize(g, a, load=bad, warm=True, backend=backend)
+    with pytest.raises(InfeasibleError) as e_cold:
+        optimize(g, a, load=bad, backend=backend)
+    assert e.value.field == "load" and str(e.value) == str(e_cold.value)
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
@@ -67,8 +96,9 @@ def test_solve_from_views_equal_minimize_and_state(fig6, backend):
     P0, pn0 = c.load_terms(w)
     y0 = optimize(fig6, load=w, backend=backend, phase1="barrier").start
     Z = _eye(c.h)
-    out = c.kernels.solve_from(y0, w, c.G3, c.DT, c.K, c.force_scale, c.F, 1e-8, 50, Method.NEWTON, Z, ROUNDOFF)
-    m0, y, V, fb, status, it, gnorm, H, slope, P, sig, tau = out
+    out = c.kernels.solve_from(y0, w, c.S, c.F, 1e-8, 50, Method.NEWTON, Z, ROUNDOFF)
+    m0, y, V, fb, status, it, gnorm, H, slope, P, sig, tau, ww = out
+    assert ww == pytest.approx(float(w @ w), rel=1e-15), "the kernel returns w.w"
     Y2, Vs2, fb2, status2, it2, g2, H2, slope2 = c.kernels.minimize(y0, P0, pn0, c.K, c.F, 1e-8, 50, Method.NEWTON, Z,
                                                                    ROUNDOFF)
     assert isinstance(status, Status) and status == status2 and it == it2 and slope == slope2
@@ -80,8 +110,8 @@ def test_solve_from_views_equal_minimize_and_state(fig6, backend):
     assert np.allclose(tau, fig6.D.T @ P.ravel(), rtol=1e-14, atol=1e-14 * np.abs(fig6.D).sum() * np.abs(P).max())
     # not strictly feasible: nothing minimised, P and sigma those of the start
     ybad = np.full(c.h, 1e3)
-    m0, y, V, fb, status, it, gnorm, H, slope, P, sig, tau = c.kernels.solve_from(
-        ybad, w, c.G3, c.DT, c.K, c.force_scale, c.F, 1e-8, 50, Method.NEWTON, Z, ROUNDOFF)
+    m0, y, V, fb, status, it, gnorm, H, slope, P, sig, tau, _ = c.kernels.solve_from(
+        ybad, w, c.S, c.F, 1e-8, 50, Method.NEWTON, Z, ROUNDOFF)
     Pb, sigb = c.kernels.state(ybad, P0, pn0, c.K)
     assert status == Status.NOT_FEASIBLE and not m0 > 0 and it == 0 and np.isnan(V) and np.isnan(gnorm)
     assert np.array_equal(P, Pb) and np.array_equal(sig, sigb) and np.allclose(tau, fig6.D.T @ Pb.ravel())
@@ -91,7 +121,13 @@ def test_solve_from_views_equal_minimize_and_state(fig6, backend):
 def test_the_result_is_the_dataclass_own(fig6, backend):
     sol = optimize(fig6, load=fig6.load, backend=backend)
     names = [f.name for f in dataclasses.fields(ForceSolution)]
-    assert sorted(vars(sol)) == sorted(names)
+    # the message is written when first read; a pickled copy keeps what writes it
+    assert "message" not in vars(sol) and sorted(vars(sol)) == sorted({*names} - {"message"} | {"_ending"})
+    unread = pickle.loads(pickle.dumps(sol))
+    assert re.fullmatch(r"converged: relative gradient \d\.\d\de-\d\d <= 1e-08", sol.message), sol.message
+    assert sorted(vars(sol)) == sorted(names) and unread.message == sol.message
+    with pytest.raises(AttributeError, match="no attribute 'mesage'"):
+        sol.mesage  # type: ignore[attr-defined]  # noqa: B018
     again = ForceSolution(**{k: getattr(sol, k) for k in names})
     assert again == sol and dataclasses.replace(sol) == sol
     # the Hessian is V's at the optimum; its smallest eigenvalue is computed when first read, and kept

@@ -150,16 +150,15 @@ def link_placements(hand: Hand, q: np.ndarray, links, hand_pose: np.ndarray | No
     """``{link: (R, p)}`` world placements of ``links`` at ``q`` (one forward kinematics), the hand's root link
     placed by ``hand_pose`` (4x4, ``None``: the identity)."""
     hand.frame_positions(q)
-    out = {}
-    Rh = None if hand_pose is None else np.asarray(hand_pose, dtype=float)
+    links = list(links)
     oMf = hand.data.oMf
-    for link in links:
-        M = oMf[hand._frame_id(link)]  # checks the name
-        R, p = np.array(M.rotation), np.array(M.translation)
-        if Rh is not None:
-            R, p = Rh[:3, :3] @ R, Rh[:3, :3] @ p + Rh[:3, 3]
-        out[link] = (R, p)
-    return out
+    frames = [oMf[hand._frame_id(link)] for link in links]  # checks the names
+    R = np.array([M.rotation for M in frames], dtype=float).reshape(-1, 3, 3)
+    p = np.array([M.translation for M in frames], dtype=float).reshape(-1, 3)
+    if hand_pose is not None:  # every link at once (the numbers of one link at a time: the same matrix products)
+        Rh = np.asarray(hand_pose, dtype=float)
+        R, p = Rh[:3, :3] @ R, (Rh[:3, :3] @ p[:, :, None])[:, :, 0] + Rh[:3, 3]
+    return {link: (R[k], p[k]) for k, link in enumerate(links)}
 
 
 def _half(s: LinkShape):
@@ -191,6 +190,45 @@ def _radius(s: LinkShape) -> float:
         _RADII.clear()
     _RADII[id(s)] = (s, r)
     return r
+
+
+class _Stacked:
+    """A list of link shapes as arrays (made once per list a caller keeps: :func:`_stacked`): their origins on the
+    links, ball radii, and the shapes grouped by kind for :func:`~powergrasp.mesh.half_extents`."""
+
+    def __init__(self, shapes: list[LinkShape]):
+        self.shapes = shapes
+        self.R0 = np.array([s.geometry.origin[:3, :3] for s in shapes], dtype=float).reshape(-1, 3, 3)
+        self.t0 = np.array([s.geometry.origin[:3, 3] for s in shapes], dtype=float).reshape(-1, 3, 1)
+        self.radii = np.array([_radius(s) for s in shapes], dtype=float)
+        groups: dict[str, list[int]] = {}
+        for k, s in enumerate(shapes):
+            groups.setdefault(s.geometry.kind if s.geometry.kind in _PRIMITIVES else "mesh", []).append(k)
+        self.groups = [(kind, np.array(idx), np.array([shapes[k].geometry.size for k in idx], dtype=float)
+                        if kind != "mesh" else None,
+                        [None if shapes[k].mesh is None else np.asarray(shapes[k].mesh.vertices) for k in idx])
+                       for kind, idx in groups.items()]
+
+    def halves(self, R: np.ndarray) -> np.ndarray:
+        """(shapes, 3) half sizes of the shapes' boxes for their rotations ``R`` (shapes, 3, 3)
+        (:func:`~powergrasp.mesh.half_extents`, the numbers of :func:`_half`)."""
+        from .mesh import half_extents
+
+        out = np.empty((len(self.shapes), 3))
+        for kind, idx, sizes, verts in self.groups:
+            out[idx] = half_extents(kind, sizes, R[idx], verts)
+        return out
+
+
+_STACKED: list = [None]  # the last list of shapes stacked (a batch worker's, every row)
+
+
+def _stacked(shapes: list[LinkShape]) -> _Stacked:
+    got = _STACKED[0]
+    if got is not None and got.shapes is shapes:
+        return got
+    st = _STACKED[0] = _Stacked(shapes)
+    return st
 
 
 def _mesh_candidates(obj: MeshObject, shapes: list[LinkShape], placements: dict, reach: float) -> np.ndarray:
@@ -275,23 +313,29 @@ def find_contacts(
     if geometries is None:
         geometries = [coal_geometry(s) for s in shapes]
     reach = NEAR_MISS_FACTOR * tol if near_misses else tol
-    keep = None if mesh_obj is None else _mesh_candidates(mesh_obj, shapes, placements, reach)
     balls = False  # a link mesh was tested against its bounding ball first
+    hits: list = []
+    if mesh_obj is not None:  # every shape placed and its box tested against the bodies' at once
+        st = _stacked(shapes)
+        keep = _mesh_candidates(mesh_obj, shapes, placements, reach)
+        Rl = np.array([placements[s.link][0] for s in shapes], dtype=float)
+        Rw_all = Rl @ st.R0
+        tw_all = (Rl @ st.t0)[:, :, 0] + np.array([placements[s.link][1] for s in shapes], dtype=float)
+        ball_r = [float(r) if _balls and s.geometry.kind not in _PRIMITIVES else None  # a link mesh: costly
+                  for s, r in zip(shapes, st.radii)]
+        balls = any(b is not None for b, row in zip(ball_r, keep) if row.any())
+        hits = mesh_obj.nearest_many(geometries, Rw_all, tw_all, st.halves, reach, keep=keep, balls=ball_r,
+                                     points_within=tol)
     for k, (s, geom) in enumerate(zip(shapes, geometries)):
-        if keep is not None and not keep[k].any():  # every body's box beyond reach: nearest() would find none
-            continue
-        R, p = placements[s.link]
-        T = s.geometry.origin
-        Rw, tw = R @ T[:3, :3], R @ T[:3, 3] + p
-        if mesh_obj is not None and keep is not None:
-            ball = _radius(s) if _balls and s.geometry.kind not in _PRIMITIVES else None  # a link mesh: costly
-            balls = balls or ball is not None
-            cand = None if keep[k].all() else np.flatnonzero(keep[k])
-            hit = mesh_obj.nearest(geom, Rw, tw, _half(s), reach, bodies=cand, ball=ball, points_within=tol)
-            if hit is None:
+        if mesh_obj is not None:
+            hit = hits[k]
+            if hit is None:  # every body's box beyond reach
                 continue
             d, w_link, pt, n_in = hit
         else:
+            R, p = placements[s.link]
+            T = s.geometry.origin
+            Rw, tw = R @ T[:3, :3], R @ T[:3, 3] + p
             res = coal.DistanceResult()
             d = float(coal.distance(geom, _transform(Rw, tw), obj_geom, T_obj, req, res))
         if nearest is None or d < nearest[1]:

@@ -108,6 +108,7 @@ class ForceCost:
         t_lim: The scaled limits (l,) (each F): the joints' normalising scale, as ``force_scale`` the contacts'.
         limited_joints: ``joints`` as a tuple of ints (:attr:`powergrasp.optimize.ForceSolution.limited_joints`).
         DT: ``D^T`` (m, 3n), a view of ``grasp.D``: the joint torques ``D^T t`` of contact forces t.
+        S: What the kernel ``solve_from`` reads (kernel ``solve_data`` of G3, DT, K and ``force_scale``).
     """
 
     def __init__(self, grasp: Grasp, analysis: Analysis | None = None, weights: Weights = Weights(),
@@ -150,6 +151,7 @@ class ForceCost:
         self.limited_joints = tuple(int(k) for k in self.joints)
         self.n_limited = len(self.limited_joints)  # the number of torque-limited joints
         self.DT = np.ascontiguousarray(grasp.D.T)  # D^T (m, 3n): the joint torques D^T t of a solution (kernel solve_from)
+        self.S = self.kernels.solve_data(self.G3, self.DT, self.K, self.force_scale)  # what solve_from reads
         self._all_loads: bool | None = None
 
     # ----------------------------------------------------------------- load

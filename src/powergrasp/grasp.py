@@ -185,10 +185,31 @@ class Grasp:
         Normals are normalised. Raises ``ValueError`` on inconsistent shapes.
         """
         P, N = _points_normals(points, normals)
+        D = _jacobian(D, P.shape[0])
+        K = _stiffness(K, P.shape[0])
+        return cls._assemble(P, N, D, 0.5 * (K + K.T), mu=mu, f_min=f_min, f_max=f_max, origin=origin, load=load,
+                             contact_names=contact_names, links=links, joint_names=joint_names, meta=meta,
+                             tau_max=tau_max)
+
+    @classmethod
+    def _from_read(cls, points, normals, D, K, **fields) -> "Grasp":
+        """:meth:`from_arrays` (the same keywords, all given) for a K its reader checked: the block diagonal of a
+        contacts file's 3 x 3 stiffnesses (:func:`powergrasp.loading.build_grasp`), each symmetric positive definite
+        and exactly symmetric (:meth:`powergrasp.spec._Reader.stiffness`), so ``0.5 (K + K^T)`` is K itself. K is
+        taken as it is, of shape (3n, 3n); every other argument is checked as :meth:`from_arrays` checks it."""
+        P, N = _points_normals(points, normals)
         n = P.shape[0]
         D = _jacobian(D, n)
-        m = D.shape[1]
-        K = _stiffness(K, n)
+        K = np.asarray(K, dtype=float)
+        if K.shape != (3 * n, 3 * n):
+            raise ValueError(f"K must have shape ({3 * n}, {3 * n}), got {K.shape}")
+        return cls._assemble(P, N, D, K, **fields)
+
+    @classmethod
+    def _assemble(cls, P: np.ndarray, N: np.ndarray, D: np.ndarray, K: np.ndarray, *, mu, f_min, f_max, origin, load,
+                  contact_names, links, joint_names, meta, tau_max) -> "Grasp":
+        """The grasp of checked points P, unit normals N, D and symmetric K; the other fields checked here."""
+        n, m = P.shape[0], D.shape[1]
         mu_a = _per_contact(mu, n, "mu")
         fmin = _per_contact(f_min, n, "f_min")
         fmax = _per_contact(f_max, n, "f_max")
@@ -210,7 +231,7 @@ class Grasp:
             points=_frozen(P),
             normals=_frozen(N),
             D=_frozen(D),
-            K=_frozen(0.5 * (K + K.T)),
+            K=_frozen(K),
             mu=_frozen(mu_a),
             f_min=_frozen(fmin),
             f_max=_frozen(fmax),

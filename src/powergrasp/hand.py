@@ -210,6 +210,8 @@ class Hand:
         self.kind = source_format
         """``urdf`` or ``mjcf``: the format the hand was read from."""
         self.data = model.createData()
+        self._frame_ids: dict[str, int] = {}  # link -> Pinocchio frame id (_frame_id)
+        self._below_cache: dict[tuple[str, str], tuple[str, ...]] = {}  # (joints|links, link) -> names (_below)
         self.source = source
         joints = []
         unsupported = []
@@ -366,8 +368,18 @@ class Hand:
                 f, seen = parent, seen + 1
         return below
 
+    def _below(self, what: str, link: str, find) -> tuple[str, ...]:
+        """``find(link)`` (the joints or links below ``link``), found once per link (the model does not change)."""
+        got = self._below_cache.get((what, link))
+        if got is None:
+            got = self._below_cache[(what, link)] = find(link)
+        return got
+
     def joints_below(self, link: str) -> tuple[str, ...]:
         """Names of the 1-DOF joints below ``link`` (those that move it relative to ``link``), model order."""
+        return self._below("joints", link, self._joints_below)
+
+    def _joints_below(self, link: str) -> tuple[str, ...]:
         self.check_link(link, field="root")
         if self.urdf is not None and link in self.urdf.links:
             below = {j.name for j in self.urdf.subtree_joints(link)}
@@ -380,6 +392,9 @@ class Hand:
 
     def links_below(self, link: str) -> tuple[str, ...]:
         """``link`` and every link below it (its subtree)."""
+        return self._below("links", link, self._links_below)
+
+    def _links_below(self, link: str) -> tuple[str, ...]:
         self.check_link(link, field="root")
         if self.urdf is not None and link in self.urdf.links:
             return tuple(self.urdf.subtree_links(link))
@@ -465,9 +480,15 @@ class Hand:
         return out
 
     def _frame_id(self, link: str) -> int:
-        fid = self.model.getFrameId(link, self._pin.FrameType.BODY)
-        if fid >= self.model.nframes:  # Pinocchio returns nframes for unknown names
-            self.check_link(link)
+        """The Pinocchio frame of a link (InputError with suggestions for an unknown one), looked up once per link
+        name: a frame's id never changes (frames added to the model come after it), and an unknown name, for which
+        Pinocchio returns ``nframes``, is refused, not kept."""
+        fid = self._frame_ids.get(link)
+        if fid is None:
+            fid = self.model.getFrameId(link, self._pin.FrameType.BODY)
+            if fid >= self.model.nframes:  # Pinocchio returns nframes for unknown names
+                self.check_link(link)
+            self._frame_ids[link] = fid
         return fid
 
     def link_placement(self, q: np.ndarray, link: str) -> tuple[np.ndarray, np.ndarray]:
@@ -492,27 +513,28 @@ class Hand:
         """
         pin = self._pin
         model, data = self.model, self.data
+        fids = [self._frame_id(link) for link in links]  # (checks the names)
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
-        nv = model.nv
-        out = np.zeros((3 * len(links), nv))
-        if nv == 0:  # a hand without joints: getFrameJacobian would crash (segfault) on 6 x 0
-            for link in links:
-                self._frame_id(link)
-            return out
-        if not len(links):
-            return out
-        fids = {link: self._frame_id(link) for link in dict.fromkeys(links)}  # one lookup and one Jacobian per link
-        jac = {link: np.asarray(pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED)).reshape(6, nv)
-               for link, f in fids.items()}
-        org = {link: np.asarray(data.oMf[f].translation) for link, f in fids.items()}
-        J = np.stack([jac[link] for link in links])  # (n, 6, nv)
-        r = np.asarray(points, dtype=float).reshape(-1, 3) - np.stack([org[link] for link in links])
+        nv, n = model.nv, len(fids)
+        if nv == 0 or n == 0:  # (no joint: getFrameJacobian would crash (segfault) on 6 x 0)
+            return np.zeros((3 * n, nv))
+        uniq = list(dict.fromkeys(fids))  # one Jacobian and one placement per frame
+        lwa, oMf = pin.LOCAL_WORLD_ALIGNED, data.oMf
+        J1 = np.array([pin.getFrameJacobian(model, data, f, lwa) for f in uniq]).reshape(len(uniq), 6, nv)
+        O1 = np.array([oMf[f].translation for f in uniq]).reshape(len(uniq), 3)
+        if len(uniq) == n:
+            J, org = J1, O1
+        else:
+            at = {f: k for k, f in enumerate(uniq)}
+            pick = [at[f] for f in fids]
+            J, org = J1[pick], O1[pick]
+        r = np.asarray(points, dtype=float).reshape(-1, 3) - org
         w = J[:, 3:]
         # v_c = v_f + omega x r = J_v - r x J_w, the cross product written out in np.cross's order (the same bits)
         rx, ry, rz = r[:, 0, None], r[:, 1, None], r[:, 2, None]
         cross = np.stack([ry * w[:, 2] - rz * w[:, 1], rz * w[:, 0] - rx * w[:, 2], rx * w[:, 1] - ry * w[:, 0]], axis=1)
-        return (J[:, :3] - cross).reshape(3 * len(links), nv)
+        return (J[:, :3] - cross).reshape(3 * n, nv)
 
     def frame_positions(self, q: np.ndarray) -> None:
         """Update forward kinematics and frame placements for ``q`` (helper for drawing)."""

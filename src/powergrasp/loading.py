@@ -95,7 +95,7 @@ def build_grasp(hand: Hand, spec: GraspSpec) -> LoadedGrasp:
     D, S, joint_names = _transmission(spec, D, [j.name for j in actuated])
     tau_max = _torque_limits(spec, actuated, joint_names, warnings)
     K = _block_diag([c.stiffness for c in spec.contacts])
-    grasp = Grasp.from_arrays(
+    grasp = Grasp._from_read(  # K: the reader's checked stiffnesses (not checked again)
         points,
         normals,
         D,

@@ -36,7 +36,7 @@ from . import files
 from .errors import InputError
 
 __all__ = ["MAX_MESH_BYTES", "MESH_SUFFIXES", "MeshShape", "MeshObject", "read_mesh", "mesh_shape", "half_extent",
-           "bounding_radius"]
+           "half_extents", "bounding_radius"]
 
 MAX_MESH_BYTES = 256 * 1024 * 1024
 """The largest object mesh file read [bytes]."""
@@ -187,20 +187,32 @@ def half_extent(kind: str, size, R: np.ndarray, vertices: np.ndarray | None = No
     """Half sizes (3,) of the axis-aligned box around a shape centred at its origin and rotated by ``R``.
 
     ``kind``/``size``: a URDF geometry (box full sizes, cylinder (radius, length) along its z, sphere (radius,));
-    a mesh gives its ``vertices`` (shape frame).
+    a mesh gives its ``vertices`` (shape frame). (:func:`half_extents` of one shape.)
     """
+    return half_extents(kind, np.asarray(size, dtype=float).reshape(1, -1), np.asarray(R, dtype=float)[None],
+                        None if vertices is None else [vertices])[0]
+
+
+def half_extents(kind: str, sizes: np.ndarray | None, R: np.ndarray, vertices=None) -> np.ndarray:
+    """:func:`half_extent` (k, 3) of k shapes of one ``kind`` at once: ``sizes`` (k, len(size)), rotations ``R``
+    (k, 3, 3); a mesh (``sizes`` unused) gives the vertices of each (a list of k arrays, or ``None``: unknown extent,
+    ``inf``)."""
     R = np.asarray(R, dtype=float)
+    k = R.shape[0]
     if kind == "sphere":
-        return np.full(3, float(size[0]))
+        return np.repeat(np.asarray(sizes, dtype=float)[:, :1], 3, axis=1)
     if kind == "box":
-        return np.abs(R) @ (0.5 * np.asarray(size, dtype=float))
+        return (np.abs(R) @ (0.5 * np.asarray(sizes, dtype=float))[:, :, None])[:, :, 0]
     if kind == "cylinder":
-        u = R[:, 2]
+        u = R[:, :, 2]
+        sz = np.asarray(sizes, dtype=float)
         # np.clip(1 - u u, 0, 1) as minimum(maximum(.)): the same numbers, a tenth of the time
-        return 0.5 * float(size[1]) * np.abs(u) + float(size[0]) * np.sqrt(np.minimum(np.maximum(1.0 - u * u, 0.0), 1.0))
-    if vertices is not None and len(vertices):
-        return np.abs(np.asarray(vertices, dtype=float) @ R.T).max(axis=0)
-    return np.full(3, np.inf)
+        return 0.5 * sz[:, 1:2] * np.abs(u) + sz[:, 0:1] * np.sqrt(np.minimum(np.maximum(1.0 - u * u, 0.0), 1.0))
+    out = np.full((k, 3), np.inf)
+    for i, v in enumerate(vertices or ()):
+        if v is not None and len(v):
+            out[i] = np.abs(np.asarray(v, dtype=float) @ R[i].T).max(axis=0)
+    return out
 
 
 def bounding_radius(kind: str, size, vertices: np.ndarray | None = None) -> float:
@@ -314,13 +326,9 @@ class MeshObject:
             world (distance < 0: penetration), or ``None`` when every body is beyond ``reach`` (its bounding box, or
             with ``ball`` its distance).
         """
-        import coal
-
-        T, T_obj, req = self._placed
+        T = self._placed[0]
         c = T[:3, :3].T @ (np.asarray(t, dtype=float) - T[:3, 3])  # the shape's centre in the mesh frame
         a = np.asarray(half(T[:3, :3].T @ np.asarray(R, dtype=float)), dtype=float)
-        T_shape = _transform(R, t)
-        best = None
         sh = self.shape
         index = range(len(sh.bodies)) if bodies is None else [int(i) for i in bodies]
         if len(index) <= 8:  # a few boxes: the same operations on Python floats (the same bits), no array overhead
@@ -329,6 +337,45 @@ class MeshObject:
             lo, hi = (sh.lo, sh.hi) if bodies is None else (sh.lo[bodies], sh.hi[bodies])
             gaps = np.sqrt((np.maximum(0.0, np.maximum(lo - (c + a), (c - a) - hi)) ** 2).sum(axis=1))
             near = [index[k] for k in np.flatnonzero(gaps <= reach)]
+        return self._closest(geometry, R, t, near, reach, ball, points_within)
+
+    def nearest_many(self, geometries, R: np.ndarray, t: np.ndarray, halves: Any, reach: float,
+                     keep: np.ndarray | None = None, balls=None, points_within: float | None = None) -> list:
+        """:meth:`nearest` of k shapes at once (the same answers): ``geometries`` (k coal geometries) placed at ``R``
+        (k, 3, 3), ``t`` (k, 3); ``halves(R_local)`` (k, 3, 3) -> (k, 3) their half sizes (:func:`half_extents`);
+        ``keep`` (k, bodies): the bodies each may consider (:meth:`candidates`; default all); ``balls``: each shape's
+        ball radius or ``None`` (see :meth:`nearest`). The boxes of every shape are tested against every body's in a
+        few array operations; only the shapes near a body are queried exactly. Returns one :meth:`nearest` answer
+        (or ``None``) per shape."""
+        T = self._placed[0]
+        R = np.asarray(R, dtype=float)
+        t = np.asarray(t, dtype=float)
+        if not len(R):
+            return []
+        c = (T[:3, :3].T @ (t - T[:3, 3])[:, :, None])[:, :, 0]  # the centres in the mesh frame
+        a = np.asarray(halves(T[:3, :3].T @ R), dtype=float)
+        sh = self.shape
+        gaps = np.sqrt((np.maximum(0.0, np.maximum(sh.lo[None] - (c + a)[:, None], (c - a)[:, None] - sh.hi[None]))
+                        ** 2).sum(axis=2))
+        near = gaps <= reach
+        if keep is not None:
+            near &= keep
+        out: list = []
+        for k, row in enumerate(near.tolist()):
+            bodies = [i for i, x in enumerate(row) if x]
+            out.append(self._closest(geometries[k], R[k], t[k], bodies, reach, None if balls is None else balls[k],
+                                     points_within) if bodies else None)
+        return out
+
+    def _closest(self, geometry: Any, R: np.ndarray, t: np.ndarray, near: list[int], reach: float,
+                 ball: float | None, points_within: float | None):
+        """The exact part of :meth:`nearest`: the bodies ``near`` (indices, their boxes within reach) queried."""
+        import coal
+
+        _T, T_obj, req = self._placed
+        T_shape = _transform(R, t)
+        best = None
+        sh = self.shape
         centre = None
         for i in near:
             body = sh.bodies[i]

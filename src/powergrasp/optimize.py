@@ -29,6 +29,7 @@ import math
 from dataclasses import dataclass
 from dataclasses import field as dc_field
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -94,7 +95,7 @@ class ForceSolution:
         torques: Joint torques ``D^T t``, (m,) [force*length or force].
         margins: sigma values (n, 3), columns max_force, min_normal, friction [force]; all < 0.
         hessian: The Hessian of V at y, (h, h) [1/force^4] (its smallest eigenvalue: :attr:`min_hess_eig`).
-        message: Human-readable summary of how the run ended.
+        message: Human-readable summary of how the run ended (from :func:`optimize`, written when first read).
         load: The load w (6,) used.
         method: ``"newton"`` or ``"gradient"``.
         start: Starting y (h,).
@@ -130,6 +131,18 @@ class ForceSolution:
     start_from: str = ""
     joint_margins: np.ndarray = dc_field(default_factory=lambda: np.zeros(0))
     limited_joints: tuple[int, ...] = ()
+
+    if not TYPE_CHECKING:  # (hidden from the type checker, which would otherwise accept any attribute name)
+
+        def __getattr__(self, name: str):
+            # reached only when the instance has no such attribute: the message of an optimize() result, written
+            # when first read (formatting its floats costs more than the rest of the Python around a warm optimum)
+            ending = self.__dict__.pop(_LAZY_MESSAGE, None) if name == "message" else None
+            if ending is None:
+                raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+            msg = _message(ending)
+            object.__setattr__(self, "message", msg)
+            return msg
 
     @cached_property
     def min_hess_eig(self) -> float:
@@ -192,8 +205,15 @@ def describe_constraints(grasp: Grasp, active) -> str:
 
 def _resolve(grasp, analysis, load, weights, backend=None) -> tuple[ForceCost, np.ndarray]:
     w = grasp.load if load is None else load
-    w = np.zeros(6) if w is None else np.array(w, dtype=float).reshape(6)  # a writeable copy of its own
+    if type(w) is np.ndarray and w.shape == _W_SHAPE and w.dtype == _FLOAT:
+        w = w.copy()  # a writeable copy of its own (the common case, a third of the general conversion's time)
+    else:
+        w = np.zeros(6) if w is None else np.array(w, dtype=float).reshape(6)
     return cost_for(grasp, analysis, weights or _DEFAULT_WEIGHTS, backend), w
+
+
+_W_SHAPE = (6,)
+_FLOAT = np.dtype(float)
 
 
 def _source(grasp: Grasp):
@@ -276,10 +296,19 @@ def _equilibrium(cost: ForceCost, w) -> Equilibrium | None:
     <powergrasp.cost.ForceCost.every_load_in_range>`) and w is finite and not tiny (``1e-280 < w.w < inf``: no
     overflow or underflow can move the residual)."""
     if cost.every_load_in_range:
-        r = math.hypot(*np.asarray(w, dtype=float).reshape(6).tolist())  # |w| without a BLAS call (~10 us cold)
-        if 1e-280 < r * r < math.inf:  # (r * r: inf, not OverflowError, above ~1.3e154)
+        if type(w) is not np.ndarray or w.dtype != _FLOAT:
+            w = np.asarray(w, dtype=float)
+        r = math.hypot(*w.reshape(6).tolist())  # |w| without a BLAS call (~10 us cold)
+        if _load_passes(cost, r * r):  # (r * r: inf, not OverflowError, above ~1.3e154)
             return None
     return cost.analysis.equilibrium(w)
+
+
+def _load_passes(cost: ForceCost, ww: float) -> bool:
+    """Whether a load with ``w.w = ww`` passes the equilibrium test without computing it: every load passes
+    (:attr:`ForceCost.every_load_in_range <powergrasp.cost.ForceCost.every_load_in_range>`) and
+    ``1e-280 < ww < inf`` (no overflow or underflow can move the residual; False for nan)."""
+    return cost.every_load_in_range and 1e-280 < ww < math.inf
 
 
 def _load_text(w) -> str:
@@ -466,10 +495,23 @@ def _report(cost, Y, Vs, fb, status, it, g, H, slope, tol, max_iter):
 def _outcome(cost, status, gnorm: float, V: float, slope: float, fb, it, tol: float,
              max_iter: int) -> tuple[int, bool, str, tuple[str, ...]]:
     """``(iterations, converged, message, events)`` of a minimiser run (``gnorm``: the final gradient's norm)."""
+    it, conv, ending, events = _outcome_parts(cost, status, gnorm, V, slope, fb, it, tol, max_iter)
+    return it, conv, _message(ending), events
+
+
+def _outcome_parts(cost, status, gnorm: float, V: float, slope: float, fb, it, tol: float,
+                   max_iter: int) -> tuple[int, bool, str | tuple, tuple[str, ...]]:
+    """:func:`_outcome` with the message not yet written: ``ending`` is the message, or the arguments of
+    :func:`_ending` that write it (:func:`_message`)."""
     if cost.h == 0:
         return 0, True, _H0, ()
-    msg, conv = _ending(status, gnorm * cost.F / V, V, slope, tol, max_iter)
-    return int(it), conv, msg, _fallbacks(fb, it)
+    return int(it), status == _CONVERGED or status == _ROUNDOFF, (status, gnorm * cost.F / V, V, slope, tol,
+                                                                    max_iter), _fallbacks(fb, it)
+
+
+def _message(ending: str | tuple) -> str:
+    """The message of a run's ``ending`` (:func:`_outcome_parts`)."""
+    return ending if isinstance(ending, str) else _ending(*ending)
 
 
 _H0 = "h = 0: no internal force to optimise"
@@ -482,19 +524,18 @@ def _fallbacks(fb: np.ndarray, it: int) -> tuple[str, ...]:
     return tuple(f"iteration {k}: Hessian not positive definite, gradient step instead" for k in np.flatnonzero(fb))
 
 
-def _ending(status, r: float, V: float, slope: float, tol: float, max_iter: int) -> tuple[str, bool]:
-    """``(message, converged)`` of a run that ended with ``status`` at relative gradient r."""
+def _ending(status, r: float, V: float, slope: float, tol: float, max_iter: int) -> str:
+    """The message of a run that ended with ``status`` at relative gradient r (converged: CONVERGED and ROUNDOFF,
+    :func:`_outcome_parts`)."""
     if status == _CONVERGED:
-        msg, conv = f"converged: relative gradient {r:.2e} <= {tol:g}", True
-    elif status == _MAX_ITER:
-        msg, conv = f"NOT converged: {max_iter} iterations, relative gradient {r:.2e} > {tol:g}", False
-    elif status == _ROUNDOFF:
-        msg, conv = (f"converged to round-off: relative gradient {r:.2e} > {tol:g}, but the step fails the line "
-                     f"search while the decrease it predicts ({-slope / V:.1e} V) is below what V resolves "
-                     f"(<= {ROUNDOFF:g} V)"), True
-    else:
-        msg, conv = _STATUS[status].format(r=r), False
-    return msg, conv
+        return f"converged: relative gradient {r:.2e} <= {tol:g}"
+    if status == _MAX_ITER:
+        return f"NOT converged: {max_iter} iterations, relative gradient {r:.2e} > {tol:g}"
+    if status == _ROUNDOFF:
+        return (f"converged to round-off: relative gradient {r:.2e} > {tol:g}, but the step fails the line "
+                f"search while the decrease it predicts ({-slope / V:.1e} V) is below what V resolves "
+                f"(<= {ROUNDOFF:g} V)")
+    return _STATUS[status].format(r=r)
 
 
 def optimize(
@@ -538,73 +579,83 @@ def optimize(
         InfeasibleError: No strictly feasible y exists for this load.
     """
     cost, w = _resolve(grasp, analysis, load, weights, backend)
-    _check_method(method)
-    check_phase1(phase1)
+    if method != "newton":
+        _check_method(method)
+    if phase1 != "auto":
+        check_phase1(phase1)
     Zm = _eye(cost.h) if Z is None else np.ascontiguousarray(Z, dtype=float)
-    args = (w, cost.G3, cost.DT, cost.K, cost.force_scale, cost.F, float(tol), int(max_iter), _METHODS[method], Zm,
-            ROUNDOFF)
+    args = (w, cost.S, cost.F, float(tol), int(max_iter), _METHODS[method], Zm, ROUNDOFF)
     # one kernel call: the load terms, check the start, minimise, evaluate forces, margins and torques
     out = None
     how = ""
     if y0 is not None:
         start, origin = start_vector(cost, y0), "y0"
     else:
-        check_load(cost, w)
         previous = cost.last_y if warm else None
-        if previous is not None:
+        if previous is None:
+            check_load(cost, w)
+        else:
             start, origin = previous, "previous"
             out = cost.kernels.solve_from(start, *args)
+            if not _load_passes(cost, out[12]):  # the kernel's w.w: the test of check_load without its Python
+                check_load(cost, w)  # raises for a load no contact force resists (what the kernel found is not used)
             if out[4] == _NOT_FEASIBLE:  # the previous optimum is not strictly feasible for this load
                 out = None
         if out is None:
             start, origin, how = quick_start(cost, w, phase1=phase1)
     if out is None:
         out = cost.kernels.solve_from(start, *args)
-    start_margin, y, V, fb, status, it, gnorm, H, slope, forces, margins, torques = out  # views of one buffer
+    start_margin, y, V, fb, status, it, gnorm, H, slope, forces, margins, torques, _ = out  # views of one buffer
     if status == _NOT_FEASIBLE:
         check_start(cost, start, w)  # raises, naming the violated constraints
         raise InputError("the start is not strictly feasible", field="y0")  # pragma: no cover (nan margins)
-    it, conv, msg, events = _outcome(cost, status, gnorm, V, slope, fb, it, tol, max_iter)
+    it, conv, ending, events = _outcome_parts(cost, status, gnorm, V, slope, fb, it, tol, max_iter)
     if not cost.analysis.E_agrees:
         events = events + (
             f"warning: the analysis' two constructions of E disagree (h = {cost.h}, "
             f"E_check has {cost.analysis.E_check.shape[1]} columns); the optimum is over R(E)",
         )
     cost.last_y = y.copy()  # the warm start of the next optimize(..., warm=True) of this grasp
-    return _solution(
-        feasible=True,
-        converged=conv,
-        iterations=it,
-        grad_norm=gnorm,
-        V=V,
-        y=y,
-        forces=forces,
-        torques=torques,
-        margins=margins,
-        hessian=H,
-        message=msg,
-        load=w,
-        method=method,
-        start=start,  # private to this solution: y0 copied by start_vector, the replaced last_y, a phase-1 point
-        start_margin=start_margin,
-        events=events,
-        phase1=how,
-        start_from=origin,
-        joint_margins=cost.joint_margins(_joint_sigma(cost, forces)) if cost.n_limited else _NO_JOINTS,
-        limited_joints=cost.limited_joints,
-    )
+    return _solution({  # a dict display: a call with twenty keywords costs three times as much (~4 us)
+        "feasible": True,
+        "converged": conv,
+        "iterations": it,
+        "grad_norm": gnorm,
+        "V": V,
+        "y": y,
+        "forces": forces,
+        "torques": torques,
+        "margins": margins,
+        "hessian": H,
+        _LAZY_MESSAGE: ending,  # ForceSolution.message from it, when first read
+        "load": w,
+        "method": method,
+        "start": start,  # private to this solution: y0 copied by start_vector, the replaced last_y, a phase-1 point
+        "start_margin": start_margin,
+        "events": events,
+        "phase1": how,
+        "start_from": origin,
+        "joint_margins": cost.joint_margins(_joint_sigma(cost, forces)) if cost.n_limited else _NO_JOINTS,
+        "limited_joints": cost.limited_joints,
+    })
 
 
 _NO_JOINTS = np.zeros(0)
 _NO_JOINTS.setflags(write=False)
+_LAZY_MESSAGE = "_ending"
+"""The key of a :class:`ForceSolution`'s unwritten message (:func:`_outcome_parts`'s ``ending``) in its ``__dict__``."""
 
 
-def _solution(**fields) -> ForceSolution:
-    """A :class:`ForceSolution` of every field by name: what its generated ``__init__`` does (it validates nothing)
-    without its twenty ``object.__setattr__`` calls (a frozen dataclass's), a few microseconds of every optimum."""
-    sol = object.__new__(ForceSolution)
-    object.__setattr__(sol, "__dict__", fields)
+def _solution(fields: dict) -> ForceSolution:
+    """A :class:`ForceSolution` of every field by name (the dict becomes its ``__dict__``): what its generated
+    ``__init__`` does (it validates nothing) without its twenty ``object.__setattr__`` calls (a frozen dataclass's),
+    a few microseconds of every optimum."""
+    sol = _new(ForceSolution)
+    _set(sol, "__dict__", fields)
     return sol
+
+
+_new, _set = object.__new__, object.__setattr__
 
 
 def robustness(grasp: Grasp, direction, analysis: Analysis | None = None, *, base=None,

@@ -41,7 +41,7 @@ from .yamlio import load_yaml, read_text, read_yaml
 
 __all__ = [
     "ContactSpec", "GraspSpec", "ObjectSpec", "TransmissionSpec", "read_spec", "parse_spec", "DEFAULTS", "OBJECT_SIZES",
-    "MAX_NUMBER", "MAX_CONTACTS", "suggest", "read_configuration", "parse_document",
+    "MAX_NUMBER", "MAX_CONTACTS", "suggest", "read_configuration", "parse_document", "with_contacts",
 ]
 
 MAX_NUMBER = 1e15
@@ -225,7 +225,7 @@ class _Reader:
         if len(value) != length:
             raise self.err(fieldname, f"must have {length} components, got {len(value)}")
         if all((type(v) is float or type(v) is int) and -MAX_NUMBER <= v <= MAX_NUMBER for v in value):
-            return np.array([float(v) for v in value])  # plain numbers within the rule: what number() returns
+            return np.array(value, dtype=float)  # plain numbers within the rule: what number() returns
         return np.array([self.number(v, f"{fieldname}[{i}]") for i, v in enumerate(value)])
 
     def direction(self, value: Any, fieldname: str) -> np.ndarray:
@@ -480,6 +480,18 @@ def parse_document(doc: dict, source: str = "<contacts>", base: str | None = Non
     )
 
 
+def with_contacts(spec: GraspSpec, doc: dict) -> GraspSpec:
+    """``spec`` (:func:`parse_document` of ``doc`` without contacts) with ``doc["contacts"]`` read: the spec a full
+    :func:`parse_document` of ``doc`` gives (its other sections are those ``spec`` read; the contacts take the
+    defaults of ``doc``), without reading them again (a batch row whose contacts were found from its object)."""
+    from dataclasses import replace
+
+    rd = _Reader(spec.source)
+    dflt, k_default = _defaults(rd, doc.get("defaults"))
+    contacts = _contacts(rd, doc.get("contacts"), dflt, k_default)
+    return replace(spec, contacts=contacts, warnings=spec.warnings + tuple(rd.warnings), raw=doc)
+
+
 def _hand_stamp(rd: _Reader, raw: Any) -> dict[str, str] | None:
     """``hand: {name, fingerprint}`` (non-empty strings), or ``None`` when absent."""
     if raw is None:
@@ -575,7 +587,17 @@ def _contact(rd: _Reader, item: Any, i: int, seen: dict[str, int], dflt: dict[st
     snap = c.get("snap", False)
     if not isinstance(snap, bool):
         raise rd.err(f"{f}.snap", f"must be true or false, got {got(snap)}")
-    return ContactSpec(name, link, tuple(point), tuple(normal), frame, mu, fmin, fmax, K, index=i, snap=snap)
+    return _contact_spec(name=name, link=link, point=tuple(point.tolist()), normal=tuple(normal.tolist()), frame=frame,
+                         mu=mu, f_min=fmin, f_max=fmax, stiffness=K, index=i, snap=snap)
+
+
+def _contact_spec(**fields) -> ContactSpec:
+    """A :class:`ContactSpec` of every field by name, checked by :func:`_contact`: what its generated ``__init__``
+    does (it validates nothing) without the eleven ``object.__setattr__`` calls of a frozen dataclass (a few
+    microseconds of every contact of every batch row)."""
+    c = object.__new__(ContactSpec)
+    object.__setattr__(c, "__dict__", fields)
+    return c
 
 
 class _AnyKey:

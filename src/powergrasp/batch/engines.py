@@ -58,7 +58,11 @@ class SerialEngine:
 
 def _init_worker(job: Job, blas_threads: int | None = None) -> None:
     """A pool process: Ctrl-C is the driver's to handle; ``blas_threads`` BLAS threads (one per worker when the
-    workers fill the cores: theirs would only compete, and wait spinning); load the job (hand, kernels) once."""
+    workers fill the cores: theirs would only compete, and wait spinning); load the job (hand, kernels) once, then
+    move what it loaded out of the garbage collector's sight (``gc.freeze``: the modules, the hand and the kernels
+    live as long as the process, and every row's collections would otherwise walk them again: a few % of a row)."""
+    import gc
+
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if blas_threads is not None:
         from ..blas import library
@@ -67,6 +71,8 @@ def _init_worker(job: Job, blas_threads: int | None = None) -> None:
         if lib is not None and lib.set_threads is not None:
             lib.set_threads(blas_threads)
     context(job)
+    gc.collect()
+    gc.freeze()
 
 
 def _bounded(chunks: Iterable[Chunk], submit: Callable[[Chunk], Any], wait_one: Callable[[set], tuple[Any, set]],

@@ -91,6 +91,7 @@ class Context:
         self._geometries: list = []
         self._shape_warnings: list[str] = []
         self._meshes: collections.OrderedDict = collections.OrderedDict()
+        self._below: dict[str, tuple[list, list]] = {}
 
     def shapes(self) -> tuple[list, list]:
         """The hand's link shapes and their coal geometries (made once)."""
@@ -102,6 +103,18 @@ class Context:
             self._shapes, self._shape_warnings = link_shapes(self.hand.urdf)
             self._geometries = [coal_geometry(s) for s in self._shapes]
         return self._shapes, self._geometries
+
+    def shapes_below(self, root: str | None) -> tuple[list, list]:
+        """:meth:`shapes` of the links below ``root`` (all: ``None``), the same lists for every row (kept)."""
+        shapes, geoms = self.shapes()
+        if root is None:
+            return shapes, geoms
+        got = self._below.get(root)
+        if got is None:
+            below = set(self.hand.links_below(root))
+            keep = [i for i, s in enumerate(shapes) if s.link in below]
+            got = self._below[root] = ([shapes[i] for i in keep], [geoms[i] for i in keep])
+        return got
 
     def mesh(self, path: str, scale: tuple[float, float, float], shown: str) -> Any:
         """The :class:`~powergrasp.mesh.MeshShape` of a file at a scale (kept for the next rows)."""
@@ -140,7 +153,7 @@ def _document(job: Job, row: dict, index: int) -> tuple[dict, str]:
     for k in row:
         if k in _SETTINGS_ONLY:
             raise InputError("is shared by every row: give it in --settings, not per row", file=source, field=k)
-    doc = copy.deepcopy(job.settings)
+    doc = dict(job.settings)  # (a new top level; the settings' own values are only read)
     conf = row.get("configuration")
     if conf is None:
         raise InputError("missing: the joint values of the grasp {joint: value}", file=source, field="configuration")
@@ -183,11 +196,7 @@ def _found_contacts(ctx: Context, spec, doc: dict, source: str) -> list[dict]:
     else:
         target = Primitive(obj.shape, obj.size, pose_matrix(obj.pose))
     q, _w = ctx.hand.configuration(spec.configuration, source=source)
-    shapes, geoms = ctx.shapes()
-    if spec.root is not None:
-        below = set(ctx.hand.links_below(spec.root))
-        keep = [i for i, s in enumerate(shapes) if s.link in below]
-        shapes, geoms = [shapes[i] for i in keep], [geoms[i] for i in keep]
+    shapes, geoms = ctx.shapes_below(spec.root)
     found, _warn, nearest = find_contacts(ctx.hand, q, target, ctx.job.tol, hand_pose=hand_pose_matrix(spec),
                                           shapes=shapes, geometries=geoms, near_misses=False)
     if not found:
@@ -206,7 +215,7 @@ def _found_contacts(ctx: Context, spec, doc: dict, source: str) -> list[dict]:
 
 
 def _spec(ctx: Context, row: dict, index: int):
-    from ..spec import parse_document
+    from ..spec import parse_document, with_contacts
 
     job = ctx.job
     if "__error__" in row:
@@ -217,7 +226,7 @@ def _spec(ctx: Context, row: dict, index: int):
         return parse_document(doc, source, job.folder, settings=shared)
     spec = parse_document(doc, source, job.folder, contacts_required=False, settings=shared)
     doc["contacts"] = _found_contacts(ctx, spec, doc, source)
-    return parse_document(doc, source, job.folder, settings=shared)
+    return with_contacts(spec, doc)  # the full parse of doc, its other sections not read again
 
 
 def _empty(ctx: Context, grasp_id: str) -> dict:

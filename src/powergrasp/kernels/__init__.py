@@ -261,15 +261,20 @@ class Kernels(Protocol):
         slope)``.
         """
 
-    def solve_from(self, y0, w, G3, DT, K: Packed, Fs, F, tol, max_iter, method, Z, roundoff) -> tuple:
-        """The load terms of w (:func:`particular`, G3 = G_K^R as (n, 3, 6)), then check y0, :func:`minimize` from
-        it and evaluate the result, in one call.
+    def solve_data(self, G3, DT, K: Packed, Fs) -> tuple:
+        """What :func:`solve_from` reads of a grasp, prepared once (backend-specific; a snapshot of the arrays): G3 =
+        G_K^R as (n, 3, 6), DT = D^T (m, 3n), C-contiguous, K, and Fs (n,) the force scales of the margins."""
 
-        Returns ``(m0, y, V, hess_fallback, status, k, gnorm, H, slope, P, sigma, torques)``: m0 the smallest
+    def solve_from(self, y0, w, S, F, tol, max_iter, method, Z, roundoff) -> tuple:
+        """The load terms of w (:func:`particular`), then check y0, :func:`minimize` from it and evaluate the
+        result, in one call; S is :func:`solve_data`'s.
+
+        Returns ``(m0, y, V, hess_fallback, status, k, gnorm, H, slope, P, sigma, torques, ww)``: m0 the smallest
         normalised margin of y0, the joints' included (when not > 0: status NOT_FEASIBLE, P, sigma and the torques
         those of y0, y, V and gnorm nan); then of the :func:`minimize` run the last iterate y (h,), its V, ``||g||``
         and H (h, h), its status and k, and the contact forces P (n, 3), sigma (n, 3) and the joint torques
-        ``DT P`` (m,) at y (DT = D^T, (m, 3n), C-contiguous).
+        ``DT P`` (m,) at y (DT = D^T, (m, 3n), C-contiguous); ww = w.w (the load's size, for the caller's test of
+        it, :func:`powergrasp.optimize.check_load`).
         """
 
     def controller_step(self, y, P0, pn0, K: Packed, F, method, Z, step_scale, max_reductions,
@@ -302,5 +307,5 @@ class Kernels(Protocol):
 
 
 KERNELS = ("pack", "particular", "value", "values", "derivatives", "state", "forces_state", "joint_state", "min_margin",
-           "min_eig", "minimize", "solve_from", "controller_step", "phase1", "max_load")
+           "min_eig", "minimize", "solve_data", "solve_from", "controller_step", "phase1", "max_load")
 """The public kernels of every backend (with ``BACKEND``, a backend module's ``__all__``)."""

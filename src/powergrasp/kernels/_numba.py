@@ -17,9 +17,9 @@ strictly feasible set, V being convex; a failed Cholesky means a gradient step),
 (``numpy.linalg.solve``, one call); both give the same direction to round-off whenever H is positive definite.
 
 Why one module of ~1,300 lines: the compiled kernels call each other (``_minimize`` and ``_controller_step`` call
-``_evalz`` and ``_chol_solve``; ``_solve_from`` calls ``particular``, ``_minimize`` and ``_state``; ``_phase1``
-calls ``_barrier`` and ``_state``; ``_max_load`` calls ``_barrier`` and ``_chol_factor``; ``_sigma3`` and
-``_vterms`` are inlined into every caller), and numba's
+``_evalz`` and the Cholesky steps; ``_solve_packed`` calls ``_solve_from``, which calls ``particular``, ``_minimize``
+and ``_state``; ``_phase1`` calls ``_barrier`` and ``_state``; ``_max_load`` calls ``_barrier`` and ``_chol_factor``;
+``_sigma3`` and ``_vterms`` are inlined into every caller), and numba's
 on-disk cache (``cache=True``) is invalidated only by a change of the file that defines the cached function: a
 change of a callee in another module would leave the callers' cached machine code stale ("Cache invalidation
 fails to recognize changes in symbols defined in a different file", numba's notes on caching). One file keeps
@@ -46,7 +46,7 @@ from . import (  # noqa: E402
 )
 
 __all__ = ["BACKEND", "pack", "particular", "value", "values", "derivatives", "state", "forces_state", "joint_state",
-           "min_margin", "min_eig", "minimize", "solve_from", "controller_step", "phase1", "max_load"]
+           "min_margin", "min_eig", "minimize", "solve_data", "solve_from", "controller_step", "phase1", "max_load"]
 # __all__ = KERNELS + BACKEND (a literal: mypy reads it)
 
 BACKEND = "numba"
@@ -548,6 +548,10 @@ def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, F, tol, ma
     status = _MAX_ITER
     slope = 0.0
     yn = np.empty(h)
+    Lw = np.empty((h, h))  # the Newton solve's work arrays (_chol_solve's, allocated once)
+    dd = np.empty(h)
+    mg = np.empty(h)
+    d = np.empty(h)
     while True:
         gn = np.sqrt(_dot(g, g))
         if gn * F <= tol * V:
@@ -557,7 +561,11 @@ def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, F, tol, ma
             status = _MAX_ITER
             break
         if method == _NEWTON:
-            d, ok = _chol_solve(H, -g)
+            for j in range(h):
+                mg[j] = -g[j]
+            ok = _chol_factor(H, Lw, dd)
+            if ok:
+                _chol_apply(Lw, dd, mg, d)
             if not ok or not _dot(g, d) < 0.0:
                 sc = F * F / max(V, V_TINY)
                 for j in range(h):
@@ -1236,7 +1244,7 @@ def minimize(y0, P0, pn0, K: Packed, F, tol, max_iter, method, Z, roundoff):
 @njit(cache=True)
 def _solve_from(y0, w, G3, DT, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, Fs, F, tol, max_iter, method, Z, roundoff):
     """The particular forces of the load w (:func:`particular`), then check y0, minimise from it, evaluate the end
-    point. Returns ``(m0, out, fb, status (int code), k, slope, V, gnorm)``: ``out`` packs y (h,), H (h, h),
+    point. Returns ``(m0, out, fb, status (int code), k, slope, V, gnorm, w.w)``: ``out`` packs y (h,), H (h, h),
     P (n, 3), sigma (n, 3) and the joint torques ``D^T t`` (m,) of the last iterate (y0's P, sigma and torques when
     y0 is not strictly feasible), which :func:`solve_from` returns as views: one array to box instead of five (each
     costs microseconds). The torques are summed here: a BLAS call of this size costs more than the whole minimiser
@@ -1270,18 +1278,62 @@ def _solve_from(y0, w, G3, DT, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, Fs, F,
     P1 = P.reshape(1, n, 3)
     for q in range(m):
         out[o + q] = _forces_torque(P1, 0, q, DT)
-    return m0, out, fb, status, it, slope, V, gnorm
+    ww = 0.0
+    for j in range(6):
+        ww += w[j] * w[j]
+    return m0, out, fb, status, it, slope, V, gnorm, ww
 
 
-def solve_from(y0, w, G3, DT, K: Packed, Fs, F, tol, max_iter, method, Z, roundoff):
-    m0, out, fb, status, it, slope, V, gnorm = _solve_from(y0, w, G3, DT, *_arrays(K), Fs, F, tol, max_iter, int(method),
-                                                           Z, roundoff)
+def solve_data(G3, DT, K: Packed, Fs) -> tuple:
+    """``(buf, dims, n, h, c, d, e)``: every array :func:`_solve_from` reads in one float64 buffer, its sizes
+    ``dims = (n, h, m, l)`` and the offsets of :func:`solve_from`'s views. One array to type and unbox per call
+    instead of fourteen (numba's dispatcher costs ~0.15 us per array argument); a snapshot of the arrays given."""
     n, _, h = K.E3.shape
+    m, nl = DT.shape[0], K.TD.shape[0]
+    parts = (G3, DT, K.E3, K.NE, K.f_max, K.f_min, K.alpha, K.weights, K.normals, K.TD, K.TE, K.t_lim, Fs)
+    buf = np.concatenate(parts, axis=None, dtype=np.float64)  # each part raveled (C order), in this order
+    dims = np.array([n, h, m, nl], dtype=np.int64)
     c = h + h * h
     d = c + 3 * n
-    e = d + 3 * n
+    return buf, dims, n, h, c, d, d + 3 * n
+
+
+@njit(cache=True)
+def _solve_packed(y0, w, buf, dims, F, tol, max_iter, method, Z, roundoff):
+    """:func:`_solve_from` with its arrays read from the buffer of :func:`solve_data` (views, in its order)."""
+    n, h, m, nl = dims[0], dims[1], dims[2], dims[3]
+    o = 0
+    G3 = buf[o : o + 18 * n].reshape(n, 3, 6)
+    o += 18 * n
+    DT = buf[o : o + 3 * n * m].reshape(m, 3 * n)
+    o += 3 * n * m
+    E3 = buf[o : o + 3 * n * h].reshape(n, 3, h)
+    o += 3 * n * h
+    NE = buf[o : o + n * h].reshape(n, h)
+    o += n * h
+    fmax = buf[o : o + n]
+    fmin = buf[o + n : o + 2 * n]
+    a = buf[o + 2 * n : o + 3 * n]
+    wv = buf[o + 3 * n : o + 3 * n + 4]
+    o += 3 * n + 4
+    Nn = buf[o : o + 3 * n].reshape(n, 3)
+    o += 3 * n
+    TD = buf[o : o + 3 * n * nl].reshape(nl, 3 * n)
+    o += 3 * n * nl
+    TE = buf[o : o + nl * h].reshape(nl, h)
+    o += nl * h
+    tl = buf[o : o + nl]
+    Fs = buf[o + nl : o + nl + n]
+    return _solve_from(y0, w, G3, DT, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, Fs, F, tol, max_iter, method, Z,
+                       roundoff)
+
+
+def solve_from(y0, w, S, F, tol, max_iter, method, Z, roundoff):
+    buf, dims, n, h, c, d, e = S
+    m0, out, fb, status, it, slope, V, gnorm, ww = _solve_packed(y0, w, buf, dims, F, tol, max_iter, int(method), Z,
+                                                                 roundoff)
     return (m0, out[:h], V, fb, _STATUS_OF[status], it, gnorm, out[h:c].reshape(h, h), slope, out[c:d].reshape(n, 3),
-            out[d:e].reshape(n, 3), out[e:])
+            out[d:e].reshape(n, 3), out[e:], ww)
 
 
 def controller_step(y, P0, pn0, K: Packed, F, method, Z, step_scale, max_reductions, v_roundoff):

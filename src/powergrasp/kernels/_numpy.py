@@ -29,7 +29,7 @@ from . import (ARMIJO, BACKTRACK_HALVINGS, PHASE1_ARMIJO, PHASE1_EARLY_LAM, PHAS
                V_TINY, LoadStatus, Method, Packed, Phase1Status, Status, StepReason, pack_arrays)
 
 __all__ = ["BACKEND", "pack", "particular", "value", "values", "derivatives", "state", "forces_state", "joint_state",
-           "min_margin", "min_eig", "minimize", "solve_from", "controller_step", "phase1", "max_load"]
+           "min_margin", "min_eig", "minimize", "solve_data", "solve_from", "controller_step", "phase1", "max_load"]
 # __all__ = KERNELS + BACKEND (a literal: mypy reads it)
 
 BACKEND = "numpy"
@@ -307,25 +307,33 @@ def _margin_y(y, P0, sig, Fs, K: Packed) -> float:
     return min_margin(sig, Fs, _joint_sigma(_T_of_y(y, P0, K), K).T, K.t_lim)
 
 
-def solve_from(y0, w, G3, DT, K: Packed, Fs, F, tol, max_iter, method, Z, roundoff):
+def solve_data(G3, DT, K: Packed, Fs) -> tuple:
+    """``(G3, DT, K, Fs)``: what :func:`solve_from` reads, as given (this backend has no dispatch cost to save)."""
+    return G3, DT, K, Fs
+
+
+def solve_from(y0, w, S, F, tol, max_iter, method, Z, roundoff):
     """The particular forces of the load w (:func:`particular`), then check y0, minimise from it and evaluate the
     result, in one call.
 
-    Returns ``(m0, y, V, hess_fallback, status, k, gnorm, H, slope, P, sigma, torques)``: m0 the smallest normalised
-    margin of y0 (when not > 0, status NOT_FEASIBLE and nothing was minimised: P, sigma and the torques are those of
-    y0, y, V, gnorm nan), then of :func:`minimize`'s run the last iterate y, its V, ``||g||`` and H, and the contact
-    forces P (n, 3), sigma (n, 3) and the joint torques ``DT P`` (m,) there.
+    Returns ``(m0, y, V, hess_fallback, status, k, gnorm, H, slope, P, sigma, torques, ww)``: m0 the smallest
+    normalised margin of y0 (when not > 0, status NOT_FEASIBLE and nothing was minimised: P, sigma and the torques are
+    those of y0, y, V, gnorm nan), then of :func:`minimize`'s run the last iterate y, its V, ``||g||`` and H, and the
+    contact forces P (n, 3), sigma (n, 3) and the joint torques ``DT P`` (m,) there; ww = w.w.
     """
+    G3, DT, K, Fs = S
     P0, pn0 = particular(w, G3, K.normals)
     P, sig = state(y0, P0, pn0, K)
     m0 = _margin_y(y0, P0, sig, Fs, K)
     h = K.E3.shape[2]
+    ww = float(np.dot(w, w))
     if not m0 > 0:
         return (m0, np.full(h, np.nan), float("nan"), np.zeros(0, bool), Status.NOT_FEASIBLE, 0, float("nan"),
-                np.full((h, h), np.nan), 0.0, P, sig, DT @ P.ravel())
+                np.full((h, h), np.nan), 0.0, P, sig, DT @ P.ravel(), ww)
     Y, Vs, fb, status, it, g, H, slope = minimize(y0, P0, pn0, K, F, tol, max_iter, method, Z, roundoff)
     Pf, sigf = state(Y[-1], P0, pn0, K)
-    return m0, Y[-1], float(Vs[-1]), fb, status, it, math.sqrt(float(np.dot(g, g))), H, slope, Pf, sigf, DT @ Pf.ravel()
+    return (m0, Y[-1], float(Vs[-1]), fb, status, it, math.sqrt(float(np.dot(g, g))), H, slope, Pf, sigf,
+            DT @ Pf.ravel(), ww)
 
 
 def controller_step(y, P0, pn0, K: Packed, F, method, Z, step_scale, max_reductions, v_roundoff):
