@@ -40,6 +40,7 @@ from .cost import _DEFAULT_WEIGHTS, CONSTRAINTS, TORQUE, ForceCost, Weights, cos
 from .errors import InfeasibleError, InputError, excerpt
 from .grasp import Grasp
 from .kernels import Method, Phase1Status, Status
+from .records import frozen_record
 
 __all__ = [
     "ForceSolution",
@@ -296,9 +297,7 @@ def _equilibrium(cost: ForceCost, w) -> Equilibrium | None:
     <powergrasp.cost.ForceCost.every_load_in_range>`) and w is finite and not tiny (``1e-280 < w.w < inf``: no
     overflow or underflow can move the residual)."""
     if cost.every_load_in_range:
-        if type(w) is not np.ndarray or w.dtype != _FLOAT:
-            w = np.asarray(w, dtype=float)
-        r = math.hypot(*w.reshape(6).tolist())  # |w| without a BLAS call (~10 us cold)
+        r = math.hypot(*np.asarray(w, dtype=float).reshape(6).tolist())  # |w| without a BLAS call (~10 us cold)
         if _load_passes(cost, r * r):  # (r * r: inf, not OverflowError, above ~1.3e154)
             return None
     return cost.analysis.equilibrium(w)
@@ -616,7 +615,7 @@ def optimize(
             f"E_check has {cost.analysis.E_check.shape[1]} columns); the optimum is over R(E)",
         )
     cost.last_y = y.copy()  # the warm start of the next optimize(..., warm=True) of this grasp
-    return _solution({  # a dict display: a call with twenty keywords costs three times as much (~4 us)
+    return _solution({
         "feasible": True,
         "converged": conv,
         "iterations": it,
@@ -647,15 +646,8 @@ _LAZY_MESSAGE = "_ending"
 
 
 def _solution(fields: dict) -> ForceSolution:
-    """A :class:`ForceSolution` of every field by name (the dict becomes its ``__dict__``): what its generated
-    ``__init__`` does (it validates nothing) without its twenty ``object.__setattr__`` calls (a frozen dataclass's),
-    a few microseconds of every optimum."""
-    sol = _new(ForceSolution)
-    _set(sol, "__dict__", fields)
-    return sol
-
-
-_new, _set = object.__new__, object.__setattr__
+    """A :class:`ForceSolution` of every field by name (:func:`~powergrasp.records.frozen_record`)."""
+    return frozen_record(ForceSolution, fields)
 
 
 def robustness(grasp: Grasp, direction, analysis: Analysis | None = None, *, base=None,

@@ -37,6 +37,7 @@ from typing import Any, Iterable, Mapping
 import numpy as np
 
 from .errors import InputError, escape, excerpt, got, key_text, one_of, suggest, value_kind
+from .records import frozen_record
 from .yamlio import load_yaml, read_text, read_yaml
 
 __all__ = [
@@ -587,17 +588,9 @@ def _contact(rd: _Reader, item: Any, i: int, seen: dict[str, int], dflt: dict[st
     snap = c.get("snap", False)
     if not isinstance(snap, bool):
         raise rd.err(f"{f}.snap", f"must be true or false, got {got(snap)}")
-    return _contact_spec(name=name, link=link, point=tuple(point.tolist()), normal=tuple(normal.tolist()), frame=frame,
-                         mu=mu, f_min=fmin, f_max=fmax, stiffness=K, index=i, snap=snap)
-
-
-def _contact_spec(**fields) -> ContactSpec:
-    """A :class:`ContactSpec` of every field by name, checked by :func:`_contact`: what its generated ``__init__``
-    does (it validates nothing) without the eleven ``object.__setattr__`` calls of a frozen dataclass (a few
-    microseconds of every contact of every batch row)."""
-    c = object.__new__(ContactSpec)
-    object.__setattr__(c, "__dict__", fields)
-    return c
+    return frozen_record(ContactSpec, {  # (checked above; a few microseconds of every contact of every batch row)
+        "name": name, "link": link, "point": tuple(point.tolist()), "normal": tuple(normal.tolist()), "frame": frame,
+        "mu": mu, "f_min": fmin, "f_max": fmax, "stiffness": K, "index": i, "snap": snap})
 
 
 class _AnyKey:

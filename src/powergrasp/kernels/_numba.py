@@ -548,7 +548,7 @@ def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, F, tol, ma
     status = _MAX_ITER
     slope = 0.0
     yn = np.empty(h)
-    Lw = np.empty((h, h))  # the Newton solve's work arrays (_chol_solve's, allocated once)
+    Lw = np.empty((h, h))  # the Newton solve's work arrays (_chol_solve_into's, allocated once per run)
     dd = np.empty(h)
     mg = np.empty(h)
     d = np.empty(h)
@@ -563,9 +563,7 @@ def _minimize(y0, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, F, tol, ma
         if method == _NEWTON:
             for j in range(h):
                 mg[j] = -g[j]
-            ok = _chol_factor(H, Lw, dd)
-            if ok:
-                _chol_apply(Lw, dd, mg, d)
+            ok = _chol_solve_into(H, mg, Lw, dd, d)
             if not ok or not _dot(g, d) < 0.0:
                 sc = F * F / max(V, V_TINY)
                 for j in range(h):
@@ -828,13 +826,18 @@ def _chol_solve(H, b):
     """(H^-1 b, ok) by the Cholesky factor of :func:`_chol_factor`; ok False when H is not numerically positive
     definite."""
     m = H.shape[0]
-    Lw = np.zeros((m, m))
-    d = np.empty(m)
     out = np.zeros(m)
+    return out, _chol_solve_into(H, b, np.zeros((m, m)), np.empty(m), out)
+
+
+@njit(cache=True)
+def _chol_solve_into(H, b, Lw, d, out):
+    """:func:`_chol_solve` on the caller's work arrays ``Lw`` (m, m) and ``d`` (m,): out = H^-1 b when it returns
+    True (out untouched otherwise)."""
     if not _chol_factor(H, Lw, d):
-        return out, False
+        return False
     _chol_apply(Lw, d, b, out)
-    return out, True
+    return True
 
 
 @njit(cache=True)
@@ -1286,8 +1289,8 @@ def _solve_from(y0, w, G3, DT, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, Fs, F,
 
 def solve_data(G3, DT, K: Packed, Fs) -> tuple:
     """``(buf, dims, n, h, c, d, e)``: every array :func:`_solve_from` reads in one float64 buffer, its sizes
-    ``dims = (n, h, m, l)`` and the offsets of :func:`solve_from`'s views. One array to type and unbox per call
-    instead of fourteen (numba's dispatcher costs ~0.15 us per array argument); a snapshot of the arrays given."""
+    ``dims = (n, h, m, l)`` and the offsets of :func:`solve_from`'s views. Two arrays to type and unbox per call
+    instead of thirteen (numba's dispatcher costs ~0.15 us per array argument); a snapshot of the arrays given."""
     n, _, h = K.E3.shape
     m, nl = DT.shape[0], K.TD.shape[0]
     parts = (G3, DT, K.E3, K.NE, K.f_max, K.f_min, K.alpha, K.weights, K.normals, K.TD, K.TE, K.t_lim, Fs)
