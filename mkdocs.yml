@@ -97,6 +97,7 @@ nav:
   - Theory:
       - The method: theory.md
       - How the code reads the paper: paper-notes.md
+      - Contact models: contact-models.md
   - Bundled examples: examples.md
   - Python: python.md
   - Kernel backends: backends.md

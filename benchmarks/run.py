@@ -703,6 +703,9 @@ def main(argv=None) -> int:
     from bench_quality import bench_quality  # the quality metrics (max loads over the default directions)
 
     rows += bench_quality(Row, quick)
+    from bench_models import bench_models  # contact models: soft-finger against point contacts (issue 12)
+
+    rows += bench_models(Row, quick, backends)
     if not args.no_datasets:
         from bench_batch import bench_batch as bench_datasets  # powergrasp batch: rows/s, workers, Dask
 

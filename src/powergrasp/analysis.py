@@ -35,6 +35,7 @@ from typing import Any, Callable
 import numpy as np
 
 from .blas import blas_threads
+from .contact_models import force_part
 from .grasp import Grasp, grasp_matrix
 from .linalg import (
     RankDecision, decide, left_singular, normalize_columns, null_basis, range_basis, rank_split, readable_basis,
@@ -241,7 +242,8 @@ class Analysis:
         For a large grasp whose basis was not built, from the 3 x 3 diagonal blocks of the projector onto
         R(A) minus R(E), ``I - Vr_i^T Vr_i - E_i E_i^T`` (the same shares and directions, in O(n (h + 6)^2)).
         """
-        if 3 * self.n <= _DENSE_BASES or self.__dict__.get("uncontrollable") is not None:
+        if (self.grasp.c <= _DENSE_BASES or not self.grasp.layout.uniform
+                or self.__dict__.get("uncontrollable") is not None):
             return self.shares(self.uncontrollable)
         Vr = _row_space(self.grasp, self.rank_G)
         n, k = self.n, self.g - self.h
@@ -263,6 +265,10 @@ class Analysis:
             "joints": list(gr.joint_names),
             "n": gr.n,
             "m": gr.m,
+            "c": gr.c,
+            "models": list(gr.layout.models),
+            "layout": gr.layout.describe(gr.contact_names),
+            "mu_torsion": None if gr.mu_torsion is None else mat(gr.mu_torsion),
             "rank_G": self.rank_G,
             "g": self.g,
             "q": self.q,
@@ -343,13 +349,13 @@ def _build_Q(a: Analysis) -> np.ndarray:
 
 
 def _build_B(a: Analysis) -> np.ndarray:
-    if a._reduced is None or "W" not in a._reduced or 3 * a.n <= _DENSE_BASES:
+    if a._reduced is None or "W" not in a._reduced or a.grasp.c <= _DENSE_BASES:
         return _null_Q(a.Q, a.tol)[0]
     return _null_Q_reduced(a.A, a._reduced)
 
 
 def _build_uncontrollable(a: Analysis) -> np.ndarray:
-    if 3 * a.n <= _DENSE_BASES:
+    if a.grasp.c <= _DENSE_BASES:
         U = _uncontrollable(a.A, a.E)
     else:
         U = _uncontrollable_qr(_row_space(a.grasp, a.rank_G), a.E)
@@ -491,6 +497,8 @@ def _unit_free_G(grasp: Grasp) -> tuple[np.ndarray, np.ndarray, float]:
         ``(Gc, centroid, L)``.
     """
     P = grasp.points
+    if grasp.models:  # other contact models: G's columns by the layout (the same row operations)
+        return _unit_free_from(grasp.G, grasp)
     c, L = _centroid_scale(P)
     Gc = grasp_matrix(P, c)
     Gc[3:] /= L
@@ -634,19 +642,28 @@ def equilibrium_tolerance(grasp: Grasp, tol: float = DEFAULT_TOL, L: float | Non
 
 
 def contact_shares(grasp: Grasp, basis: np.ndarray) -> list[ContactShare]:
-    """Per-contact decomposition of an orthonormal basis of contact forces."""
+    """Per-contact decomposition of an orthonormal basis of contact forces (c x k). A contact's share counts all
+    its components; its directions and normal fraction are those of the force it exerts
+    (:func:`powergrasp.contact_models.force_part`: a frictionless contact's along its normal, a soft contact's
+    without the torsional moment)."""
     k = basis.shape[1]
     out = []
+    lay = grasp.layout
+    F = force_part(lay, grasp.normals, basis)[0] if not lay.uniform else None
     for i, name in enumerate(grasp.contact_names):
-        Ui = basis[3 * i : 3 * i + 3]
-        energy = float(np.sum(Ui**2))
+        Ui = basis[3 * i : 3 * i + 3] if F is None else F[i]
+        energy = float(np.sum(Ui**2)) if F is None else float(np.sum(basis[lay.rows(i)] ** 2))
+        if F is not None and energy > 1e-24 and float(np.sum(Ui**2)) <= 1e-24:  # a soft contact's torsion alone
+            out.append(ContactShare(name, energy / k if k else 0.0, (), (), 0.0))
+            continue
         share = energy / k if k else 0.0
         if energy <= 1e-24:
             out.append(ContactShare(name, 0.0, (), (), 0.0))
             continue
         W, s, _ = np.linalg.svd(Ui, full_matrices=False)
-        nfrac = float(np.sum((grasp.normals[i] @ Ui) ** 2) / energy)
-        out.append(_share(name, share, W, s**2 / energy, nfrac))
+        fe = energy if F is None else float(np.sum(Ui**2))  # the force's own energy (a soft contact's: less)
+        nfrac = float(np.sum((grasp.normals[i] @ Ui) ** 2) / fe)
+        out.append(_share(name, share, W, s**2 / fe, nfrac))
     return out
 
 
@@ -709,9 +726,9 @@ def _null_Q_reduced(A: np.ndarray, red: dict) -> np.ndarray:
     return Z * inv_scale[:, None]
 
 
-def _empty(n: int, tol: float) -> tuple[np.ndarray, RankDecision]:
-    """An empty basis of contact forces (3n x 0) and its rank decision."""
-    return np.zeros((3 * n, 0)), RankDecision(0, tol, np.zeros(0), float("inf"))
+def _empty(rows: int, tol: float) -> tuple[np.ndarray, RankDecision]:
+    """An empty basis of contact forces (``rows`` = c x 0) and its rank decision."""
+    return np.zeros((rows, 0)), RankDecision(0, tol, np.zeros(0), float("inf"))
 
 
 def _internal_forces(grasp: Grasp, tol: float,
@@ -751,7 +768,7 @@ def _null_Q(Q: np.ndarray, tol: float) -> tuple[np.ndarray, RankDecision]:
     return Bn * inv_scale[:, None], dQ
 
 
-def _controllable(A: np.ndarray, B1: np.ndarray, n: int, tol: float) -> tuple[np.ndarray, RankDecision]:
+def _controllable(A: np.ndarray, B1: np.ndarray, tol: float) -> tuple[np.ndarray, RankDecision]:
     """(E, its rank decision): a basis of R(A B1), the controllable internal forces (h columns).
 
     B1 = rows of the orthonormal N(Qn) basis (A's columns have unit norm, so no rescaling): its singular values
@@ -759,7 +776,7 @@ def _controllable(A: np.ndarray, B1: np.ndarray, n: int, tol: float) -> tuple[np
     so its singular values are those of B1 (unit-free once Qn was).
     """
     if not (A.shape[1] and B1.shape[1]):
-        return _empty(n, tol)
+        return _empty(A.shape[0], tol)
     return range_basis(A @ B1, tol, ref=1.0)
 
 
@@ -773,7 +790,7 @@ def _E_check(A: np.ndarray, G_KR: np.ndarray, G: np.ndarray, KD: np.ndarray, tol
     n3 = G.shape[1]
     Mcheck = (np.eye(n3) - G_KR @ G) @ normalize_columns(KD)[0]
     Mcheck = A @ (A.T @ Mcheck) if A.shape[1] else Mcheck[:, :0]
-    return range_basis(Mcheck, tol, ref=1.0) if Mcheck.size else _empty(n3 // 3, tol)
+    return range_basis(Mcheck, tol, ref=1.0) if Mcheck.size else _empty(n3, tol)
 
 
 def _uncontrollable(A: np.ndarray, E: np.ndarray) -> np.ndarray:
@@ -1015,7 +1032,7 @@ def _fast_parts(grasp: Grasp, tol: float) -> _Parts | None:
     """
     n, m = grasp.n, grasp.m
     n3 = 3 * n
-    if n < 3:
+    if n < 3 or grasp.models:  # (the reduced route applies K in 3 x 3 blocks: point contacts only)
         return None
     G = grasp.G
     Gc, c, L = _unit_free_from(G, grasp)
@@ -1080,7 +1097,7 @@ def _fast_parts(grasp: Grasp, tol: float) -> _Parts | None:
         dE = decide(s_all, tol, ref=1.0)
         E = U[:, : dE.rank]
     else:
-        E, dE = _empty(n, tol)
+        E, dE = _empty(n3, tol)
     ready = {"G": dG, "wrench_null": Wn_o, "E": dE}
     if "Q" not in pending:
         ready["Q"] = dQ
@@ -1092,7 +1109,7 @@ def _fast_parts(grasp: Grasp, tol: float) -> _Parts | None:
         lazy["E_check"], ready["E_check"] = _fast_check(check)
         agrees = None
     else:
-        lazy["E_check"], ready["E_check"] = _empty(n, tol)
+        lazy["E_check"], ready["E_check"] = _empty(n3, tol)
         agrees = None
     if "E_check" in pending:
         reduced = {**(reduced or {}), "check": check}
@@ -1103,7 +1120,6 @@ def _fast_parts(grasp: Grasp, tol: float) -> _Parts | None:
 
 def _dense_parts(grasp: Grasp, tol: float) -> _Parts:
     """The paper's route, dense: A = N(G), B = N(Q) with the full Q, E = R(A B1), E' = R((I - G_K^R G) K D)."""
-    n = grasp.n
     K, D = grasp.K, grasp.D
     G = grasp.G
     unit_free = _unit_free_G(grasp)
@@ -1112,7 +1128,7 @@ def _dense_parts(grasp: Grasp, tol: float) -> _Parts:
     KD = K @ D
     Q = np.hstack([A, -KD, K @ G.T])
     B, dQ = _null_Q(Q, tol)
-    E, dE = _controllable(A, B[:g], n, tol)
+    E, dE = _controllable(A, B[:g], tol)
     _, c, L = unit_free
     T_uf = _to_unit_free(grasp, c, L)
     G_KR = _dense_right_inverse(grasp, tol, unit_free, T_uf)
@@ -1158,7 +1174,7 @@ def analyze(grasp: Grasp, tol: float = DEFAULT_TOL, *, dense: bool | None = None
     """
     if not (0 < tol < 1):
         raise ValueError(f"tol must lie in (0, 1), got {tol}")
-    n3, m = 3 * grasp.n, grasp.m
+    n3, m = grasp.c, grasp.m
     if dense is None:
         dense = grasp.n <= DENSE_CONTACTS
     with blas_threads(n3 * (m + 12) ** 2 + (n3**3 if dense else 0)):

@@ -71,23 +71,25 @@ def _matrix(cost: ForceCost, L: np.ndarray, S: np.ndarray, s_bounds, St: np.ndar
     import clarabel
     import scipy.sparse as sp
 
-    n, h = cost.n, cost.h
+    n, h, b = cost.n, cost.h, cost.b
     nv = h + 1
+    R = 5 + b  # rows per contact: the max-force cone (4), the friction cone (1 + b: the block, torsion included)
     En, Nn, a = cost.En, cost.normals, cost.alpha
-    nL = np.einsum("ni,ni->n", Nn, L)
+    nL = np.einsum("ni,ni->n", Nn, L[:, :3])
     A_lin = np.zeros((n, nv))
     A_lin[:, :h] = -cost.NE
     A_lin[:, h] = -nL + S[:, 1]
-    B = np.zeros((n, 8, nv))
+    B = np.zeros((n, R, nv))
     B[:, 0, h] = S[:, 0]  # max force: (f_max - S s, p_i)
-    B[:, 1:4, :h] = -En
-    B[:, 1:4, h] = -L
-    B[:, 4, :h] = -cost.NE  # friction: (n.p - S s, alpha p_i)
+    B[:, 1:4, :h] = -En[:, :3]
+    B[:, 1:4, h] = -L[:, :3]
+    B[:, 4, :h] = -cost.NE  # friction: (n.p - S s, alpha p_i) (p_i: the block)
     B[:, 4, h] = -nL + S[:, 2]
-    B[:, 5:8, :h] = -a[:, None, None] * En
-    B[:, 5:8, h] = -a[:, None] * L
-    rows = [A_lin, B.reshape(8 * n, nv)]
-    cones = [clarabel.NonnegativeConeT(n)] + [clarabel.SecondOrderConeT(4)] * (2 * n)
+    B[:, 5:, :h] = -a[:, None, None] * En
+    B[:, 5:, h] = -a[:, None] * L
+    B[cost.K.free, 4:] = 0.0  # a frictionless contact: its friction cone is (1, 0, ...) (see _solve), always met
+    rows = [A_lin, B.reshape(R * n, nv)]
+    cones = [clarabel.NonnegativeConeT(n)] + [clarabel.SecondOrderConeT(4), clarabel.SecondOrderConeT(1 + b)] * n
     if cost.n_limited:
         TL = cost.TD @ L.ravel()
         At = np.zeros((2 * cost.n_limited, nv))
@@ -130,12 +132,16 @@ def _solve(cost: ForceCost, P0: np.ndarray, L: np.ndarray, S: np.ndarray, *, s_b
         A, cones = _matrix(cost, L, S, s_bounds, np.zeros(cost.n_limited) if St is None else St)
         if cache_key is not None:
             cache[cache_key] = (A, cones)
-    nP0 = np.einsum("ni,ni->n", cost.normals, P0)
-    Bb = np.empty((n, 8))
+    b_ = cost.b
+    R = 5 + b_
+    nP0 = np.einsum("ni,ni->n", cost.normals, P0[:, :3])
+    Bb = np.empty((n, R))
     Bb[:, 0] = cost.f_max
-    Bb[:, 1:4] = P0
+    Bb[:, 1:4] = P0[:, :3]
     Bb[:, 4] = nP0
-    Bb[:, 5:8] = cost.alpha[:, None] * P0
+    Bb[:, 5:] = cost.alpha[:, None] * P0
+    free = cost.K.free
+    Bb[free, 4], Bb[free, 5:] = 1.0, 0.0  # (a frictionless contact's friction cone, always met: see _matrix)
     parts = [nP0 - cost.f_min, Bb.ravel()]
     if cost.n_limited:
         T0 = cost.TD @ P0.ravel()
@@ -159,10 +165,11 @@ def _solve(cost: ForceCost, P0: np.ndarray, L: np.ndarray, S: np.ndarray, *, s_b
     z = np.asarray(sol.z, dtype=float)
     mult = np.zeros((n, 3))
     mult[:, 1] = z[:n]
-    zc = z[n:n + 8 * n].reshape(n, 8)
+    zc = z[n:n + R * n].reshape(n, R)
     mult[:, 0] = zc[:, 0]
     mult[:, 2] = zc[:, 4]
-    zt = z[9 * n:9 * n + 2 * cost.n_limited]
+    mult[free, 2] = 0.0
+    zt = z[(R + 1) * n:(R + 1) * n + 2 * cost.n_limited]
     jmult = zt[: cost.n_limited] + zt[cost.n_limited:]
     active = _active(cost, mult, jmult) if ok else ()
     s_opt = float(x[h]) if ok else float("nan")
@@ -225,7 +232,7 @@ def max_load_multiples(cost: ForceCost, directions, base=None, *, method: str = 
     base = np.zeros(6) if base is None else np.asarray(base, dtype=float).reshape(6)
     if method not in ("auto", "barrier", "clarabel"):
         raise ValueError(f"method must be 'auto', 'barrier' or 'clarabel', got {method!r}")
-    Ls = (-(D @ cost.G_KR.T)).reshape(len(D), cost.n, 3)  # the particular forces of each direction
+    Ls = (-(D @ cost.G_KR.T)).reshape(len(D), cost.n, cost.b)  # the particular blocks of each direction
     out: list[ConicResult | None] = [None] * len(D)
     if method == "barrier" or (method == "auto" and cost.backend == "numba"):
         out = _barrier_loads(cost, Ls, base)

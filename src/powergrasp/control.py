@@ -38,6 +38,7 @@ from typing import Callable
 import numpy as np
 
 from .analysis import Analysis, analyze
+from .contact_models import kernel_blocks
 from .cost import CONSTRAINTS, TORQUE, ForceCost, cost_for
 from .errors import InfeasibleError, InputError
 from .grasp import Grasp
@@ -120,6 +121,8 @@ class History:
             ``controller.y0`` was given (see :func:`powergrasp.optimize.feasible_start`).
         stop_error: Why the run stopped early: the :class:`~powergrasp.errors.InfeasibleError` of the load
             no y could resist (its ``active`` constraints, ``best_margin``, ``load``), or ``None``.
+        torsion: The torsional moments m_n actually applied, (T, n) [force*length] (0 for contacts that are not
+            soft), or ``None`` when no contact is soft.
     """
 
     times: np.ndarray
@@ -141,6 +144,7 @@ class History:
     joint_margins: np.ndarray | None = None
     limited_joints: tuple[str, ...] = ()
     torque_limits: tuple[float, ...] = ()
+    torsion: np.ndarray | None = None
 
     @property
     def min_margin(self) -> np.ndarray:
@@ -193,9 +197,12 @@ class TorquePlant:
         self.m = grasp.m
         self.G = analysis.G
         self.G_KR = analysis.G_KR
+        # components -> the kernels' contact blocks (the cost's map, with its torsion scale)
+        self._models = (grasp.layout, grasp.normals, grasp.mu_torsion) if grasp.models else None
 
     def forces(self, tau, w) -> np.ndarray:
-        """Contact forces (3n,) under joint torques tau (m,) and load w (6,).
+        """Contact forces (3n,) under joint torques tau (m,) and load w (6,) (as the kernels' contact blocks (b n,) when
+        some contact is not a point contact: :meth:`powergrasp.cost.ForceCost.split`).
 
         Where joint motions equal rigid motions of the object (dependent columns
         of M), part of a torque error has no static equilibrium (hand and object
@@ -207,7 +214,15 @@ class TorquePlant:
         b = np.concatenate([np.asarray(tau, dtype=float), -w])
         t = self.KM @ (self.pinv @ b)
         r = self.G @ t + w
-        return t - self.G_KR @ r
+        return self._as_forces((t - self.G_KR @ r)[None])[0]
+
+    def _as_forces(self, T: np.ndarray) -> np.ndarray:
+        """The contact blocks (k, b n) of k component vectors T (k, c) (the same array for point contacts)."""
+        if self._models is None:
+            return T
+        lay, normals, mu_t = self._models
+        F = kernel_blocks(lay, normals, T.T, mu_t)  # (n, b, k)
+        return np.ascontiguousarray(F.transpose(2, 0, 1).reshape(T.shape[0], -1))
 
     def forces_many(self, taus, W) -> np.ndarray:
         """:meth:`forces` for T torque vectors (T, m) and loads (T, 6) at once -> (T, 3n)."""
@@ -215,7 +230,7 @@ class TorquePlant:
         B = np.hstack([np.asarray(taus, dtype=float), -W])
         Tt = (B @ self.pinv.T) @ self.KM.T
         R = Tt @ self.G.T + W
-        return Tt - R @ self.G_KR.T
+        return self._as_forces(Tt - R @ self.G_KR.T)
 
 
 def _smallest(margins: np.ndarray, joint_margins: np.ndarray | None) -> np.ndarray:
@@ -366,24 +381,24 @@ class _Run:
 
 
 def _record(grasp: Grasp, analysis: Analysis, run: _Run) -> tuple[np.ndarray, ...]:
-    """(torques, actual contact forces, their sigma, their V, the joints' sigma (K, l)) of the recorded steps, all at
+    """(torques, actual contact blocks (K, n, b), their sigma, their V, the joints' sigma (K, l)) of the recorded steps, all at
     once (V and the joints' sigma: the torque-limited joints under the actual forces, ``tau = D^T t``).
 
     Torques (eq. 29): ``tau = D^T E y - D^T G_K^R w_c``. Actual forces: ``t = -G_K^R w_d + E y`` (servo), or the
     torque-controlled elastic hand's ``t = K M x`` (measured: :class:`TorquePlant`).
     """
     cost, K = run.cost, run.k_last + 1
-    DtE = grasp.D.T @ cost.E
-    DtG = grasp.D.T @ cost.G_KR
+    DtE = cost.DT @ cost.E  # (the contacts' forces: cost.E and cost.G_KR are 3n x ...)
+    DtG = cost.DT @ cost.G_KR
     taus = run.Ys[:K] @ DtE.T - run.mloads[:K] @ DtG.T
     if run.measured:
         tt = TorquePlant(grasp, analysis).forces_many(taus, run.loads[:K])
     else:
         tt = run.Ys[:K] @ cost.E.T - run.loads[:K] @ cost.G_KR.T
-    forces = tt.reshape(K, grasp.n, 3)
-    margins, Vs = cost.forces_state(forces)  # the kernels' sigma and V of the actual forces
-    joint = cost.joint_margins(cost.joint_state(forces))  # (K, l)
-    return taus, forces, margins, Vs, joint
+    blocks = tt.reshape(K, grasp.n, cost.b)
+    margins, Vs = cost.forces_state(blocks)  # the kernels' sigma and V of the actual forces
+    joint = cost.joint_margins(cost.joint_state(blocks))  # (K, l)
+    return taus, blocks, margins, Vs, joint
 
 
 def _violations(run: _Run, margins: np.ndarray, joint: np.ndarray) -> list[Event]:
@@ -470,8 +485,10 @@ def simulate(
         if progress is not None:
             progress(k, ctrl.steps)
     K = run.k_last + 1
-    taus, forces, margins, Vs, joint = _record(grasp, analysis, run)
+    taus, blocks, margins, Vs, joint = _record(grasp, analysis, run)
+    forces, torsion = cost.split(blocks)
     return History(
+        torsion=torsion,
         times=run.times[:K],
         loads=run.loads[:K],
         y=run.Ys[:K],

@@ -41,6 +41,8 @@ import numpy as np
 
 from .analysis import Analysis, analyze
 from .backend import kernels, resolve_backend
+from .contact_models import FRICTIONLESS, block_width, kernel_blocks
+from .kernels import NO_FRICTION
 from .grasp import Grasp
 
 __all__ = ["Weights", "ForceCost", "CONSTRAINTS", "TORQUE", "WEIGHT_KINDS", "cost_for"]
@@ -94,9 +96,15 @@ class ForceCost:
         backend: The backend in use (``"numba"`` or ``"numpy"``).
         h: Dimension of y (columns of E).
         n: Number of contacts.
-        E: Controllable internal forces, (3n, h).
-        G_KR: Stiffness-weighted right inverse of G, (3n, 6).
-        alpha: Friction coefficients ``1/sqrt(1+mu^2)``, (n,).
+        b: Width of the kernels' contact blocks: 3 (the force), or 4 when some contact is soft (the force, then the
+            torsional moment divided by mu_torsion: force units).
+        E: Controllable internal forces, (b n, h), as the contacts' blocks (the analysis's E mapped by
+            :func:`powergrasp.contact_models.kernel_blocks`: for point contacts E itself; a frictionless contact's
+            force is along its normal).
+        G_KR: Stiffness-weighted right inverse of G, (b n, 6), as blocks likewise.
+        mu_torsion: The torsional friction coefficients (n,) [length] (0 for contacts that are not soft).
+        alpha: Friction coefficients ``1/sqrt(1+mu^2)``, (n,) (:data:`powergrasp.kernels.NO_FRICTION` for a
+            frictionless contact).
         kernels: The backend's kernel module (:class:`powergrasp.kernels.Kernels`).
         K: The per-grasp record the kernels read (:class:`powergrasp.kernels.Packed`).
         last_y: The last optimum :func:`powergrasp.optimize.optimize` found with this cost (``None`` before the
@@ -107,7 +115,8 @@ class ForceCost:
         TD: Their rows of D^T scaled to force units, ``(F / tau_max,k) D_k^T``, (l, 3n).
         t_lim: The scaled limits (l,) (each F): the joints' normalising scale, as ``force_scale`` the contacts'.
         limited_joints: ``joints`` as a tuple of ints (:attr:`powergrasp.optimize.ForceSolution.limited_joints`).
-        DT: ``D^T`` (m, 3n), a view of ``grasp.D``: the joint torques ``D^T t`` of contact forces t.
+        DT: ``D^T`` (m, b n) (point contacts: a copy of ``grasp.D.T``; else D mapped by
+            :func:`powergrasp.contact_models.kernel_blocks`): the joint torques of contact blocks.
         S: What the kernel ``solve_from`` reads (kernel ``solve_data`` of G3, DT, K and ``force_scale``).
     """
 
@@ -120,18 +129,30 @@ class ForceCost:
         self.weights = weights if weights is not None else Weights()
         n, h = grasp.n, analysis.h
         self.n, self.h = n, h
-        self.E = np.ascontiguousarray(analysis.E, dtype=float)
-        self.G_KR = np.ascontiguousarray(analysis.G_KR, dtype=float)
         self.normals = np.ascontiguousarray(grasp.normals, dtype=float)
+        lay = grasp.layout
+        self.b = b = block_width(lay)  # the kernels' contact blocks: force (3), and the scaled torsion when b = 4
+        self.mu_torsion = np.zeros(n) if grasp.mu_torsion is None else np.asarray(grasp.mu_torsion, dtype=float)
+        if grasp.models:  # everything below is in the kernels' contact blocks (b n): t mapped by kernel_blocks
+            mu_t = self.mu_torsion
+            self.E = np.ascontiguousarray(kernel_blocks(lay, self.normals, analysis.E, mu_t).reshape(b * n, h))
+            self.G_KR = np.ascontiguousarray(kernel_blocks(lay, self.normals, analysis.G_KR, mu_t).reshape(b * n, 6))
+            D_f = kernel_blocks(lay, self.normals, grasp.D, mu_t, rows_of_D=True).reshape(b * n, grasp.m)
+        else:
+            self.E = np.ascontiguousarray(analysis.E, dtype=float)
+            self.G_KR = np.ascontiguousarray(analysis.G_KR, dtype=float)
+            D_f = grasp.D
         self.f_min = np.asarray(grasp.f_min, dtype=float)
         self.f_max = np.asarray(grasp.f_max, dtype=float)
         self.alpha = 1.0 / np.sqrt(1.0 + np.asarray(grasp.mu, dtype=float) ** 2)
-        self.En = self.E.reshape(n, 3, h)  # E_i blocks
-        self.NE = np.einsum("ni,nih->nh", self.normals, self.En)  # n_i^T E_i, (n, h)
+        if grasp.models:
+            self.alpha[[m == FRICTIONLESS for m in grasp.layout.models]] = NO_FRICTION
+        self.En = self.E.reshape(n, b, h)  # E_i blocks
+        self.NE = np.einsum("ni,nih->nh", self.normals, self.En[:, :3])  # n_i^T E_i, (n, h)
         # force scale used to normalise margins (unit-free comparisons)
         self.force_scale = np.where(self.f_max > 0, self.f_max, 1.0)
         self._w_key: bytes | None = None
-        self._P0 = np.zeros((n, 3))
+        self._P0 = np.zeros((n, b))
         self._pn0 = np.zeros(n)
         self.backend = resolve_backend(backend)
         self.kernels = kernels(self.backend)
@@ -140,23 +161,23 @@ class ForceCost:
         self.joints = np.flatnonzero(np.isfinite(tau_max))
         self.joint_names = tuple(grasp.joint_names[k] for k in self.joints)
         self.tau_max = tau_max[self.joints]
-        self.TD = np.ascontiguousarray((grasp.D[:, self.joints] * (self.F / self.tau_max)).T)
+        self.TD = np.ascontiguousarray((D_f[:, self.joints] * (self.F / self.tau_max)).T)
         self.t_lim = np.full(self.joints.size, self.F)
         # the kernels get writeable copies of the read-only grasp and analysis arrays: numba's dispatcher types a
         # read-only argument by a slow path (about a microsecond each, a dozen per optimum)
         self.K = self.kernels.pack(np.array(self.En), self.NE, np.array(self.f_max), np.array(self.f_min), self.alpha,
                                    self.weights.as_array(), np.array(self.normals), self.TD, self.t_lim)
-        self.G3 = np.array(self.G_KR.reshape(n, 3, 6))
+        self.G3 = np.array(self.G_KR.reshape(n, b, 6))
         self.last_y: np.ndarray | None = None
         self.limited_joints = tuple(int(k) for k in self.joints)
         self.n_limited = len(self.limited_joints)  # the number of torque-limited joints
-        self.DT = np.ascontiguousarray(grasp.D.T)  # D^T (m, 3n): the joint torques D^T t of a solution (kernel solve_from)
+        self.DT = np.ascontiguousarray(D_f.T)  # D^T (m, 3n): the joint torques D^T t of a solution (kernel solve_from)
         self.S = self.kernels.solve_data(self.G3, self.DT, self.K, self.force_scale)  # what solve_from reads
         self._all_loads: bool | None = None
 
     # ----------------------------------------------------------------- load
     def particular(self, w) -> np.ndarray:
-        """Particular solution ``-G_K^R w`` as (n, 3) contact forces (cached for the last w)."""
+        """Particular solution ``-G_K^R w`` as (n, b) contact blocks (cached for the last w)."""
         w = np.asarray(w, dtype=float)
         key = w.tobytes()
         if key != self._w_key:
@@ -165,14 +186,24 @@ class ForceCost:
         return self._P0
 
     def load_terms(self, w) -> tuple[np.ndarray, np.ndarray]:
-        """``(P0 (n, 3), pn0 (n,))``: ``-G_K^R w`` per contact and its normal components (the kernels' load input)."""
+        """``(P0 (n, b), pn0 (n,))``: ``-G_K^R w`` per contact and its normal components (the kernels' load input)."""
         self.particular(w)
         return self._P0, self._pn0
 
     def forces(self, y, w) -> np.ndarray:
-        """Contact forces ``t = -G_K^R w + E y``, shape (3n,) [force]."""
+        """Contact blocks ``-G_K^R w + E y``, shape (b n,) [force] (for point contacts t itself; :meth:`split`)."""
         y = np.asarray(y, dtype=float)
         return self.particular(w).ravel() + self.E @ y
+
+    def split(self, blocks) -> tuple[np.ndarray, np.ndarray | None]:
+        """``(forces (..., n, 3), torsion (..., n) or None)`` of contact blocks (..., n, b) or (..., b n): the forces
+        the contacts exert and, when some contact is soft, their torsional moments m_n [force x length] (0 for the
+        contacts that are not soft)."""
+        B = np.asarray(blocks, dtype=float)
+        B = B.reshape(B.shape[:-1] + (self.n, self.b)) if B.shape[-1] != self.b or B.ndim < 2 else B
+        if self.b == 3:
+            return B, None
+        return np.ascontiguousarray(B[..., :3]), B[..., 3] * self.mu_torsion
 
     def _point(self, y) -> np.ndarray:
         """y as a contiguous float (h,) array (ValueError otherwise: the compiled kernels do not check shapes)."""
@@ -182,7 +213,7 @@ class ForceCost:
         return y
 
     def state(self, y, w) -> tuple[np.ndarray, np.ndarray]:
-        """``(P (n, 3), sigma (n, 3))``: the contact forces at y and their constraint values (kernel ``state``)."""
+        """``(P (n, b), sigma (n, 3))``: the contact blocks at y and their constraint values (kernel ``state``)."""
         P0, pn0 = self.load_terms(w)
         return self.kernels.state(self._point(y), P0, pn0, self.K)
 
@@ -191,9 +222,9 @@ class ForceCost:
         return self.state(y, w)[1]
 
     def forces_state(self, forces) -> tuple[np.ndarray, np.ndarray]:
-        """``(sigma (k, n, 3), V (k,))`` of k sets of contact forces (k, n, 3) or (k, 3n), whatever produced them
+        """``(sigma (k, n, 3), V (k,))`` of k sets of contact blocks (k, n, b) or (k, b n), whatever produced them
         (V includes the torque-limited joints' terms)."""
-        P = np.asarray(forces, dtype=float).reshape(-1, self.n, 3)
+        P = np.asarray(forces, dtype=float).reshape(-1, self.n, self.b)
         return self.kernels.forces_state(P, self.K)
 
     @property
@@ -205,9 +236,9 @@ class ForceCost:
         return self._all_loads
 
     def joint_state(self, forces) -> np.ndarray:
-        """sigma (k, l, 2) of the torque-limited joints under k sets of contact forces (k, n, 3) or (k, 3n)
+        """sigma (k, l, 2) of the torque-limited joints under k sets of contact blocks (k, n, b) or (k, b n)
         [force]: columns ``(F / tau_max) (tau - tau_max)`` and ``(F / tau_max) (-tau - tau_max)``."""
-        P = np.ascontiguousarray(np.asarray(forces, dtype=float).reshape(-1, self.n, 3))
+        P = np.ascontiguousarray(np.asarray(forces, dtype=float).reshape(-1, self.n, self.b))
         return self.kernels.joint_state(P, self.K)
 
     def joint_sigma(self, y, w) -> np.ndarray:
@@ -254,14 +285,19 @@ class ForceCost:
         P, sig = self.state(y, w)
         if np.any(sig >= 0):
             return np.full(6, np.nan)
-        r = np.sqrt(np.einsum("ni,ni->n", P, P))
         c1, c2, c3 = (-self.weights.as_array()[:3] / sig**3).T  # dV/dsigma
-        U = P / r[:, None]
-        # dp_i/dw = -G_KR_i (3 x 6)
-        Gi = -self.G_KR.reshape(self.n, 3, 6)
-        dr = np.einsum("ni,nij->nj", U, Gi)
-        dpn = np.einsum("ni,nij->nj", self.normals, Gi)
-        out = dr.T @ (c1 + self.alpha * c3) - dpn.T @ (c2 + c3)
+        # dp_i/dw = -G_KR_i (b x 6)
+        Gi = -self.G_KR.reshape(self.n, self.b, 6)
+        F, GF = P[:, :3], Gi[:, :3]
+        r = np.sqrt(np.einsum("ni,ni->n", F, F))
+        dr = np.einsum("ni,nij->nj", F / r[:, None], GF)
+        dpn = np.einsum("ni,nij->nj", self.normals, GF)
+        if self.b == 3:
+            out = dr.T @ (c1 + self.alpha * c3) - dpn.T @ (c2 + c3)
+        else:  # the friction constraint reads the block's norm (force and scaled torsion)
+            rf = np.sqrt(np.einsum("ni,ni->n", P, P))
+            drf = np.einsum("ni,nij->nj", P / rf[:, None], Gi)
+            out = dr.T @ c1 + drf.T @ (self.alpha * c3) - dpn.T @ (c2 + c3)
         if self.n_limited:  # sigma^+- = +-TD t - t_lim, dt/dw = -G_KR
             sig_t = self.joint_sigma(y, w)
             if np.any(sig_t >= 0):

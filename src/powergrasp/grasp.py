@@ -9,10 +9,12 @@ fig. 1 model is in metres and newtons, fig. 6 in centimetres and newtons).
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from typing import Sequence
 
 import numpy as np
 
+from .contact_models import SOFT, Layout, layout_of, wrench_basis
 from .linalg import skew, stiffness_blocks
 
 __all__ = ["Grasp", "grasp_matrix", "wrench_from_force"]
@@ -87,48 +89,73 @@ def _torque_limits(tau_max, m: int) -> np.ndarray | None:
     return _frozen(a) if np.any(np.isfinite(a)) else None
 
 
-def _jacobian(D, n: int) -> np.ndarray:
-    """The hand Jacobian D (3n, m) (a (3n,) vector is one column)."""
+def _rows_name(layout: Layout) -> str:
+    """How the messages name the number of rows c of D and K: ``3n = 6`` for point contacts, else ``c = 7``."""
+    return f"3n = {layout.c}" if layout.uniform else f"c = {layout.c} (the contacts' components)"
+
+
+def _jacobian(D, layout: Layout) -> np.ndarray:
+    """The hand Jacobian D (c, m) (c = 3n for point contacts; a (c,) vector is one column)."""
     D = np.asarray(D, dtype=float)
-    if D.ndim == 1 and D.size == 3 * n:
-        D = D.reshape(3 * n, 1)
-    if D.ndim != 2 or D.shape[0] != 3 * n:
-        raise ValueError(f"D must have 3n = {3 * n} rows, got shape {D.shape}")
+    c = layout.c
+    if D.ndim == 1 and D.size == c:
+        D = D.reshape(c, 1)
+    if D.ndim != 2 or D.shape[0] != c:
+        raise ValueError(f"D must have {_rows_name(layout)} rows, got shape {D.shape}")
     return D
 
 
-def _stiffness(K, n: int) -> np.ndarray:
-    """The contact stiffness K (3n, 3n), symmetric positive definite, from ``None`` (identity), a scalar, a (3n,)
+def _stiffness(K, layout: Layout) -> np.ndarray:
+    """The contact stiffness K (c, c), symmetric positive definite, from ``None`` (identity), a scalar, a (c,)
     diagonal or a matrix."""
+    c = layout.c
     if K is None:
-        K = np.eye(3 * n)
+        K = np.eye(c)
     K = np.asarray(K, dtype=float)
     if K.ndim == 0:
-        K = float(K) * np.eye(3 * n)
+        K = float(K) * np.eye(c)
     elif K.ndim == 1:
         K = np.diag(K)
-    if K.shape != (3 * n, 3 * n):
-        raise ValueError(f"K must have shape ({3 * n}, {3 * n}), got {K.shape}")
+    if K.shape != (c, c):
+        raise ValueError(f"K must have shape ({c}, {c}), got {K.shape}")
     # a block-diagonal K (every file's) is symmetric and positive definite iff its 3 x 3 blocks are: O(n), not O(n^3)
-    blocks = stiffness_blocks(K) if n else None
+    blocks = stiffness_blocks(K) if c and layout.uniform else None
     S, ST = (K, K.T) if blocks is None else (blocks, blocks.transpose(0, 2, 1))
     if not np.allclose(S, ST, rtol=1e-10, atol=1e-12 * max(1.0, np.abs(S).max() if S.size else 0.0)):
         raise ValueError("K must be symmetric")
-    if n and np.linalg.eigvalsh(0.5 * (S + ST)).min() <= 0:
+    if c and np.linalg.eigvalsh(0.5 * (S + ST)).min() <= 0:
         raise ValueError("K must be positive definite")
     return K
 
 
+def _torsion(mu_torsion, layout: Layout) -> np.ndarray | None:
+    """The torsional friction coefficients (n,) [length] when some contact is soft (each soft contact's > 0 and
+    finite; the other contacts' are 0), else None."""
+    n_soft = layout.count(SOFT)
+    if not n_soft:
+        return None
+    if mu_torsion is None:
+        raise ValueError("soft contacts need mu_torsion (a length > 0: the torsional friction coefficient)")
+    a = _per_contact(mu_torsion, layout.n, "mu_torsion")
+    soft = np.array([m == SOFT for m in layout.models])
+    bad = soft & ~(np.isfinite(a) & (a > 0))
+    if np.any(bad):
+        raise ValueError(f"mu_torsion of soft contact {int(np.flatnonzero(bad)[0]) + 1} must be a finite length > 0")
+    return _frozen(np.where(soft, a, 0.0))
+
+
 @dataclass(frozen=True, eq=False)
 class Grasp:
-    """A grasp: n point contacts with friction on a hand with m actuated joints.
+    """A grasp: n contacts (point contacts with friction unless ``models`` says otherwise) on a hand with m
+    actuated joints.
 
     Attributes:
         points: Contact points c_i, world frame, shape (n, 3) [length].
         normals: Unit normals n_i pointing into the object, shape (n, 3).
-        D: Hand Jacobian, shape (3n, m): ``delta c = D delta q``, ``tau = D^T t``
+        D: Hand Jacobian, shape (c, m) (c = 3n for point contacts; the rows of each model:
+            :mod:`powergrasp.contact_models`): ``delta c = D delta q``, ``tau = D^T t``
             [length/rad for revolute columns, 1 for prismatic].
-        K: Contact stiffness, shape (3n, 3n), symmetric positive definite
+        K: Contact stiffness, shape (c, c), symmetric positive definite
             [force/length].
         mu: Friction coefficients, shape (n,).
         f_min: Minimum normal force per contact, shape (n,) [force].
@@ -142,6 +169,9 @@ class Grasp:
         tau_max: Torque limit per column of D, ``|tau_k| <= tau_max,k`` with ``tau = D^T t``, shape (m,)
             (``inf``: that joint has no limit), or ``None``: no joint is limited
             [force*length for revolute columns, force for prismatic].
+        models: The contact model of each contact (:data:`powergrasp.contact_models.MODELS`); ``()``: all point.
+        mu_torsion: Torsional friction coefficient of each contact, shape (n,) [length] (0 for contacts that are not
+            soft), or ``None`` when no contact is soft.
     """
 
     points: np.ndarray
@@ -158,6 +188,8 @@ class Grasp:
     joint_names: tuple[str, ...] = ()
     meta: dict = field(default_factory=dict, repr=False)
     tau_max: np.ndarray | None = None
+    models: tuple[str, ...] = ()
+    mu_torsion: np.ndarray | None = None
 
     @classmethod
     def from_arrays(
@@ -177,38 +209,46 @@ class Grasp:
         joint_names: Sequence[str] | None = None,
         meta: dict | None = None,
         tau_max=None,
+        model: str | Sequence[str] | None = None,
+        mu_torsion=None,
     ) -> "Grasp":
         """Build and validate a grasp from arrays.
 
-        ``K`` may be ``None`` (identity), a scalar, a (3n,) diagonal, or (3n, 3n).
+        ``K`` may be ``None`` (identity), a scalar, a (c,) diagonal, or (c, c) (c = 3n for point contacts).
         ``tau_max``: ``None`` (no torque limit), a scalar or (m,) limits (``inf``: none for that column).
+        ``model``: one contact model for all contacts or one per contact (``None``: point); ``mu_torsion``: the
+        soft contacts' torsional friction coefficients (a scalar or (n,), lengths > 0).
         Normals are normalised. Raises ``ValueError`` on inconsistent shapes.
         """
         P, N = _points_normals(points, normals)
-        D = _jacobian(D, P.shape[0])
-        K = _stiffness(K, P.shape[0])
+        lay = layout_of(model, P.shape[0])
+        D = _jacobian(D, lay)
+        K = _stiffness(K, lay)
         return cls._assemble(P, N, D, 0.5 * (K + K.T), mu=mu, f_min=f_min, f_max=f_max, origin=origin, load=load,
                              contact_names=contact_names, links=links, joint_names=joint_names, meta=meta,
-                             tau_max=tau_max)
+                             tau_max=tau_max, layout=lay, mu_torsion=mu_torsion)
 
     @classmethod
     def _from_read(cls, points, normals, D, K, **fields) -> "Grasp":
         """:meth:`from_arrays` (the same keywords, all given) for a K its reader checked: the block diagonal of a
-        contacts file's 3 x 3 stiffnesses (:func:`powergrasp.loading.build_grasp`), each symmetric positive definite
+        contacts file's k x k stiffnesses (3 x 3, 4 x 4 or 1 x 1 by model; :func:`powergrasp.loading.build_grasp`), each
+        symmetric positive definite
         and exactly symmetric (:meth:`powergrasp.spec._Reader.stiffness`), so ``0.5 (K + K^T)`` is K itself. K is
-        taken as it is, of shape (3n, 3n); every other argument is checked as :meth:`from_arrays` checks it."""
+        taken as it is, of shape (c, c); every other argument is checked as :meth:`from_arrays` checks it
+        (``model``, ``mu_torsion``: as there, default point contacts)."""
         P, N = _points_normals(points, normals)
-        n = P.shape[0]
-        D = _jacobian(D, n)
+        lay = layout_of(fields.pop("model", None), P.shape[0])
+        D = _jacobian(D, lay)
         K = np.asarray(K, dtype=float)
-        if K.shape != (3 * n, 3 * n):
-            raise ValueError(f"K must have shape ({3 * n}, {3 * n}), got {K.shape}")
-        return cls._assemble(P, N, D, K, **fields)
+        if K.shape != (lay.c, lay.c):
+            raise ValueError(f"K must have shape ({lay.c}, {lay.c}), got {K.shape}")
+        return cls._assemble(P, N, D, K, layout=lay, mu_torsion=fields.pop("mu_torsion", None), **fields)
 
     @classmethod
     def _assemble(cls, P: np.ndarray, N: np.ndarray, D: np.ndarray, K: np.ndarray, *, mu, f_min, f_max, origin, load,
-                  contact_names, links, joint_names, meta, tau_max) -> "Grasp":
-        """The grasp of checked points P, unit normals N, D and symmetric K; the other fields checked here."""
+                  contact_names, links, joint_names, meta, tau_max, layout: Layout, mu_torsion) -> "Grasp":
+        """The grasp of checked points P, unit normals N, D and symmetric K of the contacts' ``layout``; the other
+        fields checked here."""
         n, m = P.shape[0], D.shape[1]
         mu_a = _per_contact(mu, n, "mu")
         fmin = _per_contact(f_min, n, "f_min")
@@ -242,6 +282,8 @@ class Grasp:
             joint_names=jn,
             meta=dict(meta or {}),
             tau_max=tmax,
+            models=() if layout.uniform else layout.models,
+            mu_torsion=_torsion(mu_torsion, layout),
         )
 
     @property
@@ -254,10 +296,22 @@ class Grasp:
         """Number of actuated joints (columns of D)."""
         return self.D.shape[1]
 
+    @cached_property
+    def layout(self) -> Layout:
+        """Where each contact's components sit in t (:class:`powergrasp.contact_models.Layout`)."""
+        return layout_of(self.models if self.models else None, self.n)
+
+    @property
+    def c(self) -> int:
+        """Number of contact-force components, the rows of t, D and K (3n for point contacts)."""
+        return self.D.shape[0]
+
     @property
     def G(self) -> np.ndarray:
-        """Grasp matrix (6 x 3n), moments about :attr:`origin`."""
-        return grasp_matrix(self.points, self.origin)
+        """Grasp matrix (6 x c; 6 x 3n for point contacts), moments about :attr:`origin`."""
+        if not self.models:
+            return grasp_matrix(self.points, self.origin)
+        return wrench_basis(self.layout, self.points, self.normals, self.origin)
 
     @property
     def torque_limits(self) -> np.ndarray:
@@ -275,7 +329,7 @@ class Grasp:
     def permuted(self, order: Sequence[int]) -> "Grasp":
         """A copy with the contacts reordered (``order[k]`` = old index of new contact k)."""
         idx = np.asarray(order, dtype=int)
-        rows = (3 * idx[:, None] + np.arange(3)).ravel()
+        rows = (3 * idx[:, None] + np.arange(3)).ravel() if not self.models else self.layout.rows_of(idx.tolist())
         return replace(
             self,
             points=_frozen(self.points[idx]),
@@ -287,4 +341,6 @@ class Grasp:
             f_max=_frozen(self.f_max[idx]),
             contact_names=tuple(self.contact_names[i] for i in idx),
             links=tuple(self.links[i] for i in idx),
+            models=tuple(self.models[i] for i in idx) if self.models else (),
+            mu_torsion=None if self.mu_torsion is None else _frozen(self.mu_torsion[idx]),
         )

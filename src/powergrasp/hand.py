@@ -23,7 +23,7 @@ import re
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator, Mapping, Sequence
+from typing import Iterator, Literal, Mapping, Sequence, overload
 
 import numpy as np
 
@@ -499,17 +499,29 @@ class Hand:
         M = pin.updateFramePlacement(self.model, self.data, fid)
         return np.array(M.rotation), np.array(M.translation)
 
-    def point_jacobians(self, q: np.ndarray, links: Sequence[str], points: np.ndarray) -> np.ndarray:
-        """Translational Jacobians of world points fixed on links.
+    @overload
+    def point_jacobians(self, q: np.ndarray, links: Sequence[str], points: np.ndarray,
+                        angular: Literal[False] = False) -> np.ndarray: ...
+
+    @overload
+    def point_jacobians(self, q: np.ndarray, links: Sequence[str], points: np.ndarray,
+                        angular: Literal[True]) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def point_jacobians(self, q: np.ndarray, links: Sequence[str], points: np.ndarray,
+                        angular: bool = False) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+        """Translational Jacobians of world points fixed on links (and, with ``angular``, the links' angular ones).
 
         Args:
             q: Configuration vector.
             links: Link carrying each point.
             points: World points, shape (n, 3).
+            angular: Also return the angular Jacobians of the links (from the same frame Jacobians).
 
         Returns:
             Array (3n, nv): rows ``3i..3i+2`` give the velocity of point i in
-            world axes (``LOCAL_WORLD_ALIGNED``) per unit joint velocity.
+            world axes (``LOCAL_WORLD_ALIGNED``) per unit joint velocity. With ``angular``: ``(Jv, Jw)``, Jw (3n, nv)
+            whose rows ``3i..3i+2`` are the angular velocity of point i's link in world axes (the rows 3:6 of its
+            ``LOCAL_WORLD_ALIGNED`` frame Jacobian; a soft contact's torsion row is ``n_i^T Jw_i``).
         """
         pin = self._pin
         model, data = self.model, self.data
@@ -518,7 +530,7 @@ class Hand:
         pin.updateFramePlacements(model, data)
         nv, n = model.nv, len(fids)
         if nv == 0 or n == 0:  # (no joint: getFrameJacobian would crash (segfault) on 6 x 0)
-            return np.zeros((3 * n, nv))
+            return (np.zeros((3 * n, nv)), np.zeros((3 * n, nv))) if angular else np.zeros((3 * n, nv))
         uniq = list(dict.fromkeys(fids))  # one Jacobian and one placement per frame
         lwa, oMf = pin.LOCAL_WORLD_ALIGNED, data.oMf
         J1 = np.array([pin.getFrameJacobian(model, data, f, lwa) for f in uniq]).reshape(len(uniq), 6, nv)
@@ -534,7 +546,8 @@ class Hand:
         # v_c = v_f + omega x r = J_v - r x J_w, the cross product written out in np.cross's order (the same bits)
         rx, ry, rz = r[:, 0, None], r[:, 1, None], r[:, 2, None]
         cross = np.stack([ry * w[:, 2] - rz * w[:, 1], rz * w[:, 0] - rx * w[:, 2], rx * w[:, 1] - ry * w[:, 0]], axis=1)
-        return (J[:, :3] - cross).reshape(3 * n, nv)
+        Jv = (J[:, :3] - cross).reshape(3 * n, nv)
+        return (Jv, w.reshape(3 * n, nv)) if angular else Jv
 
     def frame_positions(self, q: np.ndarray) -> None:
         """Update forward kinematics and frame placements for ``q`` (helper for drawing)."""

@@ -18,6 +18,9 @@ Besides points, normals, D and K this applies, in order:
   its normal becomes the surface's outward normal (into the object).
 * ``hand_pose:`` the root link placed in the world: links (and ``frame: link`` contacts) move with it, the
   rows of D are in world axes; ``frame: world`` points, the object and the load are in that world.
+* ``model:`` of each contact (:mod:`powergrasp.contact_models`): the rows of D (a soft contact's torsion row from
+  its link's angular Jacobian, a frictionless contact's single normal row) and the blocks of K follow the layout;
+  mimic folding and the transmission act on every row alike.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .contact_models import SOFT, jacobian_rows, layout_of
 from .errors import InputError, escape, excerpt, suggest
 from .grasp import Grasp
 from .hand import Hand, JointInfo
@@ -39,11 +43,16 @@ __all__ = ["LoadedGrasp", "build_grasp", "load_grasp", "load_hand", "hand_mismat
 
 
 def _block_diag(blocks) -> np.ndarray:
-    """Block-diagonal matrix of 3 x 3 blocks (numpy only: scipy.linalg costs ~0.2 s of CLI start-up)."""
-    n = len(blocks)
-    K = np.zeros((3 * n, 3 * n))
-    for i, b in enumerate(blocks):
-        K[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] = np.asarray(b, dtype=float).reshape(3, 3)
+    """Block-diagonal matrix of square blocks in order (each contact's: 3 x 3 point, 4 x 4 soft, 1 x 1 frictionless;
+    numpy only: scipy.linalg costs ~0.2 s of CLI start-up)."""
+    bs = [np.asarray(b, dtype=float) for b in blocks]
+    c = sum(b.shape[0] for b in bs)
+    K = np.zeros((c, c))
+    a = 0
+    for b in bs:
+        k = b.shape[0]
+        K[a : a + k, a : a + k] = b
+        a += k
     return K
 
 
@@ -90,7 +99,10 @@ def build_grasp(hand: Hand, spec: GraspSpec) -> LoadedGrasp:
     T_hand = hand_pose_matrix(spec)
     points, normals = _contact_points(hand, spec, q, links_ok, warnings, T_hand)
     links = [c.link for c in spec.contacts]
-    J = _world_jacobians(hand, q, links, points, T_hand)
+    layout = layout_of([c.model for c in spec.contacts], len(links))
+    soft = layout.count(SOFT) > 0
+    Jv, Jw = _world_jacobians(hand, q, links, points, T_hand, angular=soft)
+    J = jacobian_rows(layout, normals, Jv, Jw)  # (c, nv): Jv itself for point contacts
     D = _joint_columns(hand, J, actuated, mimic)
     D, S, joint_names = _transmission(spec, D, [j.name for j in actuated])
     tau_max = _torque_limits(spec, actuated, joint_names, warnings)
@@ -110,6 +122,8 @@ def build_grasp(hand: Hand, spec: GraspSpec) -> LoadedGrasp:
         joint_names=joint_names,
         meta={"urdf": hand.source, "contacts": spec.source, "root": spec.root},
         tau_max=tau_max,
+        model=None if layout.uniform else layout.models,
+        mu_torsion=[c.mu_torsion or 0.0 for c in spec.contacts] if soft else None,
     )
     return LoadedGrasp(grasp, hand, spec, q, tuple(warnings), S, tuple(j.name for j in actuated))
 
@@ -215,15 +229,25 @@ def hand_pose_matrix(spec: GraspSpec) -> np.ndarray | None:
 
 
 def _world_jacobians(hand: Hand, q: np.ndarray, links: list[str], points: np.ndarray,
-                     T_hand: np.ndarray | None) -> np.ndarray:
-    """Point Jacobians (3n, nv) in world axes; with ``hand_pose`` T: the points taken back to the root frame,
-    each 3-row block rotated by T's rotation (the root link is fixed in the world)."""
+                     T_hand: np.ndarray | None, angular: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
+    """``(Jv, Jw)``: the point Jacobians (3n, nv) in world axes and, with ``angular``, the links' angular Jacobians
+    (3n, nv; else ``None``), from the same frame Jacobians; with ``hand_pose`` T: the points taken back to the root
+    frame, each 3-row block of both rotated by T's rotation (the root link is fixed in the world)."""
     if T_hand is None:
-        return hand.point_jacobians(q, links, points)
+        if angular:
+            return hand.point_jacobians(q, links, points, angular=True)
+        return hand.point_jacobians(q, links, points), None
     R, t = T_hand[:3, :3], T_hand[:3, 3]
-    J = hand.point_jacobians(q, links, (np.asarray(points, dtype=float) - t) @ R)
+    local = (np.asarray(points, dtype=float) - t) @ R
     n = len(links)
-    return np.einsum("ij,njv->niv", R, J.reshape(n, 3, -1)).reshape(3 * n, -1)
+
+    def rotate(J: np.ndarray) -> np.ndarray:
+        return np.einsum("ij,njv->niv", R, J.reshape(n, 3, -1)).reshape(3 * n, -1)
+
+    if angular:
+        Jv, Jw = hand.point_jacobians(q, links, local, angular=True)
+        return rotate(Jv), rotate(Jw)
+    return rotate(hand.point_jacobians(q, links, local)), None
 
 
 def _contact_points(
@@ -270,7 +294,8 @@ def _contact_points(
 def _joint_columns(
     hand: Hand, J: np.ndarray, actuated: list[JointInfo], mimic: dict[str, tuple[str, float, float]]
 ) -> np.ndarray:
-    """The actuated joints' columns of the point Jacobians, each mimic follower folded into its leader
+    """The actuated joints' columns of J (D's rows over every joint of the model: the contacts' point Jacobians,
+    or the rows of their models), each mimic follower folded into its leader
     (``hand.mimic``: chains resolved to the leading joint, ``D_leader += multiplier * J_follower``)."""
     D = J[:, [j.idx_v for j in actuated]].copy()
     col = {j.name: k for k, j in enumerate(actuated)}

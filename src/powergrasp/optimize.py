@@ -110,6 +110,8 @@ class ForceSolution:
         joint_margins: sigma of each torque-limited joint (l,), ``(F / tau_max,k) (|tau_k| - tau_max,k)``
             [force] (the larger of its two one-sided constraints); all < 0. Empty without torque limits.
         limited_joints: The columns of D (indices into ``grasp.joint_names``) of ``joint_margins``.
+        torsion: The torsional moments m_n about the normals, (n,) [force*length] (0 for contacts that are not soft),
+            or ``None`` when no contact is soft (:mod:`powergrasp.contact_models`).
     """
 
     feasible: bool
@@ -132,6 +134,7 @@ class ForceSolution:
     start_from: str = ""
     joint_margins: np.ndarray = dc_field(default_factory=lambda: np.zeros(0))
     limited_joints: tuple[int, ...] = ()
+    torsion: np.ndarray | None = None
 
     if not TYPE_CHECKING:  # (hidden from the type checker, which would otherwise accept any attribute name)
 
@@ -246,7 +249,7 @@ def _strict(s: float, sig: np.ndarray, sig_t: np.ndarray | None = None) -> bool:
 
 
 def _joint_sigma(cost: ForceCost, P: np.ndarray) -> np.ndarray | None:
-    """sigma (l, 2) of the torque-limited joints under the contact forces P (n, 3); ``None`` without limits."""
+    """sigma (l, 2) of the torque-limited joints under the contact blocks P (n, b); ``None`` without limits."""
     return cost.kernels.joint_state(np.ascontiguousarray(P[None]), cost.K)[0] if cost.n_limited else None
 
 
@@ -615,7 +618,7 @@ def optimize(
             f"E_check has {cost.analysis.E_check.shape[1]} columns); the optimum is over R(E)",
         )
     cost.last_y = y.copy()  # the warm start of the next optimize(..., warm=True) of this grasp
-    return _solution({
+    fields = {
         "feasible": True,
         "converged": conv,
         "iterations": it,
@@ -636,7 +639,11 @@ def optimize(
         "start_from": origin,
         "joint_margins": cost.joint_margins(_joint_sigma(cost, forces)) if cost.n_limited else _NO_JOINTS,
         "limited_joints": cost.limited_joints,
-    })
+        "torsion": None,
+    }
+    if cost.b != 3:  # soft contacts: the kernel's blocks carry the scaled torsional moments
+        fields["forces"], fields["torsion"] = cost.split(forces)
+    return _solution(fields)
 
 
 _NO_JOINTS = np.zeros(0)

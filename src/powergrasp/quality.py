@@ -1,6 +1,7 @@
 """Grasp quality: classic force closure and Ferrari-Canny epsilon, and what the hand's own actuation can resist.
 
-Classic metrics (rigid point contacts with Coulomb friction, every force in the cones available):
+Classic metrics (rigid point contacts with Coulomb friction, every force in the cones available; soft and
+frictionless contacts by their own primitive wrenches, :func:`edge_wrenches`):
 
 * each friction cone is linearised by ``N`` edges (:func:`cone_edges`) with unit normal component,
   ``e_ik = n_i + mu_i (cos(2 pi k / N) t1_i + sin(2 pi k / N) t2_i)``, k = 0 .. N-1, where ``t1_i`` is the world
@@ -86,11 +87,36 @@ def torque_length(grasp: Grasp) -> float:
 
 
 def edge_wrenches(grasp: Grasp, count: int = CONE_EDGES, length: float | None = None) -> np.ndarray:
-    """The edge wrenches ``(e_ik, (c_i - o) x e_ik / L)``, shape (n, N, 6)."""
+    """The edge wrenches ``(e_ik, ((c_i - o) x e_ik + m_ik n_i) / L)``, shape (n, N', 6): N' = N for point contacts.
+
+    With other contact models every contact has the same number N' = 3N + 2 of primitive wrenches (unit normal
+    force; a contact with fewer repeats its own, which leaves every hull unchanged): a point contact's N cone edges;
+    a frictionless contact's normal force alone; a soft contact's points of its elliptic limit surface
+    ``|(f_t, m_n / mu_torsion)| = mu`` (:mod:`powergrasp.contact_models`): the N edges (no moment), two rings of N
+    at 45 degrees (``f_t`` scaled by cos 45, ``m_n = +-mu mu_torsion sin 45``) and the two pure twists
+    ``m_n = +-mu mu_torsion``. Points on the surface: the hull is inside the true set, as the point cone's is."""
     L = torque_length(grasp) if length is None else float(length)
     F = cone_edges(grasp.normals, grasp.mu, count)
     r = (grasp.points - grasp.origin)[:, None, :]
-    return np.concatenate([F, np.cross(np.broadcast_to(r, F.shape), F) / L], axis=2)
+    if not grasp.models:
+        return np.concatenate([F, np.cross(np.broadcast_to(r, F.shape), F) / L], axis=2)
+    N = np.asarray(grasp.normals, dtype=float)
+    N = N / np.linalg.norm(N, axis=1)[:, None]
+    T = F - N[:, None, :]  # mu_i times the unit tangential directions of the edges
+    c45 = np.sqrt(0.5)
+    ring = np.ones(int(count))
+    parts_f = [F, N[:, None, :] + c45 * T, N[:, None, :] + c45 * T, np.repeat(N[:, None, :], 2, axis=1)]
+    tw = np.asarray(grasp.mu, dtype=float) * (0.0 if grasp.mu_torsion is None else np.asarray(grasp.mu_torsion))
+    parts_m = [0.0 * ring[None] * tw[:, None], c45 * ring[None] * tw[:, None], -c45 * ring[None] * tw[:, None],
+               np.stack([tw, -tw], axis=1)]
+    Fs, Ms = np.concatenate(parts_f, axis=1), np.concatenate(parts_m, axis=1)  # (n, 3N + 2, 3), (n, 3N + 2)
+    for i, model in enumerate(grasp.models):
+        if model == "point":  # its N edges, repeated (the hull is theirs)
+            Fs[i], Ms[i] = np.resize(F[i], Fs[i].shape), 0.0
+        elif model == "frictionless":  # the normal force alone
+            Fs[i], Ms[i] = N[i], 0.0
+    moments = np.cross(np.broadcast_to(r, Fs.shape), Fs) + Ms[:, :, None] * N[:, None, :]
+    return np.concatenate([Fs, moments / L], axis=2)
 
 
 @dataclass(frozen=True)

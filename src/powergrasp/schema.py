@@ -27,6 +27,7 @@ from typing import Any
 
 from . import scenario, spec
 from .controller import COMPENSATIONS, EVENT_KINDS, MAX_EVENTS, METHODS
+from .contact_models import MODELS
 from .cost import WEIGHT_KINDS
 
 __all__ = ["SECTIONS", "PROPERTIES", "SCHEMA_FILE", "SchemaGap", "contacts_schema", "schema_text", "schema_uri",
@@ -78,7 +79,11 @@ def _def_name(section: str) -> str:
     return section.replace("[]", "_item").replace(".", "_") or "file"
 
 
-_STIFFNESS = {"oneOf": [POSITIVE, vector(3, POSITIVE), {"type": "array", "items": vector(3), "minItems": 3, "maxItems": 3}]}
+_STIFFNESS = {"oneOf": [POSITIVE, vector(3, POSITIVE), {"type": "array", "items": vector(3), "minItems": 3, "maxItems": 3},
+                       vector(4, POSITIVE), {"type": "array", "items": vector(4), "minItems": 4, "maxItems": 4}]}
+_MODEL = {"enum": list(MODELS)}
+_MODELS_TEXT = ("point (3 force components, Coulomb friction), soft (also the torsional moment about the normal, "
+                "needs `mu_torsion`) or frictionless (the normal force only)")
 _MATRIX = {"title": "a matrix (list of rows)", "type": "array", "minItems": 1,
            "items": {"oneOf": [{"type": "array", "items": NUMBER, "minItems": 1}, NUMBER]}}
 
@@ -128,11 +133,17 @@ PROPERTIES: dict[str, dict[str, dict[str, Any]]] = {
                                                                            "(default 1)"},
     },
     "defaults": {
+        "model": _MODEL | {"description": f"contact model: {_MODELS_TEXT} (default {spec.DEFAULT_MODEL})"},
+        "mu_torsion": POSITIVE | {"description": "torsional friction coefficient of soft contacts, a length (no "
+                                                  "default: required when a contact is soft)"},
         "mu": NONNEG | {"description": f"friction coefficient (default {spec.DEFAULTS['mu']:g})"},
         "f_min": NONNEG | {"description": f"smallest normal force (default {spec.DEFAULTS['f_min']:g})"},
         "f_max": NONNEG | {"description": f"largest force magnitude (default {spec.DEFAULTS['f_max']:g})"},
-        "stiffness": _STIFFNESS | {"description": "contact stiffness: a number, a 3-vector (diagonal, world axes) or "
-                                                  f"a symmetric positive definite 3x3 (default {spec.DEFAULTS['stiffness']:g})"},
+        "stiffness": _STIFFNESS | {"description": "contact stiffness: a number (every linear axis; a soft contact's "
+                                                  "torsion: it times mu_torsion^2), a 3-vector (diagonal, world "
+                                                  "axes) or a symmetric positive definite 3x3 (point contacts), "
+                                                  "4 values or a 4x4 (soft: x, y, z, torsion) (default "
+                                                  f"{spec.DEFAULTS['stiffness']:g})"},
     },
     "contacts[]": {
         "name": {"type": ["string", "integer"], "description": "unique; default c1, c2, ..."},
@@ -141,10 +152,15 @@ PROPERTIES: dict[str, dict[str, dict[str, Any]]] = {
         "normal": vector(3) | {"description": "points INTO the object, in `frame`; normalised with a warning if "
                                               "not unit; zero is an error"},
         "frame": {"enum": ["link", "world"], "description": "frame of point and normal (default link)"},
-        "mu": NONNEG | {"description": "friction coefficient (default: `defaults.mu`)"},
+        "model": _MODEL | {"description": f"contact model: {_MODELS_TEXT} (default: `defaults.model`)"},
+        "mu": NONNEG | {"description": "friction coefficient (default: `defaults.mu`; a frictionless contact "
+                                       "ignores it)"},
+        "mu_torsion": POSITIVE | {"description": "a soft contact's torsional friction coefficient, a length "
+                                                 "(default: `defaults.mu_torsion`)"},
         "f_min": NONNEG | {"description": "smallest normal force (default: `defaults.f_min`)"},
         "f_max": NONNEG | {"description": "largest force magnitude (default: `defaults.f_max`)"},
-        "stiffness": _STIFFNESS | {"description": "as `defaults.stiffness`"},
+        "stiffness": _STIFFNESS | {"description": "as `defaults.stiffness`: 3 axes (point), 4 (soft: x, y, z, torsion "
+                                                  "[force x length/rad]), a number (frictionless: along the normal)"},
         "snap": {"type": "boolean", "description": "move the point onto the link's surface and take its normal"},
     },
     "transmission": {

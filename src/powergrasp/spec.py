@@ -11,9 +11,10 @@ Schema (see README for the full description)::
              # or a mesh: {mesh: file.obj, scale: s, pose: [...]}  (path relative to the file's folder)
     hand_pose: [x, y, z, roll, pitch, yaw] # places the URDF root link in the world (default: identity)
     torque_limits: urdf | {joint: limit}   # |tau_k| <= limit, tau = D^T t (actuators with a transmission)
-    defaults: {mu, f_min, f_max, stiffness}
+    defaults: {mu, f_min, f_max, stiffness, model, mu_torsion}
     contacts:
-      - {name, link, point, normal, frame: link|world, mu, f_min, f_max, stiffness, snap}
+      - {name, link, point, normal, frame: link|world, model: point|soft|frictionless, mu, mu_torsion, f_min, f_max,
+         stiffness, snap}
     load: {force: [3], at: [3], moment: [3]}  or  {wrench: [6]}
 
 Every problem raises :class:`~powergrasp.errors.InputError` naming the file
@@ -36,6 +37,7 @@ from typing import Any, Iterable, Mapping
 
 import numpy as np
 
+from .contact_models import FRICTIONLESS, MODELS, POINT, SOFT
 from .errors import InputError, escape, excerpt, got, key_text, one_of, suggest, value_kind
 from .records import frozen_record
 from .yamlio import load_yaml, read_text, read_yaml
@@ -64,13 +66,21 @@ bound), and ``powergrasp analyze --json`` also writes the (3n)^2-sized A, Q, B a
 DEFAULTS = {"mu": 0.7, "f_min": 0.1, "f_max": 10.0, "stiffness": 1.0}
 """Defaults used when neither ``defaults:`` nor the contact give a value."""
 
+DEFAULT_MODEL = POINT
+"""The contact model of a contact when neither ``defaults.model`` nor the contact give one
+(:data:`powergrasp.contact_models.MODELS`). ``mu_torsion`` has no default: a soft contact needs one."""
+
+_STIFFNESS_AXES = {POINT: "x, y, z (world axes)", SOFT: "x, y, z (world axes), then the torsion about the normal",
+                   FRICTIONLESS: "the normal"}
+
 TOP_KEYS = (
     "configuration", "actuated", "root", "transmission", "object", "defaults", "contacts", "load", "history", "controller",
     "hand_pose", "torque_limits", "hand",
 )
-CONTACT_KEYS = ("name", "link", "point", "normal", "frame", "mu", "f_min", "f_max", "stiffness", "snap")
+CONTACT_KEYS = ("name", "link", "point", "normal", "frame", "model", "mu", "mu_torsion", "f_min", "f_max", "stiffness",
+                "snap")
 TRANSMISSION_KEYS = ("matrix", "joints", "actuators")
-DEFAULT_KEYS = ("mu", "f_min", "f_max", "stiffness")
+DEFAULT_KEYS = ("model", "mu", "mu_torsion", "f_min", "f_max", "stiffness")
 OBJECT_KEYS = ("origin", "shape", "size", "pose", "mesh", "scale")
 OBJECT_SIZES = {"cylinder": ("radius", "length"), "sphere": ("radius",), "box": ("x", "y", "z")}
 """The ``object.size`` components of each shape (cylinder: axis = the object's z; box: full sizes)."""
@@ -80,7 +90,13 @@ LOAD_KEYS = ("force", "at", "moment", "wrench")
 
 @dataclass(frozen=True)
 class ContactSpec:
-    """One contact as written in the file (point and normal in ``frame``)."""
+    """One contact as written in the file (point and normal in ``frame``).
+
+    ``stiffness`` is k x k for the contact's ``model`` (k: :data:`powergrasp.contact_models.MODELS`): 3 x 3 in world
+    axes (point), 4 x 4 (soft: world x, y, z, then the torsion about the normal), 1 x 1 (frictionless: along the
+    normal). ``mu`` of a frictionless contact is 0 (it has no friction); ``mu_torsion`` [length] is that of a soft
+    contact, ``None`` for the others.
+    """
 
     name: str
     link: str
@@ -90,9 +106,11 @@ class ContactSpec:
     mu: float
     f_min: float
     f_max: float
-    stiffness: np.ndarray = field(repr=False)  # 3 x 3, world axes
+    stiffness: np.ndarray = field(repr=False)  # k x k (3 x 3 for a point contact), world axes
     index: int = 0
     snap: bool = False  # move the point onto the link surface, take the surface normal
+    model: str = POINT  # point | soft | frictionless
+    mu_torsion: float | None = None  # a soft contact's torsional friction coefficient [length]
 
 
 @dataclass(frozen=True)
@@ -265,23 +283,55 @@ class _Reader:
         moment = self.vector(m["moment"], f"{fieldname}.moment", 3) if "moment" in m else np.zeros(3)
         return np.concatenate([force, np.cross(at - origin, force) + moment])
 
-    def stiffness(self, value: Any, fieldname: str) -> np.ndarray:
+    def stiffness(self, value: Any, fieldname: str, model: str = POINT, mu_torsion: float | None = None) -> np.ndarray:
+        """The k x k stiffness of a contact of ``model`` (k: its components, :data:`~powergrasp.contact_models.MODELS`):
+        a number s (s on every linear axis; a soft contact's torsional stiffness s mu_torsion^2, that of a pad of
+        radius mu_torsion), k numbers (the diagonal) or a k x k symmetric positive definite matrix. A frictionless
+        contact's is one number (along its normal)."""
+        k = MODELS[model]
         if isinstance(value, (int, float)) and not isinstance(value, bool):
-            return self.number(value, fieldname, positive=True) * np.eye(3)
-        if isinstance(value, (list, tuple)) and len(value) == 3 and all(not isinstance(v, (list, tuple)) for v in value):
-            d = self.vector(value, fieldname, 3)
+            s = self.number(value, fieldname, positive=True)
+            if model == SOFT:
+                t = s * (mu_torsion if mu_torsion is not None else 1.0) ** 2
+                return np.diag(np.array([s, s, s, t]))
+            return s * np.eye(k)
+        if model == FRICTIONLESS:
+            raise self.err(fieldname, f"a frictionless contact's stiffness is one number > 0 (along its normal), got "
+                           f"{got(value)}")
+        if isinstance(value, (list, tuple)) and len(value) == k and all(not isinstance(v, (list, tuple)) for v in value):
+            d = self.vector(value, fieldname, k)
             if np.any(d <= 0):
-                raise self.err(fieldname, "diagonal stiffness must be > 0 in every axis", "a 3-vector gives the diagonal")
+                raise self.err(fieldname, "diagonal stiffness must be > 0 in every axis", f"a {k}-vector gives the diagonal")
             return np.diag(d)
-        if isinstance(value, (list, tuple)) and len(value) == 3:
-            M = np.vstack([self.vector(r, f"{fieldname}[{i}]", 3) for i, r in enumerate(value)])
-            scale = max(np.abs(M).max(), 1e-300)
-            if not np.allclose(M, M.T, atol=1e-9 * scale, rtol=0):
-                raise self.err(fieldname, "3x3 stiffness must be symmetric")
-            if np.linalg.eigvalsh(M / scale).min() <= 1e-12:
-                raise self.err(fieldname, "3x3 stiffness must be positive definite")
+        if isinstance(value, (list, tuple)) and len(value) == k:
+            M = np.vstack([self.vector(r, f"{fieldname}[{i}]", k) for i, r in enumerate(value)])
+            if k == 3:
+                scale = max(np.abs(M).max(), 1e-300)
+                if not np.allclose(M, M.T, atol=1e-9 * scale, rtol=0):
+                    raise self.err(fieldname, "3x3 stiffness must be symmetric")
+                if np.linalg.eigvalsh(M / scale).min() <= 1e-12:
+                    raise self.err(fieldname, "3x3 stiffness must be positive definite")
+            else:  # force/length and force*length/rad together: judged unit-free, D^-1/2 M D^-1/2 (D: its diagonal)
+                d = np.diag(M).copy()
+                if np.any(d <= 0):
+                    raise self.err(fieldname, f"{k}x{k} stiffness must be positive definite (its diagonal is not > 0)")
+                C = M / np.sqrt(np.outer(d, d))
+                if not np.allclose(C, C.T, atol=1e-9, rtol=0):
+                    raise self.err(fieldname, f"{k}x{k} stiffness must be symmetric")
+                if np.linalg.eigvalsh(0.5 * (C + C.T)).min() <= 1e-12:
+                    raise self.err(fieldname, f"{k}x{k} stiffness must be positive definite")
             return 0.5 * (M + M.T)
-        raise self.err(fieldname, f"must be a number, a 3-vector or a 3x3 matrix, got {got(value)}")
+        hint = "model: soft takes 4 (x, y, z, torsion)" if model == POINT else None
+        raise self.err(fieldname, f"must be a number, a {k}-vector or a {k}x{k} matrix for a {model} contact "
+                       f"({_STIFFNESS_AXES[model]}), got {got(value)}", hint)
+
+    def model(self, value: Any, fieldname: str) -> str:
+        """A contact model's name (:data:`~powergrasp.contact_models.MODELS`; the message quotes at most 40
+        characters of another value)."""
+        if isinstance(value, str) and value in MODELS:
+            return value
+        text = excerpt(value, 40) if isinstance(value, str) else got(value)
+        raise self.err(fieldname, f"must be {one_of(tuple(MODELS))}, got {text}", suggest(value, MODELS))
 
     def names(self, value: Any, fieldname: str, length: int | None = None, what: str = "name") -> tuple[str, ...]:
         if not isinstance(value, list) or not all(isinstance(v, str) and v for v in value):
@@ -533,20 +583,38 @@ def _joints(rd: _Reader, doc: dict) -> tuple[tuple[str, ...] | None, str | None,
     return actuated, root, transmission
 
 
-def _defaults(rd: _Reader, raw: Any) -> tuple[dict[str, float], np.ndarray]:
-    """(mu, f_min, f_max of ``defaults:`` over :data:`DEFAULTS`, the default stiffness 3 x 3)."""
+def _defaults(rd: _Reader, raw: Any) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """(``defaults:`` over :data:`DEFAULTS`: mu, f_min, f_max, ``model`` and ``mu_torsion`` (``None`` when not given);
+    the default stiffness of each contact model it fits, k x k).
+
+    ``defaults.stiffness``: a number fits every model (s I: the same number on each axis, a soft contact's torsion
+    too; a frictionless contact's normal stiffness); 3 values or a 3x3 only point contacts, 4 values or a 4x4 only
+    soft ones (a contact of another model then needs its own ``stiffness``, :func:`_contact`)."""
     dflt_raw = rd.mapping(raw, "defaults", DEFAULT_KEYS)
-    dflt = dict(DEFAULTS)
+    dflt: dict[str, Any] = dict(DEFAULTS)
     for key in ("mu", "f_min", "f_max"):
         if key in dflt_raw:
             dflt[key] = rd.number(dflt_raw[key], f"defaults.{key}", nonneg=True)
-    k_default = rd.stiffness(dflt_raw.get("stiffness", DEFAULTS["stiffness"]), "defaults.stiffness")
+    dflt["model"] = rd.model(dflt_raw["model"], "defaults.model") if "model" in dflt_raw else DEFAULT_MODEL
+    dflt["mu_torsion"] = (rd.number(dflt_raw["mu_torsion"], "defaults.mu_torsion", positive=True)
+                          if "mu_torsion" in dflt_raw else None)
+    value = dflt_raw.get("stiffness", DEFAULTS["stiffness"])
+    k_default: dict[str, np.ndarray]
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        s = rd.number(value, "defaults.stiffness", positive=True)
+        k_default = {POINT: s * np.eye(3), SOFT: np.array([s]), FRICTIONLESS: np.array([[s]])}  # (soft: by mu_torsion)
+    elif isinstance(value, (list, tuple)) and len(value) in (3, 4):
+        k_default = {SOFT: rd.stiffness(value, "defaults.stiffness", SOFT)} if len(value) == 4 else {
+            POINT: rd.stiffness(value, "defaults.stiffness", POINT)}
+    else:
+        raise rd.err("defaults.stiffness", "must be a number, 3 or 4 numbers (a diagonal), or a 3x3 or 4x4 matrix, got "
+                     f"{got(value)}", "3 axes: point contacts (x, y, z); 4: soft ones (x, y, z, torsion)")
     if dflt["f_min"] > dflt["f_max"]:
         raise rd.err("defaults.f_min", f"f_min ({dflt['f_min']:g}) exceeds f_max ({dflt['f_max']:g})")
     return dflt, k_default
 
 
-def _contacts(rd: _Reader, raw: Any, dflt: dict[str, float], k_default: np.ndarray) -> tuple[ContactSpec, ...]:
+def _contacts(rd: _Reader, raw: Any, dflt: dict[str, Any], k_default: dict[str, np.ndarray]) -> tuple[ContactSpec, ...]:
     """The ``contacts:`` list (1 to :data:`MAX_CONTACTS`, unique names)."""
     if raw is None:
         raise rd.err("contacts", "missing: the file must list at least one contact")
@@ -558,8 +626,8 @@ def _contacts(rd: _Reader, raw: Any, dflt: dict[str, float], k_default: np.ndarr
     return tuple(_contact(rd, c, i, seen, dflt, k_default) for i, c in enumerate(raw))
 
 
-def _contact(rd: _Reader, item: Any, i: int, seen: dict[str, int], dflt: dict[str, float],
-             k_default: np.ndarray) -> ContactSpec:
+def _contact(rd: _Reader, item: Any, i: int, seen: dict[str, int], dflt: dict[str, Any],
+             k_default: dict[str, np.ndarray]) -> ContactSpec:
     """``contacts[i]``; its name is recorded in ``seen`` (name -> index)."""
     f = f"contacts[{i}]"
     c = rd.mapping(item, f, CONTACT_KEYS)
@@ -579,18 +647,63 @@ def _contact(rd: _Reader, item: Any, i: int, seen: dict[str, int], dflt: dict[st
     point = rd.vector(c["point"], f"{f}.point", 3)
     normal = rd.direction(c["normal"], f"{f}.normal")
     frame = rd.choice(c.get("frame", "link"), f"{f}.frame", ("link", "world"))
+    model = rd.model(c["model"], f"{f}.model") if "model" in c else dflt["model"]
     mu = rd.number(c["mu"], f"{f}.mu", nonneg=True) if "mu" in c else dflt["mu"]
     fmin = rd.number(c["f_min"], f"{f}.f_min", nonneg=True) if "f_min" in c else dflt["f_min"]
     fmax = rd.number(c["f_max"], f"{f}.f_max", nonneg=True) if "f_max" in c else dflt["f_max"]
     if fmin > fmax:
         raise rd.err(f"{f}.f_min", f"f_min ({fmin:g}) exceeds f_max ({fmax:g})")
-    K = rd.stiffness(c["stiffness"], f"{f}.stiffness") if "stiffness" in c else k_default
+    mu_torsion = None
+    if model != POINT:
+        mu, mu_torsion = _model_friction(rd, c, f, model, mu, dflt)
+    elif "mu_torsion" in c:
+        rd.number(c["mu_torsion"], f"{f}.mu_torsion", positive=True)
+        rd.warn(f"{f}.mu_torsion", "ignored: only a soft contact (model: soft) has a torsional friction coefficient")
+    if "stiffness" in c:
+        K = rd.stiffness(c["stiffness"], f"{f}.stiffness", model, mu_torsion)
+    elif model in k_default:
+        K = k_default[model]
+        if K.shape == (1,):  # a number in defaults.stiffness, on a soft contact: its torsion by its mu_torsion
+            K = rd.stiffness(float(K[0]), "defaults.stiffness", SOFT, mu_torsion)
+    else:
+        raise _default_stiffness_error(rd, f, model, k_default)
     snap = c.get("snap", False)
     if not isinstance(snap, bool):
         raise rd.err(f"{f}.snap", f"must be true or false, got {got(snap)}")
     return frozen_record(ContactSpec, {  # (checked above; a few microseconds of every contact of every batch row)
         "name": name, "link": link, "point": tuple(point.tolist()), "normal": tuple(normal.tolist()), "frame": frame,
-        "mu": mu, "f_min": fmin, "f_max": fmax, "stiffness": K, "index": i, "snap": snap})
+        "mu": mu, "f_min": fmin, "f_max": fmax, "stiffness": K, "index": i, "snap": snap, "model": model,
+        "mu_torsion": mu_torsion})
+
+
+def _model_friction(rd: _Reader, c: dict, f: str, model: str, mu: float,
+                    dflt: dict[str, Any]) -> tuple[float, float | None]:
+    """(mu, mu_torsion) of a soft or frictionless contact ``c`` (``contacts[i]``: ``f``): a soft contact's
+    ``mu_torsion`` from the contact or ``defaults:`` (required); a frictionless contact has neither (mu = 0; a
+    ``mu`` or ``mu_torsion`` it gives is ignored with a warning)."""
+    if model == SOFT:
+        if "mu_torsion" in c:
+            return mu, rd.number(c["mu_torsion"], f"{f}.mu_torsion", positive=True)
+        if dflt["mu_torsion"] is None:
+            raise rd.err(f"{f}.mu_torsion", "missing: a soft contact needs its torsional friction coefficient (a "
+                         "length > 0), here or in defaults.mu_torsion")
+        return mu, dflt["mu_torsion"]
+    if "mu_torsion" in c:
+        rd.number(c["mu_torsion"], f"{f}.mu_torsion", positive=True)
+    for key in ("mu", "mu_torsion"):  # (mu was read by the caller)
+        if key in c:
+            rd.warn(f"{f}.{key}", "ignored: a frictionless contact pushes along its normal only (no friction)")
+    return 0.0, None
+
+
+def _default_stiffness_error(rd: _Reader, f: str, model: str, k_default: dict[str, np.ndarray]) -> InputError:
+    """The error for a contact of ``model`` without ``stiffness`` whose ``defaults.stiffness`` does not fit it."""
+    given = next(iter(k_default.values())).shape[0]
+    need = {POINT: "3 values or a 3x3", SOFT: "4 values (x, y, z, torsion) or a 4x4",
+            FRICTIONLESS: "one number (along its normal)"}[model]
+    axes = _STIFFNESS_AXES[POINT if given == 3 else SOFT]
+    return rd.err(f"{f}.stiffness", f"missing: defaults.stiffness has {given} axes ({axes}), a {model} contact's "
+                  f"stiffness is {need}: give it here or make defaults.stiffness a number")
 
 
 class _AnyKey:

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from powergrasp.analysis import DEFAULT_TOL, Analysis, analyze
+from powergrasp.contact_models import Layout, force_part
 from powergrasp.linalg import readable_basis
 
 from ..common import CONTACTS_HELP, HAND_HELP, Table, fmt_vec, load, note, out, print_json, styled, timed
@@ -155,23 +156,35 @@ def _num(x: float) -> str:
     return "0" if abs(x) < 1e-12 else f"{x:.4g}"
 
 
+_MIN_WIDTH = {"model": len("frictionless"), "mu_torsion": len("mu_torsion")}
+"""The Contacts table's columns that are never cut short (the other columns wrap)."""
+
+
 def render_analysis(a: Analysis, full: bool = False) -> None:
     """Readable tables of an analysis on stdout."""
     gr = a.grasp
     t = Table(title="Contacts", title_justify="left")
-    for col in ("contact", "link", "point", "normal", "mu", "f_min", "f_max"):
-        t.add_column(col)
+    models = ("model",) if gr.models else ()  # (other contact models than point: each contact's, its mu_torsion)
+    mu_t = gr.mu_torsion
+    torsion = ("mu_torsion",) if mu_t is not None else ()
+    for col in ("contact", "link", *models, "point", "normal", "mu", *torsion, "f_min", "f_max"):
+        t.add_column(col, **({"min_width": _MIN_WIDTH[col]} if col in _MIN_WIDTH else {}))
     for i in range(gr.n):
         t.add_row(
             gr.contact_names[i],
             gr.links[i],
+            *[gr.models[i] for _ in models],
             fmt_vec(gr.points[i]),
             fmt_vec(gr.normals[i], 3),
             _num(gr.mu[i]),
+            *[_num(mu_t[i]) if mu_t is not None and gr.models[i] == "soft" else "-" for _ in torsion],
             _num(gr.f_min[i]),
             _num(gr.f_max[i]),
         )
     out.print(t)
+    if gr.models:
+        out.print("  The rows of t per contact: point (f_x, f_y, f_z); soft (f_x, f_y, f_z, m_n), m_n the moment about"
+                  " the normal; frictionless (f_n), the force along the normal.")
 
     s = Table(title="Structure", title_justify="left")
     s.add_column("quantity")
@@ -221,10 +234,10 @@ def render_analysis(a: Analysis, full: bool = False) -> None:
     if gr.load is not None:
         p = Table(title=f"Load w = {fmt_vec(gr.load)}: particular solution t = -G_K^R w", title_justify="left")
         p.add_column("contact")
-        p.add_column("force")
+        p.add_column("force" if not gr.models else "components of t_i")
         pf = np.asarray(a.particular_forces)
         for i in range(gr.n):
-            p.add_row(gr.contact_names[i], fmt_vec(pf[3 * i : 3 * i + 3]))
+            p.add_row(gr.contact_names[i], fmt_vec(pf[gr.layout.rows(i)]))
         out.print(p)
         tq = ", ".join(f"{j} = {_num(v)}" for j, v in zip(gr.joint_names, np.asarray(a.particular_torques)))
         out.print(f"Torques D^T t: {tq or '(no actuated joint)'}")
@@ -233,13 +246,13 @@ def render_analysis(a: Analysis, full: bool = False) -> None:
             out.print(styled(("The load is not in R(G)", "bold red"), f": {eq.describe()}"))
 
 
-def _basis_table(names: list[str], Er: np.ndarray, cols: range, title: str) -> Table:
+def _basis_table(names: list[str], layout: Layout, Er: np.ndarray, cols: range, title: str) -> Table:
     e = Table(title=title, title_justify="left")
     e.add_column("contact", no_wrap=True)
     for k in cols:
         e.add_column(f"e{k + 1}", no_wrap=True)
     for i, name in enumerate(names):
-        e.add_row(name, *[fmt_vec(Er[3 * i : 3 * i + 3, k], 3) for k in cols])
+        e.add_row(name, *[fmt_vec(Er[layout.rows(i), k], 3) for k in cols])
     return e
 
 
@@ -258,7 +271,8 @@ def render_basis(a: Analysis, full: bool = False) -> None:
     names = list(gr.contact_names)
     Er = readable_basis(a.E)
     title = "Controllable internal forces: a basis of R(E), one column per mode"
-    whole = _basis_table(names, Er, range(a.h), title)
+    lay = gr.layout
+    whole = _basis_table(names, lay, Er, range(a.h), title)
     if _fits(whole):
         out.print(whole)
         return
@@ -266,9 +280,9 @@ def render_basis(a: Analysis, full: bool = False) -> None:
         start = 0
         while start < a.h:
             stop = start + 1
-            while stop < a.h and _fits(_basis_table(names, Er, range(start, stop + 1), title)):
+            while stop < a.h and _fits(_basis_table(names, lay, Er, range(start, stop + 1), title)):
                 stop += 1
-            out.print(_basis_table(names, Er, range(start, stop), f"{title} (e{start + 1}..e{stop} of {a.h})"))
+            out.print(_basis_table(names, lay, Er, range(start, stop), f"{title} (e{start + 1}..e{stop} of {a.h})"))
             start = stop
         return
     s = Table(title=f"Controllable internal forces: {a.h} modes, a basis of R(E) (--full prints every column)",
@@ -277,8 +291,12 @@ def render_basis(a: Analysis, full: bool = False) -> None:
     s.add_column("contacts it loads (share of |e|^2)")
     s.add_column("along normals", justify="right", no_wrap=True)
     for k in range(a.h):
-        col = Er[:, k].reshape(gr.n, 3)
-        energy = np.einsum("ij,ij->i", col, col)
+        col = Er[:, k].reshape(gr.n, 3) if lay.uniform else None
+        if col is None:  # other contact models: each contact's components, the force they exert (along n: its part)
+            energy = np.add.reduceat(Er[:, k] ** 2, lay.offsets[:-1])
+            col = force_part(lay, gr.normals, Er[:, k : k + 1])[0][:, :, 0]
+        else:
+            energy = np.einsum("ij,ij->i", col, col)
         total = float(energy.sum()) or 1.0
         share = energy / total
         order = [i for i in np.argsort(-share, kind="stable") if share[i] >= 0.005]

@@ -98,8 +98,11 @@ def solution_dict(grasp, a, sol: ForceSolution, rob=None) -> dict:
         "normal_force": {c: float(normal[i]) for i, c in enumerate(names)},
         "tangential_force": {c: float(np.linalg.norm(tang[i])) for i, c in enumerate(names)},
         "torques": {j: float(sol.torques[k]) for k, j in enumerate(grasp.joint_names)},
-        "margins": {
-            **{c: {k: float(sol.margins[i, j]) for j, k in enumerate(CONSTRAINTS)} for i, c in enumerate(names)},
+        **({"torsional_moments": {c: float(sol.torsion[i]) for i, c in enumerate(names)}}
+           if sol.torsion is not None else {}),
+        "margins": {  # (a frictionless contact has no friction constraint: no "friction" entry)
+            **{c: {k: float(sol.margins[i, j]) for j, k in enumerate(CONSTRAINTS) if np.isfinite(sol.margins[i, j])}
+               for i, c in enumerate(names)},
             **{grasp.joint_names[k]: {TORQUE: float(v)} for k, v in zip(sol.limited_joints, sol.joint_margins)},
         },
         "min_margin": {"value": sol.min_margin, "contact": lim[0], "constraint": lim[1]},
@@ -132,18 +135,23 @@ def render(grasp, a, sol: ForceSolution, rob=None) -> None:
     )
     t = Table(title="Optimal contact forces p_i (applied by the hand to the object)", title_justify="left",
               box=box.SIMPLE_HEAD)
-    for col in ("contact", "force p_i", "p.n", "|p_t|", "s_max", "s_min", "s_fric"):
+    soft = sol.torsion is not None
+    for col in ("contact", "force p_i", "p.n", "|p_t|") + (("m_n",) if soft else ()) + ("s_max", "s_min", "s_fric"):
         t.add_column(col, justify="left" if col in ("contact", "force p_i") else "right", no_wrap=True)
     for i, c in enumerate(grasp.contact_names):
         p = sol.forces[i]
         pn = float(p @ grasp.normals[i])
         pt = float(np.linalg.norm(p - pn * grasp.normals[i]))
-        t.add_row(c, fmt_vec(p), _num(pn), _num(pt), *[_num(x) for x in sol.margins[i]])
+        mn = (_num(float(sol.torsion[i])),) if sol.torsion is not None else ()
+        t.add_row(c, fmt_vec(p), _num(pn), _num(pt), *mn, *[_num(x) if np.isfinite(x) else "-" for x in sol.margins[i]])
     out.print(t)
     out.print(
         "  p.n normal part, |p_t| tangential part; sigma values (< 0, force units): s_max = |p| - f_max,"
         " s_min = f_min - p.n, s_fric = |p|/sqrt(1+mu^2) - p.n"
     )
+    if grasp.models:
+        out.print("  m_n: a soft contact's torsional moment about its normal; a soft contact's friction is"
+                  " s_fric = sqrt(|p|^2 + (m_n/mu_torsion)^2)/sqrt(1+mu^2) - p.n; a frictionless contact has none (-)")
     out.print("Joint torques tau = D^T t")
     tq = Table(box=box.SIMPLE_HEAD)
     tq.add_column("joint")

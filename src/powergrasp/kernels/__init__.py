@@ -40,8 +40,8 @@ from typing import NamedTuple, Protocol
 import numpy as np
 
 __all__ = [
-    "Packed", "pack_arrays", "no_joints", "Method", "Status", "StepReason", "Phase1Status", "LoadStatus", "Kernels",
-    "KERNELS",
+    "Packed", "pack_arrays", "no_joints", "NO_FRICTION", "Method", "Status", "StepReason", "Phase1Status", "LoadStatus",
+    "Kernels", "KERNELS",
     "ARMIJO", "V_ROUNDOFF", "BACKTRACK_HALVINGS", "STATIONARY", "V_TINY",
     "PHASE1_NU", "PHASE1_ARMIJO", "PHASE1_HALVINGS", "PHASE1_T_MIN", "PHASE1_S_OFFSET",
     "PHASE1_EARLY_LAM", "PHASE1_EARLY_T", "PHASE1_NU_JOINT", "PREDICT_HALVINGS",
@@ -51,20 +51,29 @@ __all__ = [
 class Packed(NamedTuple):
     """The per-grasp arrays every kernel reads (contiguous float64; the same fields in both backends).
 
+    Every contact is a block of b components: its force (3, world axes) and, when some contact of the grasp is soft
+    (b = 4), its torsional moment about the normal divided by its torsional friction coefficient (force units; 0
+    for the other contacts). The max-force constraint reads the force, the friction constraint the whole block:
+    ``alpha_i sqrt(|p_i|^2 + z_i^2) - p_i . n_i`` (the soft-finger limit surface, :mod:`powergrasp.cost`).
+
     Attributes:
-        E3: The blocks E_i of E, (n, 3, h).
+        E3: The blocks E_i of E, (n, b, h).
         NE: ``n_i^T E_i``, (n, h).
         f_max: Maximum contact forces, (n,).
         f_min: Minimum normal forces, (n,).
-        alpha: Friction coefficients ``1/sqrt(1 + mu_i^2)``, (n,).
+        alpha: Friction coefficients ``1/sqrt(1 + mu_i^2)``, (n,); :data:`NO_FRICTION` for a contact without a
+            friction constraint (a frictionless contact: its friction sigma is ``-inf``, so it adds nothing to V, to
+            the barriers or to the margins).
         weights: Constraint weights w_j (4,), columns max_force, min_normal, friction, torque.
         normals: Contact normals n_i, (n, 3).
-        EtE: ``E_i^T E_i`` flattened, (n, h*h): read by the numpy backend's Hessians only; the compiled
+        EtE: ``E_i^T E_i`` of the force rows flattened, (n, h*h): read by the numpy backend's Hessians only; the compiled
             backend, whose loops do not need it, packs it empty (0, 0) (n h^2 floats per grasp saved).
         TD: The l torque-limited joints' rows of D^T, each scaled to force units: ``(F / tau_max,k) D_k^T``,
-            (l, 3n); (0, 3n) without limits.
+            (l, b n); (0, b n) without limits.
         TE: ``TD E``, (l, h): the joint torques' derivative in y (scaled).
         t_lim: The scaled limits, (l,) (``F`` each): ``sigma_k^+- = +-TD_k t - t_lim,k``.
+        free: The contacts without a friction constraint (``alpha < 0``), (k,) indices (empty for point contacts):
+            derived from ``alpha`` here, read by the numpy backend's vectorised barriers.
     """
 
     E3: np.ndarray
@@ -78,10 +87,15 @@ class Packed(NamedTuple):
     TD: np.ndarray
     TE: np.ndarray
     t_lim: np.ndarray
+    free: np.ndarray
+
+
+NO_FRICTION = -1.0
+"""``alpha`` of a contact without a friction constraint (a frictionless contact; :class:`Packed`)."""
 
 
 def no_joints(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """``(TD (0, 3n), t_lim (0,))``: no torque-limited joint."""
+    """``(TD (0, 3n), t_lim (0,))``: no torque-limited joint (pack_arrays reshapes TD to (0, b n))."""
     return np.zeros((0, 3 * n)), np.zeros(0)
 
 
@@ -93,8 +107,9 @@ def pack_arrays(E3, NE, f_max, f_min, alpha, weights, normals, TD=None, t_lim=No
     """
     c = np.ascontiguousarray
     E3 = c(E3, dtype=float)
-    n, _, h = E3.shape
-    EtE = np.einsum("nih,nik->nhk", E3, E3).reshape(n, h * h) if gram else np.empty((0, 0))
+    n, b, h = E3.shape
+    F3 = E3 if b == 3 else E3[:, :3]
+    EtE = np.einsum("nih,nik->nhk", F3, F3).reshape(n, h * h) if gram else np.empty((0, 0))
     wv = np.asarray(weights, dtype=float).ravel()
     if wv.shape == (3,):
         wv = np.append(wv, 1.0)
@@ -102,13 +117,14 @@ def pack_arrays(E3, NE, f_max, f_min, alpha, weights, normals, TD=None, t_lim=No
         raise ValueError(f"weights must have 3 or 4 entries, got shape {np.shape(weights)}")
     if TD is None:
         TD, t_lim = no_joints(n)
-    TD = c(np.asarray(TD, dtype=float).reshape(-1, 3 * n))
+    TD = c(np.asarray(TD, dtype=float).reshape(-1, b * n))
     t_lim = c(np.asarray(t_lim, dtype=float).ravel())
     if t_lim.shape != (TD.shape[0],):
         raise ValueError(f"t_lim must have one entry per row of TD ({TD.shape[0]}), got shape {t_lim.shape}")
-    TE = c(TD @ E3.reshape(3 * n, h)) if TD.shape[0] else np.zeros((0, h))
-    return Packed(E3, c(NE, dtype=float), c(f_max, dtype=float), c(f_min, dtype=float), c(alpha, dtype=float),
-                  c(wv), c(normals, dtype=float), EtE, TD, TE, t_lim)
+    TE = c(TD @ E3.reshape(b * n, h)) if TD.shape[0] else np.zeros((0, h))
+    alpha = c(alpha, dtype=float)
+    return Packed(E3, c(NE, dtype=float), c(f_max, dtype=float), c(f_min, dtype=float), alpha,
+                  c(wv), c(normals, dtype=float), EtE, TD, TE, t_lim, np.flatnonzero(alpha < 0))
 
 
 class Method(IntEnum):
@@ -225,7 +241,8 @@ class Kernels(Protocol):
         limits, see :class:`Packed`)."""
 
     def particular(self, w, G3, normals) -> tuple[np.ndarray, np.ndarray]:
-        """``(P0 (n, 3), pn0 (n,))``: ``-G_K^R w`` per contact and its normal parts; G3 is G_K^R as (n, 3, 6)."""
+        """``(P0 (n, b), pn0 (n,))``: ``-G_K^R w`` per contact block (:class:`Packed`) and its normal parts; G3 is
+        G_K^R as (n, b, 6)."""
 
     def value(self, y, P0, pn0, K: Packed) -> float:
         """V(y) [1/force^2]; inf unless every sigma < 0."""
@@ -237,14 +254,14 @@ class Kernels(Protocol):
         """``(V, grad (h,), hess (h, h))`` (eqs. 25-28); ``(inf, nan, nan)`` outside the strictly feasible set."""
 
     def state(self, y, P0, pn0, K: Packed) -> tuple[np.ndarray, np.ndarray]:
-        """``(P (n, 3), sigma (n, 3))``: the contact forces at y and their constraint values."""
+        """``(P (n, b), sigma (n, 3))``: the contact blocks at y and their constraint values."""
 
     def forces_state(self, P, K: Packed) -> tuple[np.ndarray, np.ndarray]:
-        """``(sigma (k, n, 3), V (k,))`` of k sets of contact forces P (k, n, 3) (V inf where some sigma >= 0, the
+        """``(sigma (k, n, 3), V (k,))`` of k sets of contact blocks P (k, n, b) (V inf where some sigma >= 0, the
         joints' included)."""
 
     def joint_state(self, P, K: Packed) -> np.ndarray:
-        """``sigma (k, l, 2)`` of the torque-limited joints under k sets of contact forces P (k, n, 3): columns
+        """``sigma (k, l, 2)`` of the torque-limited joints under k sets of contact blocks P (k, n, b): columns
         ``TD_k t - t_lim,k`` (upper) and ``-TD_k t - t_lim,k`` (lower)."""
 
     def min_margin(self, sig, Fs, sig_t=None, t_lim=None) -> float:
@@ -263,7 +280,8 @@ class Kernels(Protocol):
 
     def solve_data(self, G3, DT, K: Packed, Fs) -> tuple:
         """What :func:`solve_from` reads of a grasp, prepared once (backend-specific; a snapshot of the arrays): G3 =
-        G_K^R as (n, 3, 6), DT = D^T (m, 3n), C-contiguous, K, and Fs (n,) the force scales of the margins."""
+        G_K^R as (n, b, 6), DT = D^T (m, b n) in the blocks' components, C-contiguous, K, and Fs (n,) the force
+        scales of the margins."""
 
     def solve_from(self, y0, w, S, F, tol, max_iter, method, Z, roundoff) -> tuple:
         """The load terms of w (:func:`particular`), then check y0, :func:`minimize` from it and evaluate the
@@ -272,8 +290,8 @@ class Kernels(Protocol):
         Returns ``(m0, y, V, hess_fallback, status, k, gnorm, H, slope, P, sigma, torques, ww)``: m0 the smallest
         normalised margin of y0, the joints' included (when not > 0: status NOT_FEASIBLE, P, sigma and the torques
         those of y0, y, V and gnorm nan); then of the :func:`minimize` run the last iterate y (h,), its V, ``||g||``
-        and H (h, h), its status and k, and the contact forces P (n, 3), sigma (n, 3) and the joint torques
-        ``DT P`` (m,) at y (DT = D^T, (m, 3n), C-contiguous); ww = w.w (the load's size, for the caller's test of
+        and H (h, h), its status and k, and the contact blocks P (n, b), sigma (n, 3) and the joint torques
+        ``DT P`` (m,) at y (DT = D^T, (m, b n), C-contiguous); ww = w.w (the load's size, for the caller's test of
         it, :func:`powergrasp.optimize.check_load`).
         """
 
@@ -296,7 +314,8 @@ class Kernels(Protocol):
         """Barrier method for the largest load multiple: maximise s over x = (y, s) such that the contact forces
         ``p_i = P0_i + E_i y + s L_i`` lie in every contact's cones (``||p_i|| <= f_max,i``, ``p_i.n_i >= f_min,i``,
         ``alpha_i ||p_i|| <= p_i.n_i``) and every limited joint's ``|TD_k t| <= t_lim,k`` (no margins), from the
-        strictly feasible start (y0, 0). ``L`` (n, 3): the particular forces of the load direction.
+        strictly feasible start (y0, 0). ``L`` (n, b): the particular blocks of the load direction (b = 4: the
+        friction cone reads the block, ``alpha_i ||(p_i, z_i)|| <= p_i.n_i``).
 
         Returns ``(y, s, status (:class:`LoadStatus`), newton_steps, bound, multipliers (n, 3), joint_multipliers
         (l,))``: s is attained at y (strictly feasible) and ``s* <= s + bound`` (the duality bound of the last

@@ -58,27 +58,29 @@ _NEWTON = int(Method.NEWTON)  # the compiled kernels take the method as a plain 
 
 @njit(cache=True)
 def particular(w, G3, normals):
-    """(-G_K^R w as (n, 3), its normal parts (n,))."""
+    """(-G_K^R w as (n, b), its normal parts (n,))."""
     n = G3.shape[0]
-    P0 = np.empty((n, 3))
+    b = G3.shape[1]
+    P0 = np.empty((n, b))
     pn0 = np.empty(n)
     for i in range(n):
         acc_n = 0.0
-        for k in range(3):
+        for k in range(b):
             acc = 0.0
             for j in range(6):
                 acc += G3[i, k, j] * w[j]
             P0[i, k] = -acc
-            acc_n += P0[i, k] * normals[i, k]
+            if k < 3:
+                acc_n += P0[i, k] * normals[i, k]
         pn0[i] = acc_n
     return P0, pn0
 
 
 @njit(cache=True)
 def _contact(i, y, P0, pn0, E3, NE, p):
-    """p (3,) = p_i = P0_i + E_i y (the contact force at y); returns p_i . n_i = pn0_i + NE_i y."""
+    """p (b,) = p_i = P0_i + E_i y (the contact block at y); returns p_i . n_i = pn0_i + NE_i y."""
     h = E3.shape[2]
-    for k in range(3):
+    for k in range(E3.shape[1]):
         acc = P0[i, k]
         for j in range(h):
             acc += E3[i, k, j] * y[j]
@@ -91,20 +93,28 @@ def _contact(i, y, P0, pn0, E3, NE, p):
 
 @njit(inline="always")
 def _torque(k, y, P0, TD, TE):
-    """The scaled torque ``TD_k t`` of limited joint k at y: ``TD_k t_hat + TE_k y`` (P0 = t_hat as (n, 3))."""
+    """The scaled torque ``TD_k t`` of limited joint k at y: ``TD_k t_hat + TE_k y`` (P0 = t_hat as (n, b))."""
     n = P0.shape[0]
+    b = P0.shape[1]
     T = 0.0
     for i in range(n):
-        T += TD[k, 3 * i] * P0[i, 0] + TD[k, 3 * i + 1] * P0[i, 1] + TD[k, 3 * i + 2] * P0[i, 2]
+        T += TD[k, b * i] * P0[i, 0] + TD[k, b * i + 1] * P0[i, 1] + TD[k, b * i + 2] * P0[i, 2]
+        if b == 4:
+            T += TD[k, b * i + 3] * P0[i, 3]
     for j in range(TE.shape[1]):
         T += TE[k, j] * y[j]
     return T
 
 
 @njit(inline="always")
-def _sigma3(r, pn, fmax_i, fmin_i, a_i):
-    """The sigma rule of one contact: (max_force, min_normal, friction) from |p_i| and p_i . n_i."""
-    return r - fmax_i, fmin_i - pn, a_i * r - pn
+def _sigma3(r, pn, fmax_i, fmin_i, a_i, rf):
+    """The sigma rule of one contact: (max_force, min_normal, friction) from |p_i|, p_i . n_i and the friction norm rf
+    (the block's norm: r itself for b = 3; with the scaled torsion for b = 4) (friction ``-inf`` for a contact
+    without one, ``a_i < 0``: its V terms and derivatives are then exact zeros)."""
+    s3 = a_i * rf - pn
+    if a_i < 0.0:
+        s3 = -np.inf
+    return r - fmax_i, fmin_i - pn, s3
 
 
 @njit(inline="always")
@@ -130,37 +140,65 @@ def _dot(u, v):
 # ------------------------------------------------------------------ the state z = C0 + CT^T x and V on it
 @njit(cache=True)
 def _state_map(P0, pn0, E3, NE, TD, TE, extra):
-    """``(C0 (R,), CT (h + extra, R))``: the state ``z = C0 + CT^T x = (p (3n), T (nl), pn (n))`` of the contact
-    forces ``p_i = P0_i + E_i y``, the limited joints' scaled torques ``T_k = TD_k t_hat + TE_k y`` and the normal parts
+    """``(C0 (R,), CT (h + extra, R))``: the state ``z = C0 + CT^T x = (p (b n), T (nl), pn (n))`` of the contact
+    blocks ``p_i = P0_i + E_i y``, the limited joints' scaled torques ``T_k = TD_k t_hat + TE_k y`` and the normal parts
     ``pn_i = pn0_i + NE_i y`` at ``x = (y, extra more variables)`` (their rows zero, for the caller to fill)."""
     n = E3.shape[0]
+    b = E3.shape[1]
     h = E3.shape[2]
     nl = TE.shape[0]
-    RH = 3 * n + nl
+    RH = b * n + nl
     CT = np.zeros((h + extra, RH + n))
     C0 = np.empty(RH + n)
     for i in range(n):
-        for k in range(3):
+        for k in range(b):
             for j in range(h):
-                CT[j, 3 * i + k] = E3[i, k, j]
-            C0[3 * i + k] = P0[i, k]
+                CT[j, b * i + k] = E3[i, k, j]
+            C0[b * i + k] = P0[i, k]
         for j in range(h):
             CT[j, RH + i] = NE[i, j]
         C0[RH + i] = pn0[i]
     for k in range(nl):
         T0 = 0.0
         for i in range(n):
-            T0 += TD[k, 3 * i] * P0[i, 0] + TD[k, 3 * i + 1] * P0[i, 1] + TD[k, 3 * i + 2] * P0[i, 2]
+            T0 += TD[k, b * i] * P0[i, 0] + TD[k, b * i + 1] * P0[i, 1] + TD[k, b * i + 2] * P0[i, 2]
+            if b == 4:
+                T0 += TD[k, b * i + 3] * P0[i, 3]
         for j in range(h):
-            CT[j, 3 * n + k] = TE[k, j]
-        C0[3 * n + k] = T0
+            CT[j, b * n + k] = TE[k, j]
+        C0[b * n + k] = T0
     return C0, CT
 
 
 @njit(inline="always")
-def _contact_z(z, i, RH):
-    """Contact i's force p_i and its normal part pn_i from the state z (pn at RH + i)."""
-    return z[3 * i], z[3 * i + 1], z[3 * i + 2], z[RH + i]
+def _contact_z(z, i, RH, b):
+    """Contact i's force p_i and its normal part pn_i from the state z (blocks of b, pn at RH + i)."""
+    return z[b * i], z[b * i + 1], z[b * i + 2], z[RH + i]
+
+
+@njit(inline="always")
+def _put_M4(CT, r, ca, a0, a1, a2, a3, cb, b0, b1, b2, b3, cc, c0, c1, c2, c3, cd, d0, d1, d2, d3, g3, g4, W):
+    """W[:, r:r+4] = CT[:, r:r+4] M for one soft contact's block (its Hessian in p, symmetric 4 x 4) of the form
+    ``M = ca a a^T + cb b b^T + cc c c^T + cd d d^T + g3 (I_3 + 0) + g4 I_4``."""
+    m00 = ca * a0 * a0 + cb * b0 * b0 + cc * c0 * c0 + cd * d0 * d0 + g3 + g4
+    m01 = ca * a0 * a1 + cb * b0 * b1 + cc * c0 * c1 + cd * d0 * d1
+    m02 = ca * a0 * a2 + cb * b0 * b2 + cc * c0 * c2 + cd * d0 * d2
+    m03 = ca * a0 * a3 + cb * b0 * b3 + cc * c0 * c3 + cd * d0 * d3
+    m11 = ca * a1 * a1 + cb * b1 * b1 + cc * c1 * c1 + cd * d1 * d1 + g3 + g4
+    m12 = ca * a1 * a2 + cb * b1 * b2 + cc * c1 * c2 + cd * d1 * d2
+    m13 = ca * a1 * a3 + cb * b1 * b3 + cc * c1 * c3 + cd * d1 * d3
+    m22 = ca * a2 * a2 + cb * b2 * b2 + cc * c2 * c2 + cd * d2 * d2 + g3 + g4
+    m23 = ca * a2 * a3 + cb * b2 * b3 + cc * c2 * c3 + cd * d2 * d3
+    m33 = ca * a3 * a3 + cb * b3 * b3 + cc * c3 * c3 + cd * d3 * d3 + g4
+    for j in range(CT.shape[0]):
+        e0 = CT[j, r]
+        e1 = CT[j, r + 1]
+        e2 = CT[j, r + 2]
+        e3 = CT[j, r + 3]
+        W[j, r] = m00 * e0 + m01 * e1 + m02 * e2 + m03 * e3
+        W[j, r + 1] = m01 * e0 + m11 * e1 + m12 * e2 + m13 * e3
+        W[j, r + 2] = m02 * e0 + m12 * e1 + m22 * e2 + m23 * e3
+        W[j, r + 3] = m03 * e0 + m13 * e1 + m23 * e2 + m33 * e3
 
 
 @njit(inline="always")
@@ -213,15 +251,24 @@ def _evalz(z, n, nl, CT, fmax, fmin, a, wv, Nn, tl, want, GV, W, g, H):
 
     Per contact the gradient is ``E_i^T (k_r u - (c2 + c3) n)`` and the Hessian ``E_i^T M_i E_i`` with the
     3 x 3 ``M_i = (k_r/r) I + (d1 - k_r/r) u u^T + d2 n n^T + d3 (a u - n)(a u - n)^T`` (u = p/|p|):
-    the same sums as eqs. 25-28, grouped so that E_i is touched once per contact. GV (3n + nl) and W (h, 3n + nl)
-    are work arrays.
+    the same sums as eqs. 25-28, grouped so that E_i is touched once per contact. GV (b n + nl) and W (h, b n + nl)
+    are work arrays. With blocks of b = 4 (soft contacts: the 4th component the scaled torsion) the friction
+    constraint reads the block's norm rf: with u = (force/r, 0), w = p/rf, n = (n_i, 0), v = a w - n, kf = a c3, the
+    gradient is ``c1 u + kf w - (c2 + c3) n`` and ``M_i = (c1/r)(I_3 + 0 - u u^T) + d1 u u^T + d2 n n^T + d3 v v^T +
+    (kf/rf)(I_4 - w w^T)`` (max force on the force's norm, friction on the block's).
     """
-    RH = 3 * n + nl
+    b = (CT.shape[1] - nl) // n - 1 if n else 3
+    RH = b * n + nl
     V = 0.0
     for i in range(n):
-        p0, p1, p2, pn = _contact_z(z, i, RH)
+        p0, p1, p2, pn = _contact_z(z, i, RH, b)
         r = np.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
-        s1, s2, s3 = _sigma3(r, pn, fmax[i], fmin[i], a[i])
+        rf = r
+        p3 = 0.0
+        if b == 4:
+            p3 = z[b * i + 3]
+            rf = np.sqrt(p0 * p0 + p1 * p1 + p2 * p2 + p3 * p3)
+        s1, s2, s3 = _sigma3(r, pn, fmax[i], fmin[i], a[i], rf)
         if s1 >= 0.0 or s2 >= 0.0 or s3 >= 0.0:
             return np.inf
         i1, i2, i3, q1, q2, q3 = _vterms(s1, s2, s3, wv)
@@ -235,6 +282,29 @@ def _evalz(z, n, nl, CT, fmax, fmin, a, wv, Nn, tl, want, GV, W, g, H):
         d2 = 3.0 * q2 * (i2 * i2)
         d3 = 3.0 * q3 * (i3 * i3)
         ai = a[i]
+        if b == 4:  # the soft block (see the docstring)
+            n0 = Nn[i, 0]
+            n1 = Nn[i, 1]
+            n2 = Nn[i, 2]
+            u0 = p0 / r
+            u1 = p1 / r
+            u2 = p2 / r
+            c23 = c2 + c3
+            kf = ai * c3
+            w0 = p0 / rf
+            w1 = p1 / rf
+            w2 = p2 / rf
+            w3 = p3 / rf
+            r0 = 4 * i
+            GV[r0] = c1 * u0 + kf * w0 - c23 * n0
+            GV[r0 + 1] = c1 * u1 + kf * w1 - c23 * n1
+            GV[r0 + 2] = c1 * u2 + kf * w2 - c23 * n2
+            GV[r0 + 3] = kf * w3
+            k1 = c1 / r
+            k3 = kf / rf
+            _put_M4(CT, r0, d1 - k1, u0, u1, u2, 0.0, d2, n0, n1, n2, 0.0, d3, ai * w0 - n0, ai * w1 - n1,
+                    ai * w2 - n2, ai * w3, -k3, w0, w1, w2, w3, k1, k3, W)
+            continue
         kr = c1 + ai * c3
         kor = kr / r
         c23 = c2 + c3
@@ -253,7 +323,7 @@ def _evalz(z, n, nl, CT, fmax, fmin, a, wv, Nn, tl, want, GV, W, g, H):
         v2 = ai * u2 - n2
         _put_rank3(CT, 3 * i, dk, u0, u1, u2, d2, n0, n1, n2, d3, v0, v1, v2, kor, W)
     for k in range(nl):  # the torque-limited joints: sigma^+- = +-T - t_lim, dT/dy = TE_k
-        T = z[3 * n + k]
+        T = z[b * n + k]
         sp = T - tl[k]
         sm = -T - tl[k]
         if sp >= 0.0 or sm >= 0.0:
@@ -265,8 +335,8 @@ def _evalz(z, n, nl, CT, fmax, fmin, a, wv, Nn, tl, want, GV, W, g, H):
         V += qp + qm
         if not want:
             continue
-        GV[3 * n + k] = qm * im - qp * ip  # dV/dT = dV/dsigma^+ - dV/dsigma^-, dV/dsigma = -w / sigma^3
-        _put_joint(CT, 3 * n + k, 3.0 * (qp * (ip * ip) + qm * (im * im)), W)  # d2V/dT2 = 3 w / sigma^4
+        GV[b * n + k] = qm * im - qp * ip  # dV/dT = dV/dsigma^+ - dV/dsigma^-, dV/dsigma = -w / sigma^3
+        _put_joint(CT, b * n + k, 3.0 * (qp * (ip * ip) + qm * (im * im)), W)  # d2V/dT2 = 3 w / sigma^4
     if want:
         _assemble(CT, GV, W, RH, g, H)
     return 0.5 * V
@@ -368,28 +438,33 @@ def _value(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl):
 @njit(cache=True)
 def _state(y, P0, pn0, E3, NE, fmax, fmin, a):
     n = E3.shape[0]
-    P = np.empty((n, 3))
+    b = E3.shape[1]
+    P = np.empty((n, b))
     sig = np.empty((n, 3))
     for i in range(n):
         pn = _contact(i, y, P0, pn0, E3, NE, P[i])
         r = np.sqrt(P[i, 0] * P[i, 0] + P[i, 1] * P[i, 1] + P[i, 2] * P[i, 2])
-        sig[i, 0], sig[i, 1], sig[i, 2] = _sigma3(r, pn, fmax[i], fmin[i], a[i])
+        rf = np.sqrt(P[i, 0] * P[i, 0] + P[i, 1] * P[i, 1] + P[i, 2] * P[i, 2] + P[i, 3] * P[i, 3]) if b == 4 else r
+        sig[i, 0], sig[i, 1], sig[i, 2] = _sigma3(r, pn, fmax[i], fmin[i], a[i], rf)
     return P, sig
 
 
 @njit(cache=True)
 def _forces_torque(P, t, q, TD):
-    """Row q of a torque map times the contact forces P[t] (n, 3): ``TD_q t`` (a limited joint's scaled torque, or with
+    """Row q of a torque map times the contact blocks P[t] (n, b): ``TD_q t`` (a limited joint's scaled torque, or with
     TD = D^T the joint torque of column q)."""
+    b = P.shape[2]
     T = 0.0
     for i in range(P.shape[1]):
-        T += TD[q, 3 * i] * P[t, i, 0] + TD[q, 3 * i + 1] * P[t, i, 1] + TD[q, 3 * i + 2] * P[t, i, 2]
+        T += TD[q, b * i] * P[t, i, 0] + TD[q, b * i + 1] * P[t, i, 1] + TD[q, b * i + 2] * P[t, i, 2]
+        if b == 4:
+            T += TD[q, b * i + 3] * P[t, i, 3]
     return T
 
 
 @njit(cache=True)
 def _joint_state(P, TD, tl):
-    """sigma (k, l, 2) of the torque-limited joints under k sets of contact forces P (k, n, 3)."""
+    """sigma (k, l, 2) of the torque-limited joints under k sets of contact blocks P (k, n, b)."""
     k = P.shape[0]
     nl = tl.shape[0]
     out = np.empty((k, nl, 2))
@@ -403,9 +478,10 @@ def _joint_state(P, TD, tl):
 
 @njit(cache=True)
 def _forces_state(P, fmax, fmin, a, wv, Nn, TD, TE, tl):
-    """(sigma (k, n, 3), V (k,)) of k sets of contact forces P (k, n, 3) (V with the joints' terms)."""
+    """(sigma (k, n, 3), V (k,)) of k sets of contact blocks P (k, n, b) (V with the joints' terms)."""
     k = P.shape[0]
     n = P.shape[1]
+    b = P.shape[2]
     sig = np.empty((k, n, 3))
     V = np.empty(k)
     for t in range(k):
@@ -413,8 +489,9 @@ def _forces_state(P, fmax, fmin, a, wv, Nn, TD, TE, tl):
         for i in range(n):
             p = P[t, i]
             r = np.sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2])
+            rf = np.sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2] + p[3] * p[3]) if b == 4 else r
             pn = p[0] * Nn[i, 0] + p[1] * Nn[i, 1] + p[2] * Nn[i, 2]
-            s1, s2, s3 = _sigma3(r, pn, fmax[i], fmin[i], a[i])
+            s1, s2, s3 = _sigma3(r, pn, fmax[i], fmin[i], a[i], rf)
             sig[t, i, 0] = s1
             sig[t, i, 1] = s2
             sig[t, i, 2] = s3
@@ -680,7 +757,7 @@ def _controller_step(y, P0, pn0, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, F, m
 @njit(cache=True, fastmath=_FM)
 def _barrier(z, s, n, nl, CT, fmax, fmin, a, Nn, tl, Fs, margins, t, want, GV, MV, W, g, H):
     """``f_t = -t s + phi``, phi the log barrier of every contact's cones and every limited joint's half-lines at the
-    state z (:func:`_state_map`); inf outside. Fills g, H when want (GV, MV (3n + nl), W (rows of CT, 3n + nl): work).
+    state z (:func:`_state_map`); inf outside. Fills g, H when want (GV, MV (b n + nl), W (rows of CT, b n + nl): work).
 
     * ``margins`` (phase 1): each constraint keeps the margin ``s F_i`` (a joint ``s t_lim,k``), s is a variable
       after CT's rows: H is (h + 1) x (h + 1), its (y, s) column ``E_i^T m_i`` per contact.
@@ -690,15 +767,17 @@ def _barrier(z, s, n, nl, CT, fmax, fmin, a, Nn, tl, Fs, margins, t, want, GV, M
     Per contact ``-log(u1^2 - |p|^2) - log(u3^2 - alpha^2 |p|^2) - log(pn - f_min - s F)`` (u1 = f_max - s F, u3 = pn -
     s F); its Hessian in p ``k1^2 p p^T + k3^2 gam gam^T + (1/l^2 - k3) n n^T + (k1 + k3 alpha^2) I`` (k = 2 / D, gam =
     u3 n - alpha^2 p): the formulas of :func:`powergrasp.kernels._numpy._barrier` and ``_load_barrier`` grouped per
-    contact.
+    contact. With blocks of b = 4 the friction cone reads the block (force and scaled torsion) and the max-force cone
+    the force: the same terms on the block, the max-force ones with a zero 4th component.
     """
     h = CT.shape[0]
-    RH = 3 * n + nl
+    b = (CT.shape[1] - nl) // n - 1 if n else 3
+    RH = b * n + nl
     f = -t * s
     gs = -t
     hss = 0.0
     for i in range(n):
-        p0, p1, p2, pn = _contact_z(z, i, RH)
+        p0, p1, p2, pn = _contact_z(z, i, RH, b)
         pp = p0 * p0 + p1 * p1 + p2 * p2
         Fi = Fs[i]
         ai = a[i]
@@ -708,6 +787,15 @@ def _barrier(z, s, n, nl, CT, fmax, fmin, a, Nn, tl, Fs, margins, t, want, GV, M
         u3 = pn - s * Fi
         D3 = u3 * u3 - a2 * pp
         l2 = pn - fmin[i] - s * Fi
+        p3 = 0.0
+        if b == 4:  # the friction cone reads the block: its scaled torsion too
+            p3 = z[b * i + 3]
+            D3 = u3 * u3 - a2 * (p0 * p0 + p1 * p1 + p2 * p2 + p3 * p3)
+        fric = ai >= 0.0
+        if not fric:  # a frictionless contact has no friction cone: its terms are left out
+            a2 = 0.0
+            u3 = 1.0
+            D3 = 1.0
         if u1 <= 0.0 or D1 <= 0.0 or u3 <= 0.0 or D3 <= 0.0 or l2 <= 0.0:
             return np.inf
         f -= np.log(D1) + np.log(D3) + np.log(l2)
@@ -716,6 +804,8 @@ def _barrier(z, s, n, nl, CT, fmax, fmin, a, Nn, tl, Fs, margins, t, want, GV, M
         k1 = 2.0 / D1
         k1b = k1 * k1
         k3 = 2.0 / D3
+        if not fric:
+            k3 = 0.0
         k3b = k3 * k3
         il = 1.0 / l2
         il2 = il * il
@@ -727,22 +817,32 @@ def _barrier(z, s, n, nl, CT, fmax, fmin, a, Nn, tl, Fs, margins, t, want, GV, M
         g0 = u3 * n0 - a2 * p0
         g1 = u3 * n1 - a2 * p1
         g2 = u3 * n2 - a2 * p2
+        g3 = -a2 * p3
+        r0 = b * i
         # gradient (y part): E^T (k1 p - k3 gam - il n); max-force r_y = -E^T p
-        GV[3 * i] = k1 * p0 - k3 * g0 - il * n0
-        GV[3 * i + 1] = k1 * p1 - k3 * g1 - il * n1
-        GV[3 * i + 2] = k1 * p2 - k3 * g2 - il * n2
+        GV[r0] = k1 * p0 - k3 * g0 - il * n0
+        GV[r0 + 1] = k1 * p1 - k3 * g1 - il * n1
+        GV[r0 + 2] = k1 * p2 - k3 * g2 - il * n2
+        if b == 4:
+            GV[r0 + 3] = -k3 * g3
         if margins:
             cn = Fi * (k3 - il2)
-            MV[3 * i] = -k1b * r_h * p0 + k3b * c_h * g0 + cn * n0
-            MV[3 * i + 1] = -k1b * r_h * p1 + k3b * c_h * g1 + cn * n1
-            MV[3 * i + 2] = -k1b * r_h * p2 + k3b * c_h * g2 + cn * n2
+            MV[r0] = -k1b * r_h * p0 + k3b * c_h * g0 + cn * n0
+            MV[r0 + 1] = -k1b * r_h * p1 + k3b * c_h * g1 + cn * n1
+            MV[r0 + 2] = -k1b * r_h * p2 + k3b * c_h * g2 + cn * n2
+            if b == 4:
+                MV[r0 + 3] = k3b * c_h * g3
             gs += -k1 * r_h - k3 * c_h + il * Fi
             hss += k1b * r_h * r_h - k1 * Fi * Fi + k3b * c_h * c_h + (il2 - k3) * Fi * Fi
         dn = il2 - k3
         dg = k1 + k3 * a2
+        if b == 4:  # k1^2 p p^T + k1 I on the force; k3^2 gam gam^T + k3 a^2 I on the block; dn n n^T
+            _put_M4(CT, r0, k1b, p0, p1, p2, 0.0, k3b, g0, g1, g2, g3, dn, n0, n1, n2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                    k1, k3 * a2, W)
+            continue
         _put_rank3(CT, 3 * i, k1b, p0, p1, p2, k3b, g0, g1, g2, dn, n0, n1, n2, dg, W)
     for k in range(nl):  # the joints' half-lines t_lim (1 - s) -+ T > 0, rows (-+TE_k, -t_lim,k)
-        T = z[3 * n + k]
+        T = z[b * n + k]
         ut = tl[k] * (1.0 - s) if margins else tl[k]
         bp = ut - T
         bm = ut + T
@@ -755,10 +855,10 @@ def _barrier(z, s, n, nl, CT, fmax, fmin, a, Nn, tl, Fs, margins, t, want, GV, M
         im = 1.0 / bm
         ip2 = ip * ip
         im2 = im * im
-        GV[3 * n + k] = ip - im
-        _put_joint(CT, 3 * n + k, ip2 + im2, W)
+        GV[b * n + k] = ip - im
+        _put_joint(CT, b * n + k, ip2 + im2, W)
         if margins:
-            MV[3 * n + k] = (ip2 - im2) * tl[k]
+            MV[b * n + k] = (ip2 - im2) * tl[k]
             gs += (ip + im) * tl[k]
             hss += (ip2 + im2) * tl[k] * tl[k]
     if want:
@@ -935,24 +1035,26 @@ def _max_load(y0, P0, pn0, L, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, rel_tol, mu
     trial point of a line search is z + step dz (dz = CT^T dx, once per step), so each trial costs O(n); the
     Hessian is factored once per iterate and serves the Newton step and the predictor's tangent."""
     n = E3.shape[0]
+    b = E3.shape[1]
     h = E3.shape[2]
     hh = h + 1
     nl = tl.shape[0]
-    R = 4 * n + nl
-    RH = 3 * n + nl
-    C0, CT = _state_map(P0, pn0, E3, NE, TD, TE, 1)  # the last row: the load direction's particular forces L
+    R = (b + 1) * n + nl
+    RH = b * n + nl
+    C0, CT = _state_map(P0, pn0, E3, NE, TD, TE, 1)  # the last row: the load direction's particular blocks L
     for i in range(n):
         acc = 0.0
-        for k in range(3):
-            CT[h, 3 * i + k] = L[i, k]
-            acc += Nn[i, k] * L[i, k]
+        for k in range(b):
+            CT[h, b * i + k] = L[i, k]
+            if k < 3:
+                acc += Nn[i, k] * L[i, k]
         CT[h, RH + i] = acc
     for k in range(nl):
         acc = 0.0
         for i in range(n):
-            for c in range(3):
-                acc += TD[k, 3 * i + c] * L[i, c]
-        CT[h, 3 * n + k] = acc
+            for c in range(b):
+                acc += TD[k, b * i + c] * L[i, c]
+        CT[h, b * n + k] = acc
     nu = PHASE1_NU * n + PHASE1_NU_JOINT * nl
     x = np.zeros(hh)
     for j in range(h):
@@ -1046,13 +1148,15 @@ def _max_load(y0, P0, pn0, L, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, rel_tol, mu
             x[j] = x[j] + step * dx[j]
     _affine(C0, CT, x, z)
     for i in range(n):
-        p0, p1, p2, pn = _contact_z(z, i, RH)
+        p0, p1, p2, pn = _contact_z(z, i, RH, b)
         pp = p0 * p0 + p1 * p1 + p2 * p2
+        p3 = z[b * i + 3] if b == 4 else 0.0
+        pf = p0 * p0 + p1 * p1 + p2 * p2 + p3 * p3 if b == 4 else pp
         mult[i, 0] = 2.0 * fmax[i] / (t * (fmax[i] * fmax[i] - pp))
         mult[i, 1] = 1.0 / (t * (pn - fmin[i]))
-        mult[i, 2] = 2.0 * pn / (t * (pn * pn - a[i] * a[i] * pp))
+        mult[i, 2] = 2.0 * pn / (t * (pn * pn - a[i] * a[i] * pf)) if a[i] >= 0.0 else 0.0
     for k in range(nl):
-        T = z[3 * n + k]
+        T = z[b * n + k]
         jmult[k] = 1.0 / (t * (tl[k] - T)) + 1.0 / (t * (tl[k] + T))
     return x[:h].copy(), x[h], status, newton, max(upper - x[h], 0.0), mult, jmult
 
@@ -1248,15 +1352,16 @@ def minimize(y0, P0, pn0, K: Packed, F, tol, max_iter, method, Z, roundoff):
 def _solve_from(y0, w, G3, DT, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, Fs, F, tol, max_iter, method, Z, roundoff):
     """The particular forces of the load w (:func:`particular`), then check y0, minimise from it, evaluate the end
     point. Returns ``(m0, out, fb, status (int code), k, slope, V, gnorm, w.w)``: ``out`` packs y (h,), H (h, h),
-    P (n, 3), sigma (n, 3) and the joint torques ``D^T t`` (m,) of the last iterate (y0's P, sigma and torques when
+    P (n, b), sigma (n, 3) and the joint torques ``D^T t`` (m,) of the last iterate (y0's P, sigma and torques when
     y0 is not strictly feasible), which :func:`solve_from` returns as views: one array to box instead of five (each
     costs microseconds). The torques are summed here: a BLAS call of this size costs more than the whole minimiser
     step when its code is not in the cache."""
     n = E3.shape[0]
+    b = E3.shape[1]
     h = E3.shape[2]
     m = DT.shape[0]
     P0, pn0 = particular(w, G3, Nn)
-    out = np.empty(h + h * h + 6 * n + m)
+    out = np.empty(h + h * h + (b + 3) * n + m)
     P, sig = _state(y0, P0, pn0, E3, NE, fmax, fmin, a)
     m0 = _margin_y(y0, P0, sig, Fs, TD, TE, tl)
     if m0 > 0.0:
@@ -1274,11 +1379,12 @@ def _solve_from(y0, w, G3, DT, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, Fs, F,
         status, it, slope, V, gnorm = _NOT_FEASIBLE, 0, 0.0, np.nan, np.nan
     o = h + h * h
     for i in range(n):
+        for k in range(b):
+            out[o + b * i + k] = P[i, k]
         for k in range(3):
-            out[o + 3 * i + k] = P[i, k]
-            out[o + 3 * n + 3 * i + k] = sig[i, k]
-    o += 6 * n
-    P1 = P.reshape(1, n, 3)
+            out[o + b * n + 3 * i + k] = sig[i, k]
+    o += (b + 3) * n
+    P1 = P.reshape(1, n, b)
     for q in range(m):
         out[o + q] = _forces_torque(P1, 0, q, DT)
     ww = 0.0
@@ -1288,30 +1394,30 @@ def _solve_from(y0, w, G3, DT, E3, NE, fmax, fmin, a, wv, Nn, TD, TE, tl, Fs, F,
 
 
 def solve_data(G3, DT, K: Packed, Fs) -> tuple:
-    """``(buf, dims, n, h, c, d, e)``: every array :func:`_solve_from` reads in one float64 buffer, its sizes
-    ``dims = (n, h, m, l)`` and the offsets of :func:`solve_from`'s views. Two arrays to type and unbox per call
+    """``(buf, dims, n, h, c, d, e, b)``: every array :func:`_solve_from` reads in one float64 buffer, its sizes
+    ``dims = (n, h, m, l, b)`` and the offsets of :func:`solve_from`'s views. Two arrays to type and unbox per call
     instead of thirteen (numba's dispatcher costs ~0.15 us per array argument); a snapshot of the arrays given."""
-    n, _, h = K.E3.shape
+    n, b, h = K.E3.shape
     m, nl = DT.shape[0], K.TD.shape[0]
     parts = (G3, DT, K.E3, K.NE, K.f_max, K.f_min, K.alpha, K.weights, K.normals, K.TD, K.TE, K.t_lim, Fs)
     buf = np.concatenate(parts, axis=None, dtype=np.float64)  # each part raveled (C order), in this order
-    dims = np.array([n, h, m, nl], dtype=np.int64)
+    dims = np.array([n, h, m, nl, b], dtype=np.int64)
     c = h + h * h
-    d = c + 3 * n
-    return buf, dims, n, h, c, d, d + 3 * n
+    d = c + b * n
+    return buf, dims, n, h, c, d, d + 3 * n, b
 
 
 @njit(cache=True)
 def _solve_packed(y0, w, buf, dims, F, tol, max_iter, method, Z, roundoff):
     """:func:`_solve_from` with its arrays read from the buffer of :func:`solve_data` (views, in its order)."""
-    n, h, m, nl = dims[0], dims[1], dims[2], dims[3]
+    n, h, m, nl, b = dims[0], dims[1], dims[2], dims[3], dims[4]
     o = 0
-    G3 = buf[o : o + 18 * n].reshape(n, 3, 6)
-    o += 18 * n
-    DT = buf[o : o + 3 * n * m].reshape(m, 3 * n)
-    o += 3 * n * m
-    E3 = buf[o : o + 3 * n * h].reshape(n, 3, h)
-    o += 3 * n * h
+    G3 = buf[o : o + 6 * b * n].reshape(n, b, 6)
+    o += 6 * b * n
+    DT = buf[o : o + b * n * m].reshape(m, b * n)
+    o += b * n * m
+    E3 = buf[o : o + b * n * h].reshape(n, b, h)
+    o += b * n * h
     NE = buf[o : o + n * h].reshape(n, h)
     o += n * h
     fmax = buf[o : o + n]
@@ -1321,8 +1427,8 @@ def _solve_packed(y0, w, buf, dims, F, tol, max_iter, method, Z, roundoff):
     o += 3 * n + 4
     Nn = buf[o : o + 3 * n].reshape(n, 3)
     o += 3 * n
-    TD = buf[o : o + 3 * n * nl].reshape(nl, 3 * n)
-    o += 3 * n * nl
+    TD = buf[o : o + b * n * nl].reshape(nl, b * n)
+    o += b * n * nl
     TE = buf[o : o + nl * h].reshape(nl, h)
     o += nl * h
     tl = buf[o : o + nl]
@@ -1332,10 +1438,10 @@ def _solve_packed(y0, w, buf, dims, F, tol, max_iter, method, Z, roundoff):
 
 
 def solve_from(y0, w, S, F, tol, max_iter, method, Z, roundoff):
-    buf, dims, n, h, c, d, e = S
+    buf, dims, n, h, c, d, e, b = S
     m0, out, fb, status, it, slope, V, gnorm, ww = _solve_packed(y0, w, buf, dims, F, tol, max_iter, int(method), Z,
                                                                  roundoff)
-    return (m0, out[:h], V, fb, _STATUS_OF[status], it, gnorm, out[h:c].reshape(h, h), slope, out[c:d].reshape(n, 3),
+    return (m0, out[:h], V, fb, _STATUS_OF[status], it, gnorm, out[h:c].reshape(h, h), slope, out[c:d].reshape(n, b),
             out[d:e].reshape(n, 3), out[e:], ww)
 
 
@@ -1353,7 +1459,8 @@ def phase1(P0, pn0, K: Packed, Fs, kappa, mu, lam_center, max_newton, s_floor, e
 
 def max_load(y0, P0, pn0, L, K: Packed, rel_tol, mu, lam_center, max_newton, s_cap):
     y, s, status, newton, bound, mult, jmult = _max_load(
-        np.ascontiguousarray(y0, dtype=np.float64), P0, pn0, np.ascontiguousarray(L, dtype=np.float64).reshape(-1, 3),
+        np.ascontiguousarray(y0, dtype=np.float64), P0, pn0,
+        np.ascontiguousarray(L, dtype=np.float64).reshape(-1, K.E3.shape[1]),
         K.E3, K.NE, K.f_max, K.f_min, K.alpha, K.normals, K.TD, K.TE, K.t_lim, float(rel_tol), float(mu),
         float(lam_center), int(max_newton), float(s_cap))
     return y, s, LoadStatus(status), newton, bound, mult, jmult

@@ -43,21 +43,36 @@ def pack(E3, NE, f_max, f_min, alpha, weights, normals, TD=None, t_lim=None) -> 
 
 
 def particular(w, G3, normals):
-    """``(P0, pn0)``: ``-G_K^R w`` as (n, 3) contact forces and their normal parts (n,). ``G3`` is G_K^R as (n, 3, 6)."""
-    n = G3.shape[0]
-    P0 = -(G3.reshape(3 * n, 6) @ w).reshape(n, 3)
-    return P0, np.einsum("ni,ni->n", P0, normals)
+    """``(P0, pn0)``: ``-G_K^R w`` as (n, b) contact blocks and their normal parts (n,). ``G3`` is G_K^R as (n, b, 6)."""
+    n, b = G3.shape[0], G3.shape[1]
+    P0 = -(G3.reshape(b * n, 6) @ w).reshape(n, b)
+    return P0, np.einsum("ni,ni->n", P0[:, :3] if b != 3 else P0, normals)
 
 
 def _E(K: Packed) -> np.ndarray:
-    """E as (3n, h) (a view of ``K.E3``)."""
-    n, _, h = K.E3.shape
-    return K.E3.reshape(3 * n, h)
+    """E as (b n, h) (a view of ``K.E3``)."""
+    n, b, h = K.E3.shape
+    return K.E3.reshape(b * n, h)
 
 
-def _constraints(r, pn, K: Packed) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The sigma rule: (max_force, min_normal, friction) values from the force norms r and normal parts pn (..., n)."""
-    return r - K.f_max, K.f_min - pn, K.alpha * r - pn
+def _norms(P) -> tuple[np.ndarray, np.ndarray]:
+    """``(r, rf)`` of contact blocks P (..., n, b): the force norms |p_i| and the friction norms (b = 4: the block's
+    norm ``sqrt(|p_i|^2 + z_i^2)``, z the scaled torsional moment; b = 3: r itself)."""
+    if P.shape[-1] == 3:
+        r = np.sqrt(np.einsum("...i,...i->...", P, P))
+        return r, r
+    F = P[..., :3]
+    return np.sqrt(np.einsum("...i,...i->...", F, F)), np.sqrt(np.einsum("...i,...i->...", P, P))
+
+
+def _constraints(r, pn, K: Packed, rf=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The sigma rule: (max_force, min_normal, friction) values from the force norms r, the friction norms rf
+    (:func:`_norms`; None: r) and normal parts pn (..., n) (friction ``-inf`` for the contacts without one,
+    ``K.free``: their V terms and derivatives are exact zeros)."""
+    fric = K.alpha * (r if rf is None else rf) - pn
+    if K.free.size:
+        fric[..., K.free] = -np.inf
+    return r - K.f_max, K.f_min - pn, fric
 
 
 def _V_rows(sig, wv) -> np.ndarray | float:
@@ -98,14 +113,15 @@ def _V_many(sig, wv, sig_t=None) -> np.ndarray:
 
 
 def _sig(y, P0, pn0, K: Packed):
-    """``(P, r, pn, sigma)`` at y: contact forces (n, 3), their norms and normal parts (n,), sigma (3, n)."""
-    n = K.E3.shape[0]
-    P = P0 + (_E(K) @ y).reshape(n, 3)
-    r = np.sqrt(np.einsum("ni,ni->n", P, P))
+    """``(P, r, pn, sigma, rf)`` at y: contact blocks (n, b), their force norms and normal parts (n,), sigma (3, n) and
+    the friction norms (n,) (:func:`_norms`)."""
+    n, b, _ = K.E3.shape
+    P = P0 + (_E(K) @ y).reshape(n, b)
+    r, rf = _norms(P)
     pn = pn0 + K.NE @ y
     sig = np.empty((3, n))
-    sig[0], sig[1], sig[2] = _constraints(r, pn, K)
-    return P, r, pn, sig
+    sig[0], sig[1], sig[2] = _constraints(r, pn, K, rf)
+    return P, r, pn, sig, rf
 
 
 def value(y, P0, pn0, K: Packed) -> float:
@@ -123,27 +139,27 @@ def value(y, P0, pn0, K: Packed) -> float:
 
 def values(Y, P0, pn0, K: Packed) -> np.ndarray:
     """V at several points: Y (k, h) -> (k,) (inf where infeasible)."""
-    n = K.E3.shape[0]
+    n, b, _ = K.E3.shape
     k = Y.shape[0]
-    P = P0[None] + (Y @ _E(K).T).reshape(k, n, 3)
-    r = np.sqrt(np.einsum("kni,kni->kn", P, P))
+    P = P0[None] + (Y @ _E(K).T).reshape(k, n, b)
+    r, rf = _norms(P)
     pn = pn0[None] + Y @ K.NE.T
     sig_t = _joint_sigma(_T_of_y(Y, P0, K), K) if K.t_lim.size else None
-    return _V_many(np.stack(_constraints(r, pn, K), axis=1), K.weights, sig_t)
+    return _V_many(np.stack(_constraints(r, pn, K, rf), axis=1), K.weights, sig_t)
 
 
 def forces_state(P, K: Packed) -> tuple[np.ndarray, np.ndarray]:
-    """``(sigma (k, n, 3), V (k,))`` of k sets of contact forces P (k, n, 3)."""
+    """``(sigma (k, n, 3), V (k,))`` of k sets of contact blocks P (k, n, b)."""
     P = np.asarray(P, dtype=float)
-    r = np.sqrt(np.einsum("kni,kni->kn", P, P))
-    pn = np.einsum("kni,ni->kn", P, K.normals)
-    sig = np.stack(_constraints(r, pn, K), axis=1)  # (k, 3, n)
+    r, rf = _norms(P)
+    pn = np.einsum("kni,ni->kn", P[..., :3], K.normals)
+    sig = np.stack(_constraints(r, pn, K, rf), axis=1)  # (k, 3, n)
     sig_t = _joint_sigma(P.reshape(P.shape[0], -1) @ K.TD.T, K) if K.t_lim.size else None
     return np.ascontiguousarray(sig.transpose(0, 2, 1)), _V_many(sig, K.weights, sig_t)
 
 
 def joint_state(P, K: Packed) -> np.ndarray:
-    """``sigma (k, l, 2)`` of the torque-limited joints under k sets of contact forces P (k, n, 3)."""
+    """``sigma (k, l, 2)`` of the torque-limited joints under k sets of contact blocks P (k, n, b)."""
     P = np.asarray(P, dtype=float)
     T = P.reshape(P.shape[0], -1) @ K.TD.T
     return np.ascontiguousarray(_joint_sigma(T, K).transpose(0, 2, 1))
@@ -158,8 +174,8 @@ def derivatives(y, P0, pn0, K: Packed):
     stacked so that the three rank-one sums are one matrix product.
     """
     E3, NE, a, wv = K.E3, K.NE, K.alpha, K.weights
-    n, _, h = E3.shape
-    P, r, pn, sig = _sig(y, P0, pn0, K)
+    n, b, h = E3.shape
+    P, r, pn, sig, rf = _sig(y, P0, pn0, K)
     if n and sig.max() >= 0:
         return float("inf"), np.full(h, np.nan), np.full((h, h), np.nan)
     inv = 1.0 / sig
@@ -168,18 +184,36 @@ def derivatives(y, P0, pn0, K: Packed):
     V = 0.5 * float(wq.sum())
     c = -wq * inv  # dV/dsigma = -w / sigma^3, (3, n)
     d = 3.0 * wq * q  # d2V/dsigma2 = 3 w / sigma^4
-    gr = np.einsum("ni,nih->nh", P / r[:, None], E3)  # d||p_i||/dy, (n, h)
-    kr = c[0] + a * c[2]  # coefficient of d||p_i||/dy in dV/dy
-    grad = kr @ gr - (c[1] + c[2]) @ NE
-    kor = kr / r
-    S = np.empty((3 * n, h))
-    S[:n] = gr
-    S[n:2 * n] = NE
-    np.multiply(a[:, None], gr, out=S[2 * n:])
-    S[2 * n:] -= NE
-    D = np.concatenate([d[0] - kor, d[1], d[2]])
-    H = (S.T * D) @ S
-    H += (kor @ K.EtE).reshape(h, h)
+    if b == 3:
+        gr = np.einsum("ni,nih->nh", P / r[:, None], E3)  # d||p_i||/dy, (n, h)
+        kr = c[0] + a * c[2]  # coefficient of d||p_i||/dy in dV/dy
+        grad = kr @ gr - (c[1] + c[2]) @ NE
+        kor = kr / r
+        S = np.empty((3 * n, h))
+        S[:n] = gr
+        S[n:2 * n] = NE
+        np.multiply(a[:, None], gr, out=S[2 * n:])
+        S[2 * n:] -= NE
+        D = np.concatenate([d[0] - kor, d[1], d[2]])
+        H = (S.T * D) @ S
+        H += (kor @ K.EtE).reshape(h, h)
+    else:  # soft contacts: friction on the block's norm rf, max force on the force's r
+        gr = np.einsum("ni,nih->nh", P[:, :3] / r[:, None], E3[:, :3])  # d||p_i||/dy
+        gf = np.einsum("ni,nih->nh", P / rf[:, None], E3)  # d rf_i/dy
+        kf = a * c[2]
+        grad = c[0] @ gr + kf @ gf - (c[1] + c[2]) @ NE
+        k1, k3 = c[0] / r, kf / rf  # (I - u u^T) / r terms of the two norms
+        S = np.empty((4 * n, h))
+        S[:n] = gr
+        S[n:2 * n] = NE
+        np.multiply(a[:, None], gf, out=S[2 * n:3 * n])
+        S[2 * n:3 * n] -= NE
+        S[3 * n:] = gf
+        D = np.concatenate([d[0] - k1, d[1], d[2], -k3])
+        H = (S.T * D) @ S
+        H += ((k1 + k3) @ K.EtE).reshape(h, h)
+        Z = E3[:, 3]  # the torsion rows
+        H += (Z.T * k3) @ Z
     if K.t_lim.size:  # the joints: sigma^+- = +-T - t_lim, dT/dy = TE
         sig_t = _joint_sigma(_T_of_y(y, P0, K), K)
         if sig_t.max() >= 0:
@@ -195,8 +229,8 @@ def derivatives(y, P0, pn0, K: Packed):
 
 
 def state(y, P0, pn0, K: Packed) -> tuple[np.ndarray, np.ndarray]:
-    """``(P (n, 3), sigma (n, 3))``: contact forces at y and their constraint values (columns max_force, min_normal, friction)."""
-    P, _, _, sig = _sig(y, P0, pn0, K)
+    """``(P (n, b), sigma (n, 3))``: contact blocks at y and their constraint values (columns max_force, min_normal, friction)."""
+    P, _, _, sig, _ = _sig(y, P0, pn0, K)
     return P, np.ascontiguousarray(sig.T)
 
 
@@ -319,7 +353,7 @@ def solve_from(y0, w, S, F, tol, max_iter, method, Z, roundoff):
     Returns ``(m0, y, V, hess_fallback, status, k, gnorm, H, slope, P, sigma, torques, ww)``: m0 the smallest
     normalised margin of y0 (when not > 0, status NOT_FEASIBLE and nothing was minimised: P, sigma and the torques are
     those of y0, y, V, gnorm nan), then of :func:`minimize`'s run the last iterate y, its V, ``||g||`` and H, and the
-    contact forces P (n, 3), sigma (n, 3) and the joint torques ``DT P`` (m,) there; ww = w.w.
+    contact blocks P (n, b), sigma (n, 3) and the joint torques ``DT P`` (m,) there; ww = w.w.
     """
     G3, DT, K, Fs = S
     P0, pn0 = particular(w, G3, K.normals)
@@ -389,16 +423,22 @@ def _barrier(x, P0, pn0, K: Packed, Fs, t, want):
     + (2/D)(J^T J - c_u c_u^T)`` with ``D = u^2 - |v|^2``, ``r = u c_u - J^T v``.
     """
     E3, NE, fmax, fmin, a = K.E3, K.NE, K.f_max, K.f_min, K.alpha
-    n, _, h = E3.shape
+    n, b, h = E3.shape
     y, s = x[:h], x[h]
-    P = P0 + (_E(K) @ y).reshape(n, 3)
-    pp = (P * P).sum(axis=1)
+    P = P0 + (_E(K) @ y).reshape(n, b)
+    P3 = P if b == 3 else P[:, :3]
+    pp = (P3 * P3).sum(axis=1)
+    pf = pp if b == 3 else (P * P).sum(axis=1)  # the friction cone's |.|^2 (with the scaled torsion)
     pn = pn0 + NE @ y
     u1 = fmax - s * Fs
     D1 = u1 * u1 - pp
     u3 = pn - s * Fs
     a2 = a * a
-    D3 = u3 * u3 - a2 * pp
+    D3 = u3 * u3 - a2 * pf
+    if K.free.size:  # no friction cone: its terms left out (u3 = D3 = 1, k3 = 0 below)
+        u3[K.free] = 1.0
+        D3[K.free] = 1.0
+        a2[K.free] = 0.0
     l2 = pn - fmin - s * Fs
     if n and (u1.min() <= 0 or D1.min() <= 0 or u3.min() <= 0 or D3.min() <= 0 or l2.min() <= 0):
         return float("inf"), None, None
@@ -414,8 +454,9 @@ def _barrier(x, P0, pn0, K: Packed, Fs, t, want):
     if not want:
         return f, None, None
     Ep = np.einsum("nkh,nk->nh", E3, P)  # E_i^T p_i
+    Ep3 = Ep if b == 3 else np.einsum("nkh,nk->nh", E3[:, :3], P3)
     R1 = np.empty((n, h + 1))
-    R1[:, :h] = -Ep
+    R1[:, :h] = -Ep3
     R1[:, h] = -u1 * Fs
     C3 = np.empty((n, h + 1))
     C3[:, :h] = u3[:, None] * NE - a2[:, None] * Ep
@@ -424,10 +465,15 @@ def _barrier(x, P0, pn0, K: Packed, Fs, t, want):
     Cl[:, :h] = NE
     Cl[:, h] = -Fs
     k1, k3, il = 2.0 / D1, 2.0 / D3, 1.0 / l2
+    if K.free.size:
+        k3[K.free] = 0.0
     g = -(k1 @ R1) - (k3 @ C3) - (il @ Cl)
     g[h] -= t
     H = (R1.T * (k1 * k1)) @ R1 + (C3.T * (k3 * k3)) @ C3 + (Cl.T * (il * il - k3)) @ Cl
     H[:h, :h] += ((k1 + k3 * a2) @ K.EtE).reshape(h, h)
+    if b == 4:  # the friction cone's identity part on the torsion rows
+        Z = E3[:, 3]
+        H[:h, :h] += (Z.T * (k3 * a2)) @ Z
     H[h, h] -= float(k1 @ (Fs * Fs))
     if joints:  # rows (dT, d s) of the half-lines: (-TE, -t_lim) and (TE, -t_lim)
         l = K.t_lim.size
@@ -476,8 +522,8 @@ def phase1(P0, pn0, K: Packed, Fs, kappa, mu, lam_center, max_newton, s_floor, e
     n, _, h = K.E3.shape
     nu = PHASE1_NU * n + PHASE1_NU_JOINT * K.t_lim.size
     x = np.zeros(h + 1)
-    r0 = np.sqrt((P0 * P0).sum(axis=1))
-    sig0 = np.stack(_constraints(r0, pn0, K), axis=1)  # sigma at y = 0
+    r0, rf0 = _norms(P0)
+    sig0 = np.stack(_constraints(r0, pn0, K, rf0), axis=1)  # sigma at y = 0
     x[h] = _margin_y(x[:h], P0, sig0, Fs, K) - PHASE1_S_OFFSET
     _, g, _ = _barrier(x, P0, pn0, K, Fs, 0.0, True)
     t_base = max(float(g[h]), PHASE1_T_MIN)
@@ -530,15 +576,15 @@ def phase1(P0, pn0, K: Packed, Fs, kappa, mu, lam_center, max_newton, s_floor, e
 
 # ------------------------------------------------------------------------------- max load (log barrier, no margins)
 def _augmented(L, K: Packed) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(E3a (n, 3, h+1), NEa (n, h+1), TEa (l, h+1))``: E, n^T E and TD E with the load direction's particular
-    forces L (n, 3) as the last column (the contact forces are then ``P0 + E3a x``, x = (y, s))."""
-    n, _, h = K.E3.shape
-    E3a = np.empty((n, 3, h + 1))
+    """``(E3a (n, b, h+1), NEa (n, h+1), TEa (l, h+1))``: E, n^T E and TD E with the load direction's particular
+    blocks L (n, b) as the last column (the contact blocks are then ``P0 + E3a x``, x = (y, s))."""
+    n, b, h = K.E3.shape
+    E3a = np.empty((n, b, h + 1))
     E3a[:, :, :h] = K.E3
     E3a[:, :, h] = L
     NEa = np.empty((n, h + 1))
     NEa[:, :h] = K.NE
-    NEa[:, h] = (K.normals * L).sum(axis=1)
+    NEa[:, h] = (K.normals * L[:, :3]).sum(axis=1)
     TEa = np.empty((K.t_lim.size, h + 1))
     TEa[:, :h] = K.TE
     TEa[:, h] = K.TD @ L.ravel()
@@ -553,14 +599,19 @@ def _load_barrier(x, P0, pn0, E3a, NEa, TEa, K: Packed, t, want):
     ``hess_p = k1^2 p p^T + k3^2 gam gam^T + (1/l^2 - k3) n n^T + (k1 + k3 alpha^2) I`` (k = 2 / D, gam = pn n -
     alpha^2 p): :func:`_barrier` with no margin (F = 0), in the variables of E3a. Returns ``(f, g, H)``.
     """
-    n, _, hh = E3a.shape
-    E2 = E3a.reshape(3 * n, hh)
-    P = P0 + (E2 @ x).reshape(n, 3)
-    pp = (P * P).sum(axis=1)
+    n, b, hh = E3a.shape
+    E2 = E3a.reshape(b * n, hh)
+    P = P0 + (E2 @ x).reshape(n, b)
+    P3 = P if b == 3 else P[:, :3]
+    pp = (P3 * P3).sum(axis=1)
+    pf = pp if b == 3 else (P * P).sum(axis=1)
     pn = pn0 + NEa @ x
     a2 = K.alpha * K.alpha
     D1 = K.f_max * K.f_max - pp
-    D3 = pn * pn - a2 * pp
+    D3 = pn * pn - a2 * pf
+    if K.free.size:  # no friction cone (k3 = 0 below; pn > f_min >= 0 still holds by l2)
+        a2[K.free] = 0.0
+        D3[K.free] = 1.0
     l2 = pn - K.f_min
     if n and (D1.min() <= 0 or pn.min() <= 0 or D3.min() <= 0 or l2.min() <= 0):
         return float("inf"), None, None
@@ -575,15 +626,22 @@ def _load_barrier(x, P0, pn0, E3a, NEa, TEa, K: Packed, t, want):
     if not want:
         return f, None, None
     k1, k3, il = 2.0 / D1, 2.0 / D3, 1.0 / l2
-    Nn = K.normals
+    if K.free.size:
+        k3[K.free] = 0.0
+    Nn = K.normals if b == 3 else np.hstack([K.normals, np.zeros((n, 1))])
+    P1 = P if b == 3 else np.hstack([P3, np.zeros((n, 1))])  # the max-force cone's block (no torsion)
     gam = pn[:, None] * Nn - a2[:, None] * P
-    gp = k1[:, None] * P - k3[:, None] * gam - il[:, None] * Nn  # grad_p per contact
+    gp = k1[:, None] * P1 - k3[:, None] * gam - il[:, None] * Nn  # grad_p per contact
     g = np.einsum("nkh,nk->h", E3a, gp)
     g[-1] -= t
-    Ep = np.einsum("nkh,nk->nh", E3a, P)
+    Ep = np.einsum("nkh,nk->nh", E3a, P1)
     Eg = np.einsum("nkh,nk->nh", E3a, gam)
     H = (Ep.T * (k1 * k1)) @ Ep + (Eg.T * (k3 * k3)) @ Eg + (NEa.T * (il * il - k3)) @ NEa
-    H += np.einsum("nkh,nkl,n->hl", E3a, E3a, k1 + k3 * a2)
+    if b == 3:
+        H += np.einsum("nkh,nkl,n->hl", E3a, E3a, k1 + k3 * a2)
+    else:
+        H += np.einsum("nkh,nkl,n->hl", E3a[:, :3], E3a[:, :3], k1 + k3 * a2)
+        H += np.einsum("nh,nl,n->hl", E3a[:, 3], E3a[:, 3], k3 * a2)
     if joints:
         ip, im = 1.0 / bp, 1.0 / bm
         g += (ip - im) @ TEa
@@ -593,14 +651,17 @@ def _load_barrier(x, P0, pn0, E3a, NEa, TEa, K: Packed, t, want):
 
 def _load_multipliers(x, P0, pn0, E3a, NEa, TEa, K: Packed, t) -> tuple[np.ndarray, np.ndarray]:
     """The barrier's dual estimates at x (see :meth:`powergrasp.kernels.Kernels.max_load`)."""
-    n, _, hh = E3a.shape
-    P = P0 + (E3a.reshape(3 * n, hh) @ x).reshape(n, 3)
-    pp = (P * P).sum(axis=1)
+    n, b, hh = E3a.shape
+    P = P0 + (E3a.reshape(b * n, hh) @ x).reshape(n, b)
+    P3 = P if b == 3 else P[:, :3]
+    pp = (P3 * P3).sum(axis=1)
+    pf = pp if b == 3 else (P * P).sum(axis=1)
     pn = pn0 + NEa @ x
     mult = np.empty((n, 3))
     mult[:, 0] = 2.0 * K.f_max / (t * (K.f_max * K.f_max - pp))
     mult[:, 1] = 1.0 / (t * (pn - K.f_min))
-    mult[:, 2] = 2.0 * pn / (t * (pn * pn - K.alpha * K.alpha * pp))
+    mult[:, 2] = 2.0 * pn / (t * (pn * pn - K.alpha * K.alpha * pf))
+    mult[K.free, 2] = 0.0
     T = K.TD @ P0.ravel() + TEa @ x
     return mult, 1.0 / (t * (K.t_lim - T)) + 1.0 / (t * (K.t_lim + T))
 
@@ -639,7 +700,7 @@ def max_load(y0, P0, pn0, L, K: Packed, rel_tol, mu, lam_center, max_newton, s_c
     (UNBOUNDED).
     """
     n, _, h = K.E3.shape
-    E3a, NEa, TEa = _augmented(np.asarray(L, dtype=float).reshape(n, 3), K)
+    E3a, NEa, TEa = _augmented(np.asarray(L, dtype=float).reshape(n, K.E3.shape[1]), K)
     nu = PHASE1_NU * n + PHASE1_NU_JOINT * K.t_lim.size
     x = np.zeros(h + 1)
     x[:h] = y0

@@ -3,7 +3,8 @@
 The key frames, their playing times and the slip margins come from the glyph model's
 :class:`~powergrasp.view.glyphs.Timeline`; this module writes them as three.js ``AnimationClip`` tracks (one
 ``set_animation`` command): per arrow its node's position and orientation, its shaft's length, its head's
-position and size, and (forces only) the colour by slip margin.
+position and size, and (forces only) the colour by slip margin; per torsion arc (a soft contact's m_n over time,
+``History.torsion``) its node's position, orientation (the turning's sign), scale (the radius) and colour.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from .glyphs import GraspGlyphs, margin_color
+from .glyphs import ArcGlyph, GraspGlyphs, arc_rotation, arc_scale, margin_color
 from .three import ArrowStyle, Builder, arrow_parts, frame_y, quat_xyzw, safe_name
 
 __all__ = ["add_history"]
@@ -57,6 +58,25 @@ def arrow_tracks(path: str, start: Any, vecs: list[np.ndarray], colors: list[tup
     return anims
 
 
+def arc_tracks(path: str, arc: ArcGlyph, moments: list[float], colors: list[tuple[float, float, float]],
+               times: list[float]) -> list[dict[str, Any]]:
+    """The animations of one arc (as drawn by :meth:`Builder.arc` at its reference radius) taking the moments
+    ``moments`` at ``times``: node position, orientation (the sign of the moment), uniform scale (its radius)."""
+    pos = [[float(x) for x in arc.point]] * len(moments)
+    quat = [quat_xyzw(arc_rotation(arc.normal, m)) for m in moments]
+    sc = [[arc_scale(arc.radius_of(m), arc.reference_radius)] * 3 for m in moments]
+    col = _keys(times, [[float(x) for x in c] for c in colors])
+    anims = [{"path": path, "clip": _clip([
+        {"name": ".position", "type": "vector3", "keys": _keys(times, pos)},
+        {"name": ".quaternion", "type": "quaternion", "keys": _keys(times, quat)},
+        {"name": ".scale", "type": "vector3", "keys": _keys(times, sc)},
+    ])}]
+    for part in ("arc", "head"):
+        anims.append({"path": f"{path}/{part}/<object>", "clip": _clip([{"name": ".material.color", "type": "color",
+                                                                          "keys": col}])})
+    return anims
+
+
 def add_history(b: Builder, model: GraspGlyphs, st: ArrowStyle, root: str) -> dict[str, Any]:
     """Append the ``set_animation`` command of the model's timeline; returns ``Scene.info["animation"]``."""
     tl = model.timeline
@@ -68,6 +88,13 @@ def add_history(b: Builder, model: GraspGlyphs, st: ArrowStyle, root: str) -> di
         vecs = [F[j, i] * fscale for j in tl.frames]
         colors = [margin_color(m) for m in tl.margins[i]]
         anims += arrow_tracks(f"{root}/forces/{safe_name(c.name)}", c.point, vecs, colors, tl.key_times, st)
+    if model.history_torsion is not None:
+        index = {c.name: i for i, c in enumerate(model.contacts)}
+        for a in model.torsions:
+            i = index[a.contact]
+            anims += arc_tracks(f"{root}/torsion/{safe_name(a.contact)}", a,
+                                [float(model.history_torsion[j, i]) for j in tl.frames],
+                                [margin_color(m) for m in tl.margins[i]], tl.key_times)
     if model.load is not None and model.history_loads is not None:
         Ld = model.history_loads
         anims += arrow_tracks(f"{root}/load", model.load.origin, [Ld[j, :3] * fscale for j in tl.frames], None,

@@ -47,18 +47,26 @@ def _legend_html(legend: dict[str, Any]) -> str:
     rows = legend.get("contacts") or []
     if rows:
         has_sigma = any("sigma" in r for r in rows)
-        head = "<tr><th></th><th>contact</th><th>|p|</th><th>p&middot;n</th><th>slip margin</th>"
-        head += "<th>&sigma; (max, min, friction)</th>" if has_sigma else ""
+        has_model = any("model" in r for r in rows)
+        has_torsion = any("torsion" in r for r in rows)
+        head = "<tr><th></th><th>contact</th>" + ("<th>model</th>" if has_model else "")
+        head += "<th>|p|</th><th>p&middot;n</th>" + ("<th>m<sub>n</sub></th>" if has_torsion else "")
+        head += "<th>slip margin</th>" + ("<th>&sigma; (max, min, friction)</th>" if has_sigma else "")
         parts.append("<table>" + head + "</tr>")
         for r in rows:
             sm = "slipping" if r["slip_margin"] is None else f"{r['slip_margin']:.3f}"
-            cells = (
-                f"<td><span class=sw style='background:{e(r['color'])}'></span></td><td>{e(r['contact'])}</td>"
-                f"<td>{r['magnitude']:.4g}</td><td>{r['normal_force']:.4g}</td><td>{sm}</td>"
-            )
+            if "margin_of" in r:  # a frictionless contact: the margin to its normal-force bounds
+                sm = ("outside its bounds" if r["slip_margin"] is None else sm) + " (f<sub>n</sub> bounds)"
+            cells = f"<td><span class=sw style='background:{e(r['color'])}'></span></td><td>{e(r['contact'])}</td>"
+            if has_model:
+                cells += f"<td>{e(r.get('model', 'point'))}</td>"
+            cells += f"<td>{r['magnitude']:.4g}</td><td>{r['normal_force']:.4g}</td>"
+            if has_torsion:
+                cells += "<td>" + (f"{r['torsion']:.4g}" if "torsion" in r else "") + "</td>"
+            cells += f"<td>{sm}</td>"
             if has_sigma:
                 sg = r.get("sigma")
-                cells += "<td>" + (", ".join(f"{x:.3g}" for x in sg) if sg else "") + "</td>"
+                cells += "<td>" + (", ".join("&ndash;" if x is None else f"{x:.3g}" for x in sg) if sg else "") + "</td>"
             parts.append(f"<tr>{cells}</tr>")
         parts.append("</table>")
     cs = legend.get("color_scale")

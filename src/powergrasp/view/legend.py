@@ -3,8 +3,10 @@
 Built once from the glyph model (:func:`legend`), as a plain dictionary: the HTML overlay
 (:mod:`powergrasp.view.html`) renders it, ``Scene.legend`` exposes it to programs, and the CLI prints its
 ``scales``. Keys: ``title``, ``notes`` (sentences), ``contacts`` (rows: contact, force, magnitude, normal_force,
-slip_margin, color, and sigma with a solution), ``color_scale``, ``modes``, ``scales``, ``object`` and, with a
-history, ``timeseries``.
+slip_margin, color, and sigma with a solution (``None`` for a constraint a contact does not have: a frictionless
+contact's friction); a contact that is not a point contact adds ``model``, a soft one ``torsion`` (m_n), a
+frictionless one ``margin_of: "normal-force bounds"`` (what its slip_margin is)), ``color_scale``, ``modes``,
+``scales``, ``object`` and, with a history, ``timeseries``.
 """
 
 from __future__ import annotations
@@ -15,7 +17,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .glyphs import OBJECT_COLOR, SERIES_COLORS, SLIP_COLOR, GraspGlyphs, css, hex_color, margin_color
+from ..contact_models import FRICTIONLESS, POINT, SOFT
+from .glyphs import (
+    ARC_BASE_FRACTION, ARC_HEAD_FRACTION, OBJECT_COLOR, SERIES_COLORS, SLIP_COLOR, TORSION_SWEEP, GraspGlyphs, css,
+    hex_color, margin_color,
+)
 from .shapes import object_description
 
 if TYPE_CHECKING:
@@ -50,8 +56,14 @@ def _force_rows(model: GraspGlyphs, loaded: LoadedGrasp, solution: ForceSolution
             "slip_margin": None if not math.isfinite(f.margin) else float(f.margin),
             "color": css(hex_color(f.color)),
         }
+        if f.model != POINT:
+            row["model"] = f.model
+        if f.model == SOFT:
+            row["torsion"] = float(f.torsion)
+        if f.model == FRICTIONLESS:
+            row["margin_of"] = "normal-force bounds"
         if sigma is not None:
-            row["sigma"] = [float(x) for x in sigma[i]]
+            row["sigma"] = [float(x) if math.isfinite(x) else None for x in sigma[i]]
         rows.append(row)
     return rows
 
@@ -76,18 +88,45 @@ def _force_notes(model: GraspGlyphs, loaded: LoadedGrasp, solution: ForceSolutio
         "1 - angle(p_i, n_i)/atan(mu_i): green 1 (along the normal), yellow 0.5, red 0 (on the cone), magenta < 0 "
         "(outside the cone: slipping)."
     )
+    models = loaded.grasp.layout.models
+    if any(m == SOFT for m in models):
+        out["notes"].append(
+            "Soft contacts: the slip margin counts the torsional moment m_n about n_i, 1 - atan2(r, f_n)/atan(mu_i) with "
+            "r = sqrt(|f_t|^2 + (m_n/mu_torsion_i)^2) (0 on the limit surface r = mu_i f_n)."
+        )
+    if model.torsions:
+        base = ARC_BASE_FRACTION * model.layout.size
+        out["notes"].append(
+            f"Arcs about the normals: the soft contacts' torsional moments m_n, {math.degrees(TORSION_SWEEP):.0f} degrees "
+            "around the contact point in the plane normal to n_i, turning as the right-hand rule about n_i gives for m_n "
+            f"> 0 (the other way for m_n < 0), of radius {base:.3g} + |m_n|/mu_torsion_i x {fscale:g} (the second term: "
+            "the length of the arrow of the tangential force using as much friction), coloured like the contact's "
+            f"force arrow; arrow heads {ARC_HEAD_FRACTION:g} x the scene size long (at most 0.6 x the radius)."
+        )
+        out["scales"].append(f"torsion arcs: radius = {base:.3g} + |m_n| / mu_torsion x {fscale:g} (length units)")
+    if any(m == FRICTIONLESS for m in models):
+        out["notes"].append(
+            "Frictionless contacts: no friction cone; they cannot slip, so their colour (and slip margin) is the "
+            "margin of their normal force to its bounds, 2 min(f_n - f_min, f_max - f_n)/(f_max - f_min): 1 halfway, "
+            "0 on a bound, magenta outside."
+        )
     if solution is not None:
         out["notes"].append(_solution_note(loaded, solution))
 
 
 def _mode_notes(model: GraspGlyphs, out: dict[str, Any]) -> None:
-    out["modes"] = [{"mode": m.label, "color": css(m.color), "contacts": [a[0] for a in m.arrows]} for m in model.modes]
+    out["modes"] = [{"mode": m.label, "color": css(m.color),
+                     "contacts": list(dict.fromkeys([a[0] for a in m.arrows] + [c.contact for c in m.arcs]))}
+                    for m in model.modes]
     if model.n_modes == 0:
         out["notes"].append("Every internal force is controllable (g = h): no uncontrollable mode to draw.")
     else:
         out["notes"].append(
             f"Uncontrollable internal-force modes u1..u{model.n_modes} (g - h = {model.n_modes}; columns of an "
             f"orthonormal basis, sign arbitrary): arrow = the mode's force at the contact x {model.layout.mode_length:.3g}."
+            + (f" Arcs: a mode's torsional moment m_n at a soft contact, radius "
+               f"{ARC_BASE_FRACTION * model.layout.size:.3g} + |m_n| x {model.layout.mode_length:.3g}."
+               if any(m.arcs for m in model.modes) else "")
         )
 
 
@@ -123,6 +162,10 @@ def legend(model: GraspGlyphs, loaded: LoadedGrasp, solution: ForceSolution | No
         f"White spheres: contact points; blue arrows: normals n_i (into the object); translucent cones: friction cones "
         f"(half-angle atan(mu)), drawn {lay.cone_height:.3g} long."
     )
+    kinds = [m for m in loaded.grasp.layout.models if m != POINT]
+    if kinds:
+        notes.append("Contact models: " + ", ".join(f"{c.name} {c.model}" for c in model.contacts if c.model != POINT)
+                     + "; the others are point contacts (see contact models in the documentation).")
     out["scales"].append(f"friction cones drawn {lay.cone_height:.3g} long (length units)")
     obj = model.object
     if obj is not None:

@@ -16,14 +16,18 @@ What is drawn (world frame of the URDF, lengths in the model's units):
 * the grasped object, when the contacts file describes it (``object: {shape, size, pose}``): translucent,
   sand-coloured, drawn before the glyphs so the force arrows inside it stay visible;
 * each contact point c_i (white sphere) and its normal n_i (blue arrow, into the object);
-* its friction cone: apex at c_i, axis n_i, half-angle atan(mu_i), translucent, of height ``cone_height``;
+* its friction cone: apex at c_i, axis n_i, half-angle atan(mu_i), translucent, of height ``cone_height`` (none for
+  a frictionless contact);
 * with a solution, each force p_i the hand applies to the object as an arrow from c_i, of length
   ``|p_i| * force_scale``, coloured by the margin to slipping ``1 - angle(p_i, n_i) / atan(mu_i)`` (1 = along
   the normal, green; 0 = on the cone, red; below 0 = slipping, magenta);
+* each soft contact's torsional moment m_n as an arc about n_i (``ROOT/torsion/<contact>``), coloured like its force
+  arrow, turning by the right-hand rule about n_i for m_n > 0, of radius
+  ``ARC_BASE_FRACTION * size + |m_n| / mu_torsion * force_scale`` (:mod:`powergrasp.view.glyphs`);
 * the external load's force at the moment origin (grey arrow);
 * optionally the uncontrollable internal-force modes (one colour per column of ``Analysis.uncontrollable``;
-  sign arbitrary);
-* with a history, the forces (length, direction, colour) and load as an animation over time
+  sign arbitrary; a mode's torsional part at a soft contact as an arc);
+* with a history, the forces (length, direction, colour), torsional moments and load as an animation over time
   (:mod:`powergrasp.view.animation`).
 
 Scenes far from unit size are shown magnified or reduced by a power of ten (``Scene.info["display_scale"]``) so
@@ -41,7 +45,7 @@ import numpy as np
 from . import three
 from .glyphs import (
     CONE_COLOR, DEFAULT_OPTIONS, LOAD_COLOR, NORMAL_COLOR, OBJECT_COLOR, OBJECT_EDGE_COLOR, OBJECT_OPACITY,
-    POINT_COLOR, GraspGlyphs,     SceneOptions, grasp_glyphs, hex_color,
+    ARC_END_TANGENT, POINT_COLOR, ArcGlyph, GraspGlyphs, SceneOptions, arc_local, grasp_glyphs, hex_color,
 )
 from .shapes import HandGeometry, hand_geometry, object_edges
 from .three import ArrowStyle, Builder, T, colmajor, safe_name, uid
@@ -242,6 +246,8 @@ def _add_contacts(b: Builder, model: GraspGlyphs, st: ArrowStyle) -> None:
         b.mesh_object(f"{ROOT}/contacts/{name}", three.sphere(POINT_RADIUS * lay.size), b.material(POINT_COLOR),
                       T(p=c.point))
         b.arrow(f"{ROOT}/normals/{name}", c.point, c.normal * lay.normal_length, NORMAL_COLOR, st)
+        if not c.cone:
+            continue
         b.mesh_object(
             f"{ROOT}/cones/{name}",
             three.cylinder(c.cone_radius, 0.0, lay.cone_height, 32, open_ended=True),
@@ -251,15 +257,39 @@ def _add_contacts(b: Builder, model: GraspGlyphs, st: ArrowStyle) -> None:
         b.transform(f"{ROOT}/cones/{name}", T(three.frame_y(c.normal), c.point))
 
 
+def arc_matrix(arc: ArcGlyph, radius: float | None = None, moment: float | None = None) -> np.ndarray:
+    """The node transform of an arc drawn at its reference radius: its rotation (by the sign of ``moment``), its
+    centre, the scale giving it ``radius`` (default: the glyph's own)."""
+    from .glyphs import arc_rotation, arc_scale
+
+    r = arc.radius if radius is None else radius
+    R = arc.rotation if moment is None else arc_rotation(arc.normal, moment)
+    return T(R, arc.point, arc_scale(r, arc.reference_radius))
+
+
+def _add_arc(b: Builder, path: str, arc: ArcGlyph, st: ArrowStyle, opacity: float = 1.0) -> None:
+    """An arc glyph at ``path`` (nodes path/{arc,head}), drawn at its reference radius and scaled to its radius."""
+    ref = arc.reference_radius
+    tube_r = min(st.shaft_radius, 0.15 * ref)
+    head_r = arc.head_length * st.head_radius / st.head_length
+    b.arc(path, arc_matrix(arc), arc_local(ref), ARC_END_TANGENT, hex_color(arc.color), tube_r, head_r,
+          arc.head_length, opacity)
+
+
 def _add_forces(b: Builder, model: GraspGlyphs, st: ArrowStyle) -> None:
-    """The force arrows, the still load's arrow, the uncontrollable modes, the history's load arrow (in this order)."""
+    """The force arrows and torsion arcs, the still load's arrow, the uncontrollable modes, the history's load arrow
+    (in this order)."""
     for f in model.forces:
         b.arrow(f"{ROOT}/forces/{safe_name(f.contact)}", f.point, f.vector, hex_color(f.color), st)
+    for a in model.torsions:
+        _add_arc(b, f"{ROOT}/torsion/{safe_name(a.contact)}", a, st)
     if model.load is not None and model.load.still:
         b.arrow(f"{ROOT}/load", model.load.origin, model.load.vector, LOAD_COLOR, st)
     for m in model.modes:
         for contact, point, vec in m.arrows:
             b.arrow(f"{ROOT}/uncontrollable/{m.label}/{safe_name(contact)}", point, vec, m.color, st, opacity=0.9)
+        for a in m.arcs:
+            _add_arc(b, f"{ROOT}/uncontrollable_torsion/{m.label}/{safe_name(a.contact)}", a, st, opacity=0.9)
     if model.load is not None and not model.load.still:
         b.arrow(f"{ROOT}/load", model.load.origin, model.load.vector, LOAD_COLOR, st)
 
@@ -273,6 +303,7 @@ def _info(model: GraspGlyphs, hand_stats: dict[str, int]) -> dict[str, Any]:
         "display_scale": lay.display_scale,
         "cone_height": lay.cone_height,
         "force_scale": model.force_scale,
+        "torsion_arcs": len(model.torsions),
         "animation": None,
         "object": None if model.object is None else model.object.shape,
         **hand_stats,

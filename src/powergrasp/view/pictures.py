@@ -3,10 +3,11 @@
 
 :func:`plot_grasp` draws the glyph model of :mod:`powergrasp.view.glyphs`, the one the meshcat scene draws: the
 same scene size, cone height, force scale, slip-margin colours and mode colours. Normals n_i in blue, friction
-cones as translucent wire cones, forces p_i (applied by the hand to the object) as arrows coloured by the margin
-to slipping, the load's force in grey, the uncontrollable modes (dashed) optionally, each link as the box around
-its visual shapes, and the grasped object (when the contacts file describes its shape) as a light translucent
-surface with its outline.
+cones as translucent wire cones (none for a frictionless contact), forces p_i (applied by the hand to the object)
+as arrows coloured by the margin to slipping, soft contacts' torsional moments as arcs about their normals (with an
+arrow head, in their force arrow's colour), the load's force in grey, the uncontrollable modes (dashed) optionally,
+each link as the box around its visual shapes, and the grasped object (when the contacts file describes its shape)
+as a light translucent surface with its outline.
 
 Both pictures draw on a bare Agg :class:`~matplotlib.figure.Figure` (no pyplot: no global state, no window) and
 are written by :func:`save_figure`, atomically (:mod:`powergrasp.output`). Names (contacts, joints, files) are
@@ -23,7 +24,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .glyphs import (
-    CONE_COLOR, DEFAULT_OPTIONS, LOAD_COLOR, NORMAL_COLOR, OBJECT_COLOR, OBJECT_EDGE_COLOR, GraspGlyphs,
+    CONE_COLOR, DEFAULT_OPTIONS, LOAD_COLOR, NORMAL_COLOR, OBJECT_COLOR, OBJECT_EDGE_COLOR, ArcGlyph, GraspGlyphs,
     SceneOptions, css, grasp_glyphs,
 )
 from .shapes import object_description, object_edges
@@ -160,29 +161,60 @@ def _draw_object(ax: Any, obj: ObjectSpec) -> None:
 def _draw_contacts(ax: Any, model: GraspGlyphs) -> None:
     lay = model.layout
     for c in model.contacts:
-        rim, spokes = _cone_lines(c.point, c.normal, c.mu, lay.cone_height)
-        ax.plot(*rim.T, color=css(CONE_COLOR), lw=0.7, alpha=0.8)
-        for s in spokes:
-            ax.plot(*s.T, color=css(CONE_COLOR), lw=0.5, alpha=0.5)
+        if c.cone:
+            rim, spokes = _cone_lines(c.point, c.normal, c.mu, lay.cone_height)
+            ax.plot(*rim.T, color=css(CONE_COLOR), lw=0.7, alpha=0.8)
+            for s in spokes:
+                ax.plot(*s.T, color=css(CONE_COLOR), lw=0.5, alpha=0.5)
         ax.quiver(*c.point, *(lay.normal_length * c.normal), color=css(NORMAL_COLOR), lw=1.5)
         ax.scatter(*c.point, color="k", s=14)
         ax.text(*c.point, " " + c.name, fontsize=8, parse_math=False)
 
 
+ARC_LW = 2.0
+"""Line width of the arcs (torsional moments) in the PNG."""
+
+
+def arc_head_lines(arc: ArcGlyph) -> list[np.ndarray]:
+    """The arrow head of an arc as two lines (2, 3) from its tip back to either side of the arc's end."""
+    end, d = arc.head()
+    h = arc.head_length * arc.scale
+    side = (end - arc.point) / max(float(np.linalg.norm(end - arc.point)), 1e-300)  # radial, in the arc's plane
+    tip = end + h * d
+    return [np.vstack([tip, end + 0.35 * h * side]), np.vstack([tip, end - 0.35 * h * side])]
+
+
+def _draw_arc(ax: Any, arc: ArcGlyph, color: Any, **kw: Any) -> None:
+    if not arc.radius > 0:
+        return
+    ax.plot(*arc.points().T, color=color, lw=ARC_LW, **kw)
+    for seg in arc_head_lines(arc):
+        ax.plot(*seg.T, color=color, lw=ARC_LW, **kw)
+
+
 def _draw_forces(ax: Any, model: GraspGlyphs) -> list[str]:
-    """The force arrows, the load's and the modes; returns the caption's lines about them."""
+    """The force arrows, the torsion arcs, the load's and the modes; returns the caption's lines about them."""
     lines = []
     for f in model.forces:
         ax.quiver(*f.point, *f.vector, color=f.color, lw=2.5, arrow_length_ratio=0.2)
+    for a in model.torsions:
+        _draw_arc(ax, a, a.color)
     if model.force_scale is not None:
         lines.append(f"forces: 1 force unit = {model.force_scale:g} length units; colour = slip margin "
                      "(green 1, red 0, magenta < 0)")
+    if model.torsions:
+        lines.append(f"arcs: torsional moments m_n about n_i (right-hand rule), radius "
+                     f"{model.torsions[0].base_radius:.3g} + |m_n| / mu_torsion x {model.force_scale:g}")
+    if any(not c.cone for c in model.contacts):
+        lines.append("frictionless contacts: no cone; colour = normal-force margin to its bounds")
     if model.load is not None:
         ax.quiver(*model.load.origin, *model.load.vector, color=css(LOAD_COLOR), lw=2.0, arrow_length_ratio=0.2)
         lines.append("grey: the load's force at the moment origin, same scale")
     for m in model.modes:
         for _, point, vec in m.arrows:
             ax.quiver(*point, *vec, color=css(m.color), lw=1.2, linestyle="--")
+        for a in m.arcs:
+            _draw_arc(ax, a, css(m.color), linestyle="--")
     if model.n_modes:
         lines.append(f"uncontrollable modes u1..u{model.n_modes} (dashed, sign arbitrary)")
     return lines

@@ -3,7 +3,8 @@
 The vocabulary :mod:`powergrasp.view.meshcat_scene` and :mod:`powergrasp.view.animation` write with: a
 :class:`Builder` collecting commands, three.js primitives (box, cylinder, sphere, indexed buffer geometry),
 meshcat's typed-array packing (:func:`pack`, as ``meshcat.geometry.pack_numpy_array``), 4 x 4 transforms in
-three.js' column-major order, and arrows (a shaft and a head under one node, y along the arrow).
+three.js' column-major order, arrows (a shaft and a head under one node, y along the arrow) and arcs (a tube along
+a curve and a head at its end under one node).
 """
 
 from __future__ import annotations
@@ -14,7 +15,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["ArrowStyle", "Builder", "T", "arrow_parts", "colmajor", "frame_y", "pack", "quat_xyzw", "safe_name", "uid"]
+__all__ = ["ArrowStyle", "Builder", "T", "arrow_parts", "colmajor", "frame_y", "pack", "quat_xyzw", "safe_name", "tube",
+           "uid"]
 
 Y_TO_Z = np.array([[1.0, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]])
 """Rx(+90 deg): three.js cylinders lie along their y axis, URDF cylinders (and the object's) along z."""
@@ -137,6 +139,33 @@ def buffer(vertices: np.ndarray, faces: np.ndarray) -> dict[str, Any]:
     }
 
 
+def tube(curve: np.ndarray, radius: float, sides: int = 8) -> dict[str, Any]:
+    """A tube of ``radius`` along the polyline ``curve`` (k, 3), open at its ends: an indexed mesh whose vertices
+    are k rings of ``sides`` points, ring j centred on ``curve[j]`` in the plane normal to the curve there (vertex
+    ``j * sides + s``)."""
+    C = np.asarray(curve, dtype=float)
+    k = C.shape[0]
+    D = np.gradient(C, axis=0)
+    D /= np.linalg.norm(D, axis=1, keepdims=True)
+    a = np.array([0.0, 1.0, 0.0]) if abs(D[0, 1]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    ang = np.linspace(0.0, 2 * np.pi, sides, endpoint=False)
+    rings = []
+    x = np.cross(D[0], a)
+    for j in range(k):  # parallel transport of the ring's frame along the curve (no twist)
+        x = x - (x @ D[j]) * D[j]
+        x /= np.linalg.norm(x)
+        y = np.cross(D[j], x)
+        rings.append(C[j] + radius * (np.outer(np.cos(ang), x) + np.outer(np.sin(ang), y)))
+    V = np.vstack(rings)
+    F = []
+    for j in range(k - 1):
+        for q in range(sides):
+            a0, a1 = j * sides + q, j * sides + (q + 1) % sides
+            b0, b1 = a0 + sides, a1 + sides
+            F += [(a0, a1, b1), (a0, b1, b0)]
+    return buffer(V, np.asarray(F, dtype=np.uint32))
+
+
 # ----------------------------------------------------------------------------- arrows and the command list
 
 
@@ -207,3 +236,17 @@ class Builder:
         head = cylinder(0.0, st.head_radius, st.head_length, 16)
         self.mesh_object(path + "/head", head, dict(mat, uuid=uid()), T(p=[0, st.head_length / 2, 0]))
         self.transform(path + "/head", T(p=[0, h_off, 0], s=h_scale))
+
+    def arc(self, path: str, M: np.ndarray, curve: np.ndarray, tangent: Any, color: int, tube_radius: float,
+            head_radius: float, head_length: float, opacity: float = 1.0) -> None:
+        """A curve with an arrow head, as nodes path/{arc,head} under the node ``path`` of transform ``M``:
+        ``curve`` (k, 3) and its direction ``tangent`` at its end are in the node's axes; the head (a cone
+        ``head_length`` long) starts at the curve's end and points along ``tangent``."""
+        self.transform(path, M)
+        mat = self.material(color, opacity)
+        self.mesh_object(path + "/arc", tube(curve, tube_radius), mat)
+        t = np.asarray(tangent, dtype=float)
+        t = t / np.linalg.norm(t)
+        head = cylinder(0.0, head_radius, head_length, 16)
+        end = np.asarray(curve, dtype=float)[-1]
+        self.mesh_object(path + "/head", head, dict(mat, uuid=uid()), T(frame_y(t), end + t * head_length / 2))
