@@ -267,3 +267,20 @@ def test_optimum_is_invariant_under_rigid_motion_units_and_order(mixed, backend)
     assert perm.V == pytest.approx(ref.V, rel=1e-9)
     np.testing.assert_allclose(perm.forces, ref.forces[order], atol=1e-8)
     np.testing.assert_allclose(perm.torsion, ref.torsion[order], atol=1e-11)
+
+
+def test_histories_carry_the_torsional_moments(tmp_path, mixed):
+    import csv
+
+    from powergrasp_cli.commands.simulate import write_csv
+
+    hist = simulate(mixed, controller=Controller(dt=0.1, duration=0.5), backend="numpy")
+    d = hist.to_dict()
+    np.testing.assert_array_equal(d["torsional_moments"]["c2"], hist.torsion[:, 1])
+    out = tmp_path / "h.csv"
+    write_csv(str(out), [hist], mixed)
+    rows = list(csv.reader(out.open()))
+    head, last = rows[0], rows[-1]
+    assert head[-5:] == [f"m_n_c{i}" for i in range(1, 6)]
+    np.testing.assert_allclose([float(x) for x in last[-5:]], hist.torsion[-1], rtol=1e-11)
+    assert last[head.index("sigma_c3_friction")] == "-inf"  # the frictionless contact has no friction constraint

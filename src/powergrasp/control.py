@@ -161,6 +161,8 @@ class History:
             "y": self.y,
             "torques": {j: self.torques[:, k] for k, j in enumerate(self.joint_names)},
             "forces": {c: self.forces[:, i] for i, c in enumerate(self.contact_names)},
+            **({"torsional_moments": {c: self.torsion[:, i] for i, c in enumerate(self.contact_names)}}
+               if self.torsion is not None else {}),
             "V": self.V,
             "min_margin": self.min_margin,
             "margins": {

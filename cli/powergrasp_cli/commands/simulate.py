@@ -210,7 +210,8 @@ def render(runs, grasp, a, opt, reference) -> None:
 
 
 def write_csv(path: str, runs, grasp, *, overwrite: bool = False) -> None:
-    """One row per time step (and run): time, load, y, torques, V, smallest margin, every sigma.
+    """One row per time step (and run): time, load, y, torques, V, smallest margin, every sigma (``-inf``: a
+    frictionless contact's friction, which it does not have), then the soft contacts' torsional moments m_n.
 
     Written atomically, never replacing a file without ``overwrite`` (:func:`powergrasp.output.open_output`).
     """
@@ -221,6 +222,9 @@ def write_csv(path: str, runs, grasp, *, overwrite: bool = False) -> None:
     header += [f"y{k + 1}" for k in range(h)] + [f"tau_{j}" for j in grasp.joint_names] + ["V", "min_margin"]
     header += [f"sigma_{c}_{k}" for c in grasp.contact_names for k in CONSTRAINTS]
     header += [f"sigma_{j}_torque" for j in runs[0].limited_joints]
+    soft = runs[0].torsion is not None
+    if soft:
+        header += [f"m_n_{c}" for c in grasp.contact_names]
     with open_output(path, option="--csv", overwrite=overwrite, text=True, newline="") as fh:
         wr = csv.writer(fh)
         wr.writerow(header)
@@ -233,6 +237,8 @@ def write_csv(path: str, runs, grasp, *, overwrite: bool = False) -> None:
                 row += [f"{x:.12g}" for x in H.margins[k].ravel()]
                 if H.limited_joints and H.joint_margins is not None:
                     row += [f"{x:.12g}" for x in H.joint_margins[k]]
+                if soft:
+                    row += [f"{x:.12g}" for x in H.torsion[k]]
                 wr.writerow(row)
 
 
