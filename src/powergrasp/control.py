@@ -216,9 +216,9 @@ class TorquePlant:
         b = np.concatenate([np.asarray(tau, dtype=float), -w])
         t = self.KM @ (self.pinv @ b)
         r = self.G @ t + w
-        return self._as_forces((t - self.G_KR @ r)[None])[0]
+        return self._as_blocks((t - self.G_KR @ r)[None])[0]
 
-    def _as_forces(self, T: np.ndarray) -> np.ndarray:
+    def _as_blocks(self, T: np.ndarray) -> np.ndarray:
         """The contact blocks (k, b n) of k component vectors T (k, c) (the same array for point contacts)."""
         if self._models is None:
             return T
@@ -232,7 +232,7 @@ class TorquePlant:
         B = np.hstack([np.asarray(taus, dtype=float), -W])
         Tt = (B @ self.pinv.T) @ self.KM.T
         R = Tt @ self.G.T + W
-        return self._as_forces(Tt - R @ self.G_KR.T)
+        return self._as_blocks(Tt - R @ self.G_KR.T)
 
 
 def _smallest(margins: np.ndarray, joint_margins: np.ndarray | None) -> np.ndarray:
@@ -390,7 +390,7 @@ def _record(grasp: Grasp, analysis: Analysis, run: _Run) -> tuple[np.ndarray, ..
     torque-controlled elastic hand's ``t = K M x`` (measured: :class:`TorquePlant`).
     """
     cost, K = run.cost, run.k_last + 1
-    DtE = cost.DT @ cost.E  # (the contacts' forces: cost.E and cost.G_KR are 3n x ...)
+    DtE = cost.DT @ cost.E  # (the contacts' blocks: cost.E and cost.G_KR are b n x ...)
     DtG = cost.DT @ cost.G_KR
     taus = run.Ys[:K] @ DtE.T - run.mloads[:K] @ DtG.T
     if run.measured:

@@ -171,7 +171,7 @@ class ForceCost:
         self.last_y: np.ndarray | None = None
         self.limited_joints = tuple(int(k) for k in self.joints)
         self.n_limited = len(self.limited_joints)  # the number of torque-limited joints
-        self.DT = np.ascontiguousarray(D_f.T)  # D^T (m, 3n): the joint torques D^T t of a solution (kernel solve_from)
+        self.DT = np.ascontiguousarray(D_f.T)  # D^T (m, b n): the joint torques D^T t of a solution (kernel solve_from)
         self.S = self.kernels.solve_data(self.G3, self.DT, self.K, self.force_scale)  # what solve_from reads
         self._all_loads: bool | None = None
 
@@ -196,11 +196,10 @@ class ForceCost:
         return self.particular(w).ravel() + self.E @ y
 
     def split(self, blocks) -> tuple[np.ndarray, np.ndarray | None]:
-        """``(forces (..., n, 3), torsion (..., n) or None)`` of contact blocks (..., n, b) or (..., b n): the forces
-        the contacts exert and, when some contact is soft, their torsional moments m_n [force x length] (0 for the
-        contacts that are not soft)."""
+        """``(forces (..., n, 3), torsion (..., n) or None)`` of contact blocks (..., n, b): the forces the contacts
+        exert and, when some contact is soft, their torsional moments m_n [force x length] (0 for the contacts that
+        are not soft)."""
         B = np.asarray(blocks, dtype=float)
-        B = B.reshape(B.shape[:-1] + (self.n, self.b)) if B.shape[-1] != self.b or B.ndim < 2 else B
         if self.b == 3:
             return B, None
         return np.ascontiguousarray(B[..., :3]), B[..., 3] * self.mu_torsion

@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from .analysis import Analysis, analyze
+from .contact_models import FRICTIONLESS, POINT
 from .errors import InputError
 from .geometry import tangent_basis
 from .grasp import Grasp
@@ -104,16 +105,15 @@ def edge_wrenches(grasp: Grasp, count: int = CONE_EDGES, length: float | None = 
     N = N / np.linalg.norm(N, axis=1)[:, None]
     T = F - N[:, None, :]  # mu_i times the unit tangential directions of the edges
     c45 = np.sqrt(0.5)
-    ring = np.ones(int(count))
-    parts_f = [F, N[:, None, :] + c45 * T, N[:, None, :] + c45 * T, np.repeat(N[:, None, :], 2, axis=1)]
+    ring = N[:, None, :] + c45 * T
+    Fs = np.concatenate([F, ring, ring, np.repeat(N[:, None, :], 2, axis=1)], axis=1)  # (n, 3N + 2, 3)
     tw = np.asarray(grasp.mu, dtype=float) * (0.0 if grasp.mu_torsion is None else np.asarray(grasp.mu_torsion))
-    parts_m = [0.0 * ring[None] * tw[:, None], c45 * ring[None] * tw[:, None], -c45 * ring[None] * tw[:, None],
-               np.stack([tw, -tw], axis=1)]
-    Fs, Ms = np.concatenate(parts_f, axis=1), np.concatenate(parts_m, axis=1)  # (n, 3N + 2, 3), (n, 3N + 2)
+    on_ring = c45 * np.outer(tw, np.ones(int(count)))
+    Ms = np.concatenate([0.0 * on_ring, on_ring, -on_ring, np.stack([tw, -tw], axis=1)], axis=1)  # (n, 3N + 2)
     for i, model in enumerate(grasp.models):
-        if model == "point":  # its N edges, repeated (the hull is theirs)
+        if model == POINT:  # its N edges, repeated (the hull is theirs)
             Fs[i], Ms[i] = np.resize(F[i], Fs[i].shape), 0.0
-        elif model == "frictionless":  # the normal force alone
+        elif model == FRICTIONLESS:  # the normal force alone
             Fs[i], Ms[i] = N[i], 0.0
     moments = np.cross(np.broadcast_to(r, Fs.shape), Fs) + Ms[:, :, None] * N[:, None, :]
     return np.concatenate([Fs, moments / L], axis=2)

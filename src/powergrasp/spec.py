@@ -583,7 +583,7 @@ def _joints(rd: _Reader, doc: dict) -> tuple[tuple[str, ...] | None, str | None,
     return actuated, root, transmission
 
 
-def _defaults(rd: _Reader, raw: Any) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+def _defaults(rd: _Reader, raw: Any) -> tuple[dict[str, Any], dict[str, np.ndarray | float]]:
     """(``defaults:`` over :data:`DEFAULTS`: mu, f_min, f_max, ``model`` and ``mu_torsion`` (``None`` when not given);
     the default stiffness of each contact model it fits, k x k).
 
@@ -599,10 +599,10 @@ def _defaults(rd: _Reader, raw: Any) -> tuple[dict[str, Any], dict[str, np.ndarr
     dflt["mu_torsion"] = (rd.number(dflt_raw["mu_torsion"], "defaults.mu_torsion", positive=True)
                           if "mu_torsion" in dflt_raw else None)
     value = dflt_raw.get("stiffness", DEFAULTS["stiffness"])
-    k_default: dict[str, np.ndarray]
+    k_default: dict[str, np.ndarray | float]
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         s = rd.number(value, "defaults.stiffness", positive=True)
-        k_default = {POINT: s * np.eye(3), SOFT: np.array([s]), FRICTIONLESS: np.array([[s]])}  # (soft: by mu_torsion)
+        k_default = {POINT: s * np.eye(3), SOFT: s, FRICTIONLESS: np.array([[s]])}  # (soft: the number, see _contact)
     elif isinstance(value, (list, tuple)) and len(value) in (3, 4):
         k_default = {SOFT: rd.stiffness(value, "defaults.stiffness", SOFT)} if len(value) == 4 else {
             POINT: rd.stiffness(value, "defaults.stiffness", POINT)}
@@ -614,7 +614,7 @@ def _defaults(rd: _Reader, raw: Any) -> tuple[dict[str, Any], dict[str, np.ndarr
     return dflt, k_default
 
 
-def _contacts(rd: _Reader, raw: Any, dflt: dict[str, Any], k_default: dict[str, np.ndarray]) -> tuple[ContactSpec, ...]:
+def _contacts(rd: _Reader, raw: Any, dflt: dict[str, Any], k_default: dict[str, np.ndarray | float]) -> tuple[ContactSpec, ...]:
     """The ``contacts:`` list (1 to :data:`MAX_CONTACTS`, unique names)."""
     if raw is None:
         raise rd.err("contacts", "missing: the file must list at least one contact")
@@ -627,7 +627,7 @@ def _contacts(rd: _Reader, raw: Any, dflt: dict[str, Any], k_default: dict[str, 
 
 
 def _contact(rd: _Reader, item: Any, i: int, seen: dict[str, int], dflt: dict[str, Any],
-             k_default: dict[str, np.ndarray]) -> ContactSpec:
+             k_default: dict[str, np.ndarray | float]) -> ContactSpec:
     """``contacts[i]``; its name is recorded in ``seen`` (name -> index)."""
     f = f"contacts[{i}]"
     c = rd.mapping(item, f, CONTACT_KEYS)
@@ -662,9 +662,8 @@ def _contact(rd: _Reader, item: Any, i: int, seen: dict[str, int], dflt: dict[st
     if "stiffness" in c:
         K = rd.stiffness(c["stiffness"], f"{f}.stiffness", model, mu_torsion)
     elif model in k_default:
-        K = k_default[model]
-        if K.shape == (1,):  # a number in defaults.stiffness, on a soft contact: its torsion by its mu_torsion
-            K = rd.stiffness(float(K[0]), "defaults.stiffness", SOFT, mu_torsion)
+        Kd = k_default[model]  # a number in defaults.stiffness, on a soft contact: its torsion by its mu_torsion
+        K = Kd if isinstance(Kd, np.ndarray) else rd.stiffness(Kd, "defaults.stiffness", SOFT, mu_torsion)
     else:
         raise _default_stiffness_error(rd, f, model, k_default)
     snap = c.get("snap", False)
@@ -696,9 +695,9 @@ def _model_friction(rd: _Reader, c: dict, f: str, model: str, mu: float,
     return 0.0, None
 
 
-def _default_stiffness_error(rd: _Reader, f: str, model: str, k_default: dict[str, np.ndarray]) -> InputError:
+def _default_stiffness_error(rd: _Reader, f: str, model: str, k_default: dict[str, np.ndarray | float]) -> InputError:
     """The error for a contact of ``model`` without ``stiffness`` whose ``defaults.stiffness`` does not fit it."""
-    given = next(iter(k_default.values())).shape[0]
+    given = np.shape(next(iter(k_default.values())))[0]
     need = {POINT: "3 values or a 3x3", SOFT: "4 values (x, y, z, torsion) or a 4x4",
             FRICTIONLESS: "one number (along its normal)"}[model]
     axes = _STIFFNESS_AXES[POINT if given == 3 else SOFT]

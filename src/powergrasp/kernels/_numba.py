@@ -282,7 +282,8 @@ def _evalz(z, n, nl, CT, fmax, fmin, a, wv, Nn, tl, want, GV, W, g, H):
         d2 = 3.0 * q2 * (i2 * i2)
         d3 = 3.0 * q3 * (i3 * i3)
         ai = a[i]
-        if b == 4:  # the soft block (see the docstring)
+        if b == 4:  # the soft block (see the docstring). Its loads and u repeat the point path's below on purpose:
+            # hoisted above the branch, they change how LLVM fuses the point path (fastmath), and its round-off
             n0 = Nn[i, 0]
             n1 = Nn[i, 1]
             n2 = Nn[i, 2]

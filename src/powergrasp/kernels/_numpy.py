@@ -65,11 +65,11 @@ def _norms(P) -> tuple[np.ndarray, np.ndarray]:
     return np.sqrt(np.einsum("...i,...i->...", F, F)), np.sqrt(np.einsum("...i,...i->...", P, P))
 
 
-def _constraints(r, pn, K: Packed, rf=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _constraints(r, pn, K: Packed, rf) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The sigma rule: (max_force, min_normal, friction) values from the force norms r, the friction norms rf
-    (:func:`_norms`; None: r) and normal parts pn (..., n) (friction ``-inf`` for the contacts without one,
-    ``K.free``: their V terms and derivatives are exact zeros)."""
-    fric = K.alpha * (r if rf is None else rf) - pn
+    (:func:`_norms`) and normal parts pn (..., n) (friction ``-inf`` for the contacts without one, ``K.free``: their
+    V terms and derivatives are exact zeros)."""
+    fric = K.alpha * rf - pn
     if K.free.size:
         fric[..., K.free] = -np.inf
     return r - K.f_max, K.f_min - pn, fric
