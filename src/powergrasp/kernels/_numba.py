@@ -942,6 +942,19 @@ def _chol_solve_into(H, b, Lw, d, out):
 
 
 @njit(cache=True)
+def _s_outside(s, fmax, Fs, tl):
+    """True when s alone puts x outside :func:`_barrier`'s domain (margins): some contact's ``f_max - s F <= 0`` or
+    some joint's ``t_lim (1 - s) <= 0``, the same arithmetic as its tests (one of a joint's two then fails)."""
+    for i in range(fmax.shape[0]):
+        if fmax[i] - s * Fs[i] <= 0.0:
+            return True
+    for k in range(tl.shape[0]):
+        if tl[k] * (1.0 - s) <= 0.0:
+            return True
+    return False
+
+
+@njit(cache=True)
 def _phase1(P0, pn0, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, Fs, kappa, mu, lam_center, max_newton, s_floor, early):
     """Barrier phase 1 (see :func:`powergrasp.kernels._numpy.phase1`). Returns ``(y, s, status (int code of
     Phase1Status), newton, bound)``."""
@@ -1005,6 +1018,9 @@ def _phase1(P0, pn0, E3, NE, fmax, fmin, a, Nn, TD, TE, tl, Fs, kappa, mu, lam_c
         for _ in range(PHASE1_HALVINGS):
             for j in range(h + 1):
                 xn[j] = x[j] + step * dx[j]
+            if _s_outside(xn[h], fmax, Fs, tl):  # _barrier would be inf, whatever y: not evaluated
+                step *= 0.5
+                continue
             _affine(C0, CT, xn, z)
             fn = _barrier(z, xn[h], n, nl, CT, fmax, fmin, a, Nn, tl, Fs, True, t, False, GV, MV, W, g2, H2)
             if fn <= f + PHASE1_ARMIJO * step * _dot(g, dx):

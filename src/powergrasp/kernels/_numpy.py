@@ -487,6 +487,12 @@ def _barrier(x, P0, pn0, K: Packed, Fs, t, want):
     return f, g, H
 
 
+def _s_outside(s: float, K: Packed, Fs) -> bool:
+    """True when s alone puts x outside :func:`_barrier`'s domain: some contact's ``f_max - s F <= 0`` or some
+    joint's ``t_lim (1 - s) <= 0``, the same arithmetic as its tests (one of a joint's two then fails)."""
+    return bool((K.f_max - s * Fs).min(initial=np.inf) <= 0 or (K.t_lim * (1.0 - s)).min(initial=np.inf) <= 0)
+
+
 def _early_margin(y, P0, pn0, K: Packed, Fs) -> float:
     """The smallest normalised margin at y, the joints' included (the early-stopping test of :func:`phase1`)."""
     return _margin_y(y, P0, state(y, P0, pn0, K)[1], Fs, K)
@@ -525,14 +531,22 @@ def phase1(P0, pn0, K: Packed, Fs, kappa, mu, lam_center, max_newton, s_floor, e
     r0, rf0 = _norms(P0)
     sig0 = np.stack(_constraints(r0, pn0, K, rf0), axis=1)  # sigma at y = 0
     x[h] = _margin_y(x[:h], P0, sig0, Fs, K) - PHASE1_S_OFFSET
-    _, g, _ = _barrier(x, P0, pn0, K, Fs, 0.0, True)
+    phi0, g, H = _barrier(x, P0, pn0, K, Fs, 0.0, True)
     t_base = max(float(g[h]), PHASE1_T_MIN)
     t = t_base * (PHASE1_EARLY_T if early else 1.0)
     newton = 0
     bound = float("inf")
     m_prev = -float("inf")
+    # the first point's f and g at t from its t = 0 evaluation (H does not depend on t): the same bits as evaluating
+    # it again when no joint is limited (-t s - S = -S - t s; g's s-component gets -t last); with joints, evaluated
+    fresh = not K.t_lim.size
     while newton < max_newton:
-        f, g, H = _barrier(x, P0, pn0, K, Fs, t, True)
+        if fresh:
+            f = phi0 - t * x[h]
+            g[h] -= t
+            fresh = False
+        else:
+            f, g, H = _barrier(x, P0, pn0, K, Fs, t, True)
         try:
             dx = np.linalg.solve(H, -g)
         except np.linalg.LinAlgError:
@@ -563,6 +577,9 @@ def phase1(P0, pn0, K: Packed, Fs, kappa, mu, lam_center, max_newton, s_floor, e
         slope = float(g @ dx)
         for _ in range(PHASE1_HALVINGS):
             xn = x + step * dx
+            if _s_outside(float(xn[h]), K, Fs):  # _barrier would be inf, whatever y: not evaluated
+                step *= 0.5
+                continue
             fn = _barrier(xn, P0, pn0, K, Fs, t, False)[0]
             if fn <= f + PHASE1_ARMIJO * step * slope:
                 break
