@@ -225,9 +225,14 @@ def max_load_multiple(cost: ForceCost, direction, base=None, *, method: str = "a
     return max_load_multiples(cost, np.asarray(direction, dtype=float).reshape(1, 6), base, method=method)[0]
 
 
-def max_load_multiples(cost: ForceCost, directions, base=None, *, method: str = "auto") -> list[ConicResult]:
+def max_load_multiples(cost: ForceCost, directions, base=None, *, method: str = "auto",
+                       start: tuple[np.ndarray, float] | None = None) -> list[ConicResult]:
     """:func:`max_load_multiple` for each row of ``directions`` (k, 6) on one base: one strictly feasible start (the
-    barrier phase 1) and one set of load terms shared by all."""
+    barrier phase 1) and one set of load terms shared by all.
+
+    ``start = (y, s0)``: a y strictly feasible for the load ``base + s0 d`` of every direction d (s0 >= 0; e.g. the
+    optimum of that load): the barrier starts there, at s = s0, instead of from its own phase 1 (the same s* to the
+    barrier's tolerance :data:`LOAD_RTOL`)."""
     D = np.asarray(directions, dtype=float).reshape(-1, 6)
     base = np.zeros(6) if base is None else np.asarray(base, dtype=float).reshape(6)
     if method not in ("auto", "barrier", "clarabel"):
@@ -235,7 +240,7 @@ def max_load_multiples(cost: ForceCost, directions, base=None, *, method: str = 
     Ls = (-(D @ cost.G_KR.T)).reshape(len(D), cost.n, cost.b)  # the particular blocks of each direction
     out: list[ConicResult | None] = [None] * len(D)
     if method == "barrier" or (method == "auto" and cost.backend == "numba"):
-        out = _barrier_loads(cost, Ls, base)
+        out = _barrier_loads(cost, Ls, base, D, start)
     P0 = None
     done: list[ConicResult] = []
     for k, res in enumerate(out):
@@ -260,24 +265,32 @@ LOAD_S_CAP = 1e12
 """Multiples of the largest f_max beyond which a load multiple counts as unbounded (then Clarabel decides)."""
 
 
-def _barrier_loads(cost: ForceCost, Ls: np.ndarray, base: np.ndarray) -> list[ConicResult | None]:
+def _barrier_loads(cost: ForceCost, Ls: np.ndarray, base: np.ndarray, D: np.ndarray,
+                   start: tuple[np.ndarray, float] | None = None) -> list[ConicResult | None]:
     """The barrier max load (kernel) per direction's particular forces ``Ls`` (k, n, 3); None where it does not apply
-    or cannot certify s (then Clarabel)."""
+    or cannot certify s (then Clarabel). With ``start = (y, s0)`` (see :func:`max_load_multiples`) the kernel
+    maximises s' over ``(base + s0 d) + s' d`` from (y, 0): s = s0 + s'."""
     from .kernels import LoadStatus
 
     out: list[ConicResult | None] = [None] * len(Ls)
     if cost.n == 0 or not np.all(np.isfinite(cost.f_max)):
         return out
-    from .optimize import barrier_start  # optimize imports this module
+    if start is None:
+        from .optimize import barrier_start  # optimize imports this module
 
-    found = barrier_start(cost, base)
-    if found is None:
-        return out
-    start = found.y
-    P0, pn0 = cost.load_terms(base)
+        found = barrier_start(cost, base)
+        if found is None:
+            return out
+        y0, s0 = found.y, 0.0
+        terms = [cost.load_terms(base)] * len(Ls)
+    else:
+        y0, s0 = np.asarray(start[0], dtype=float), float(start[1])
+        terms = [tuple(a.copy() for a in cost.load_terms(base + s0 * d)) for d in D]  # (the cost keeps only the last)
     caps = LOAD_S_CAP * float(np.max(cost.f_max)) / np.maximum(np.abs(Ls).reshape(len(Ls), -1).max(axis=1), 1e-300)
-    runs = [cost.kernels.max_load(start, P0, pn0, L, cost.K, LOAD_RTOL, LOAD_MU, LOAD_CENTERED, LOAD_MAX_NEWTON,
-                                  float(cap)) for L, cap in zip(Ls, caps)]
+    runs = [cost.kernels.max_load(y0, P0, pn0, L, cost.K, LOAD_RTOL, LOAD_MU, LOAD_CENTERED, LOAD_MAX_NEWTON,
+                                  float(cap)) for L, cap, (P0, pn0) in zip(Ls, caps, terms)]
+    if s0:
+        runs = [(y, s0 + s, status, steps, bound, mult, jmult) for y, s, status, steps, bound, mult, jmult in runs]
     kept = [k for k, (_, s, status, _, bound, _, _) in enumerate(runs)
             if status == LoadStatus.FOUND or (status in (LoadStatus.STEP_LIMIT, LoadStatus.NUMERICAL)
                                               and bound <= LOAD_ACCEPT * s)]

@@ -658,23 +658,54 @@ def _solution(fields: dict) -> ForceSolution:
 
 
 def robustness(grasp: Grasp, direction, analysis: Analysis | None = None, *, base=None,
-               backend: str | None = None) -> Robustness:
+               backend: str | None = None, start: ForceSolution | None = None) -> Robustness:
     """Largest multiple s of the load direction d still resistible, on top of ``base`` (conic solver:
     :func:`powergrasp.conic.max_load_multiple`; ``backend``: the kernels', which decide the method: the barrier
-    kernel with numba, Clarabel with numpy)."""
+    kernel with numba, Clarabel with numpy).
+
+    ``start``: an optimum of this grasp (:func:`optimize`), for a load on the ray ``base + s0 d`` (s0 >= 0: e.g.
+    d the optimised load itself, no base): the barrier starts from it instead of its own phase 1, and finds the same
+    s_max to its tolerance (:data:`powergrasp.conic.LOAD_RTOL`). Another load's optimum is not used."""
     return robustness_many(grasp, np.asarray(direction, dtype=float).reshape(1, 6), analysis, base=base,
-                           backend=backend)[0]
+                           backend=backend, start=start)[0]
+
+
+def _on_ray(load: np.ndarray, base: np.ndarray, d: np.ndarray) -> float | None:
+    """s0 >= 0 with ``load = base + s0 d`` (to round-off), or None."""
+    r = load - base
+    dd = float(d @ d)
+    s0 = float(d @ r) / dd if dd > 0 else -1.0
+    if not s0 >= 0 or float(np.abs(r - s0 * d).max()) > 1e-12 * max(float(np.abs(r).max()), float(np.abs(d).max())):
+        return None
+    return s0
+
+
+def _is_optimum_of(cost: ForceCost, sol: ForceSolution) -> bool:
+    """The solution's y gives its forces with this cost's E and load terms (the same grasp and analysis)."""
+    y = np.asarray(sol.y, dtype=float)
+    if y.shape != (cost.h,):
+        return False
+    forces = cost.split(cost.forces(y, sol.load).reshape(cost.n, cost.b))[0]
+    scale = float(np.max(np.abs(cost.f_max), initial=1.0)) if np.all(np.isfinite(cost.f_max)) else 1.0
+    return bool(np.abs(forces - np.asarray(sol.forces, dtype=float)).max(initial=0.0) <= 1e-9 * scale)
 
 
 def robustness_many(grasp: Grasp, directions, analysis: Analysis | None = None, *, base=None,
-                    backend: str | None = None) -> list[Robustness]:
+                    backend: str | None = None, start: ForceSolution | None = None) -> list[Robustness]:
     """:func:`robustness` for each row of ``directions`` (k, 6) on one base (one strictly feasible start shared by
-    all: :func:`powergrasp.conic.max_load_multiples`)."""
+    all: :func:`powergrasp.conic.max_load_multiples`; ``start`` as in :func:`robustness`, used when its load lies on
+    every direction's ray)."""
     cost, _ = _resolve(grasp, analysis, None, None, backend)
     D = np.asarray(directions, dtype=float).reshape(-1, 6)
     b = np.zeros(6) if base is None else np.asarray(base, dtype=float).reshape(6)
     if not np.all(np.any(D, axis=1)):
         raise InputError("the load direction is zero", field="--max-load")
+    from_opt = None
+    if start is not None and start.feasible and len(D) and _is_optimum_of(cost, start):
+        ray = {_on_ray(np.asarray(start.load, dtype=float), b, d) for d in D}
+        s0 = ray.pop() if len(ray) == 1 else None
+        if s0 is not None:
+            from_opt = (start.y, s0)
     eq_b = _equilibrium(cost, b)
     out: list[Robustness | None] = [None] * len(D)
     todo = []
@@ -688,7 +719,7 @@ def robustness_many(grasp: Grasp, directions, analysis: Analysis | None = None, 
                                 f"{eq_b.describe()})")
         else:
             todo.append(k)
-    for k, res in zip(todo, max_load_multiples(cost, D[todo], b) if todo else ()):
+    for k, res in zip(todo, max_load_multiples(cost, D[todo], b, start=from_opt) if todo else ()):
         if not res.ok:
             out[k] = Robustness(D[k], b, float("nan"), (), f"no s makes the load resistible ({res.status})")
             continue

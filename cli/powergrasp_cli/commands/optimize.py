@@ -67,7 +67,7 @@ def optimize_cmd(
         if exc.field == "y0":
             raise InputError(exc.message, field="--y0", hint=exc.hint) from None
         raise
-    rob = robustness(grasp, direction, a) if direction is not None else None
+    rob = robustness(grasp, direction, a, start=sol) if direction is not None else None
     data = solution_dict(grasp, a, sol, rob)
     if json_out:
         print_json(data)

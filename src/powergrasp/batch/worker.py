@@ -274,7 +274,7 @@ def evaluate_row(ctx: Context, row: dict, index: int) -> dict:
             rec.update(force_closure=cq.force_closure, epsilon_l1=float(cq.epsilon_l1),
                        epsilon_linf=float(cq.epsilon_linf))
         if ctx.job.max_load and grasp.load is not None and np.any(grasp.load) and rec["status"] == "ok":
-            rob = robustness(grasp, grasp.load, a, backend=ctx.job.backend)
+            rob = robustness(grasp, grasp.load, a, backend=ctx.job.backend, start=sol)  # from the row's optimum
             rec["max_load"] = None if math.isnan(rob.s_max) else float(rob.s_max)
             rec["max_load_limiting"] = ", ".join(f"{c}.{k}" for c, k in rob.limiting)
     except InputError as exc:
