@@ -601,6 +601,15 @@ def stiffness_diagonal(blocks: np.ndarray | None) -> np.ndarray | None:
     return flat[:, ::4].reshape(-1, 1)
 
 
+def _diagonal_of(K: np.ndarray) -> np.ndarray | None:
+    """The diagonal (c, 1) of K when K is diagonal, else None (a grasp with other contact models: its blocks have
+    the layout's sizes; a non-diagonal K is then applied as the dense matrix)."""
+    d = np.diagonal(K)
+    if np.count_nonzero(K) != np.count_nonzero(d):
+        return None
+    return d.reshape(-1, 1).copy()
+
+
 _OFF_DIAGONAL = np.array([1, 2, 3, 5, 6, 7])
 """Positions of the off-diagonal entries in a flattened 3 x 3 block."""
 
@@ -1031,8 +1040,8 @@ def _fast_parts(grasp: Grasp, tol: float) -> _Parts | None:
     Gram would lose digits).
     """
     n, m = grasp.n, grasp.m
-    n3 = 3 * n
-    if n < 3 or grasp.models:  # (the reduced route applies K in 3 x 3 blocks: point contacts only)
+    n3 = grasp.c  # the force components (3n for point contacts; other models: the layout's)
+    if n < 3:
         return None
     G = grasp.G
     Gc, c, L = _unit_free_from(G, grasp)
@@ -1045,8 +1054,8 @@ def _fast_parts(grasp: Grasp, tol: float) -> _Parts | None:
     g = n3 - r
     Wn_o = _wrench_null(U_G[:, r:], c, L, grasp.origin)
     K = grasp.K
-    Kb = stiffness_blocks(K)
-    Kd = stiffness_diagonal(Kb)
+    Kb = stiffness_blocks(K) if not grasp.models else None  # (3 x 3 blocks are a point grasp's contacts)
+    Kd = stiffness_diagonal(Kb) if Kb is not None else _diagonal_of(K) if grasp.models else None
     T_uf = _to_unit_free(grasp, c, L)
     G_KR, invT, rank_M = _right_inverse(Gc, T_uf, stiffness_apply(K, Gc.T, Kb, Kd), tol)
     if rank_M != r:
