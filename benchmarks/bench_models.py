@@ -10,7 +10,8 @@ instead of 3, and where the joints can twist the pads it has more controllable i
 full hand's grows from 3n - 6, the defective hand's stays m). "ours" is the soft grasp, "theirs" the point grasp (the
 reference): per backend, the cold optimum (``optimize()`` with its phase 1) and one warm controller step after a +2 %
 load change, interleaved per round; the ratio is soft / point, paired by round. Target: at most 1.5x. The load is the
-point grasp's, halved until the soft twin resists it too (the same load for both).
+point grasp's, halved until the soft twin resists it too (the same load for both). A real hand too: the bundled
+Allegro power grasp with every contact soft (:func:`allegro_pair`, the torsion rows from Pinocchio), its own load.
 
 Run from the repository root: ``python benchmarks/bench_models.py [--quick]``; :func:`bench_models` returns the rows
 for benchmarks/run.py (``Row`` passed in, so this file duplicates nothing of run.py).
@@ -52,11 +53,40 @@ def soft_twin(grasp, seed: int = 0):
                              f_min=grasp.f_min, f_max=grasp.f_max, origin=grasp.origin, load=grasp.load)
 
 
+def allegro_pair(mu_torsion: float = 0.005):
+    """The bundled Allegro power grasp (contacts/allegro_power.yaml) as written and with every contact soft
+    (``defaults: {model: soft, mu_torsion: ...}``: the torsion rows from Pinocchio's frame Jacobians, the file's
+    stiffness numbers s giving s mu_torsion^2 torsional), the file's load."""
+    import json
+
+    from powergrasp.loading import build_grasp, load_hand
+    from powergrasp.spec import parse_document
+    from powergrasp.yamlio import read_yaml
+
+    path = str(ROOT / "contacts" / "allegro_power.yaml")
+    hand = load_hand("allegro_right_hand")
+    doc = read_yaml(path, path)
+    point = build_grasp(hand, parse_document(json.loads(json.dumps(doc)), path, str(ROOT / "contacts"))).grasp
+    soft_doc = json.loads(json.dumps(doc))
+    soft_doc.setdefault("defaults", {}).update(model="soft", mu_torsion=mu_torsion)
+    soft = build_grasp(hand, parse_document(soft_doc, path, str(ROOT / "contacts"))).grasp
+    return point, soft
+
+
 def bench_models(Row, quick: bool = False, backends=("numba", "numpy"), n: int = 10) -> list:
-    """Rows "soft vs point contacts: cold optimum" and "...: one warm step" per grasp kind and backend."""
+    """Rows "soft vs point contacts: cold optimum" and "...: one warm step" per grasp and backend: the synthetic
+    hands of each kind, and the Allegro power grasp (a real hand's torsion rows)."""
     rows = []
     for kind in ("full", "defective"):
         rows += _rows(Row, quick, backends, n, kind)
+    from powergrasp.analysis import analyze
+
+    point, soft = allegro_pair()
+    pairs = {"point": (point, analyze(point)), "soft": (soft, analyze(soft))}
+    label = (f"Allegro power, every contact soft, mu_torsion 5 mm (n={point.n}, m={point.m}; h {pairs['soft'][1].h} "
+             f"vs {pairs['point'][1].h})")
+    for be in backends:
+        rows += _backend_rows(Row, be, pairs, np.asarray(point.load, float), 5 if quick else 15, label)
     return rows
 
 
