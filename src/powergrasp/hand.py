@@ -454,10 +454,12 @@ class Hand:
                     f" more than the tolerance {tol:.3g} ({MIMIC_TOL:g} x max(1, |value|)); the given value is used"
                 )
         for name, value in values.items():
-            try:
-                j = self.joint(name, field=f"configuration.{name}")
-            except InputError as exc:  # name where the joint name was written: a file or an option
-                raise InputError(exc.message, file=source, field=exc.field, hint=exc.hint) from None
+            j = self._joint_by_name.get(name)
+            if j is None:
+                try:
+                    j = self.joint(name, field=f"configuration.{name}")
+                except InputError as exc:  # name where the joint name was written: a file or an option
+                    raise InputError(exc.message, file=source, field=exc.field, hint=exc.hint) from None
             if j.kind == "continuous":
                 q[j.idx_q] = math.cos(value)
                 q[j.idx_q + 1] = math.sin(value)

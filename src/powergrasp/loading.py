@@ -36,16 +36,22 @@ from .errors import InputError, escape, excerpt, suggest
 from .grasp import Grasp
 from .hand import Hand, JointInfo
 from .resources import resolve_uri
-from .spec import GraspSpec, read_spec
+from .spec import GraspSpec, TransmissionSpec, read_spec
 
 __all__ = ["LoadedGrasp", "build_grasp", "load_grasp", "load_hand", "hand_mismatch", "missing_meshes", "hand_pose_matrix",
-           "column_names"]
+           "column_names", "HandPart", "hand_part"]
 
 
 def _block_diag(blocks) -> np.ndarray:
     """Block-diagonal matrix of square blocks in order (each contact's: 3 x 3 point, 4 x 4 soft, 1 x 1 frictionless;
     numpy only: scipy.linalg costs ~0.2 s of CLI start-up)."""
     bs = [np.asarray(b, dtype=float) for b in blocks]
+    n = len(bs)
+    if n and all(b.shape == (3, 3) for b in bs):  # point contacts: every block at once (the same copies)
+        K3 = np.zeros((n, 3, n, 3))
+        k = np.arange(n)
+        K3[k, :, k, :] = np.array(bs)
+        return K3.reshape(3 * n, 3 * n)
     c = sum(b.shape[0] for b in bs)
     K = np.zeros((c, c))
     a = 0
@@ -82,20 +88,55 @@ def _joint(hand: Hand, spec: GraspSpec, name: str, fieldname: str) -> JointInfo:
         raise spec.error(fieldname, exc.message, exc.hint) from None
 
 
-def build_grasp(hand: Hand, spec: GraspSpec) -> LoadedGrasp:
+@dataclass(frozen=True, eq=False)
+class HandPart:
+    """What :func:`build_grasp` takes from a spec's ``root:``, ``actuated:`` and ``transmission:`` on a hand (the
+    same for every row of a batch: :func:`hand_part` once, given to each row's :func:`build_grasp`).
+
+    Attributes:
+        links: The links of the hand proper (below ``root:``, or all).
+        mimic: The mimic followers below ``root:`` (``hand.mimic``'s items).
+        actuated: The joints that are the columns of D (before the transmission).
+        sections: The spec's ``(root, actuated, transmission)`` objects it was made from (a spec whose own are not
+            these very objects gets its own).
+    """
+
+    links: frozenset[str]
+    mimic: dict[str, tuple[str, float, float]]
+    actuated: tuple[JointInfo, ...]
+    sections: tuple[str | None, tuple[str, ...] | None, TransmissionSpec | None]
+
+    def fits(self, spec: GraspSpec) -> bool:
+        """Whether ``spec``'s sections are those this part was made from."""
+        r, a, t = self.sections
+        return spec.root is r and spec.actuated is a and spec.transmission is t
+
+
+def hand_part(hand: Hand, spec: GraspSpec) -> HandPart:
+    """The :class:`HandPart` of ``spec`` on ``hand`` (raises as :func:`build_grasp` does, naming ``spec``'s fields)."""
+    below, links_ok = _hand_part(hand, spec)
+    mimic = {f: v for f, v in hand.mimic.items() if f in below}
+    actuated = _actuated_joints(hand, spec, below, mimic)
+    return HandPart(frozenset(links_ok), mimic, tuple(actuated), (spec.root, spec.actuated, spec.transmission))
+
+
+def build_grasp(hand: Hand, spec: GraspSpec, part: HandPart | None = None) -> LoadedGrasp:
     """Evaluate a contacts spec on a hand: world points and normals, D, K.
 
     In named steps: the configuration, the hand proper below ``root:`` (:func:`_hand_part`), the
     actuated joints (:func:`_actuated_joints`), the contact points and normals (:func:`_contact_points`),
     the columns of D with mimic followers folded in (:func:`_joint_columns`) and the transmission
     (:func:`_transmission`).
+
+    ``part``: :func:`hand_part` of a spec with the same ``root``, ``actuated`` and ``transmission`` objects (a batch's
+    settings), not found again (else, or ``None``: found from ``spec``).
     """
     q, warnings = _configuration(hand, spec)
     warnings = list(hand.warnings) + list(spec.warnings) + hand_mismatch(hand, spec.hand,
                                                                          spec.source) + warnings
-    below, links_ok = _hand_part(hand, spec)
-    mimic = {f: v for f, v in hand.mimic.items() if f in below}
-    actuated = _actuated_joints(hand, spec, below, mimic)
+    if part is None or not part.fits(spec):
+        part = hand_part(hand, spec)
+    links_ok, mimic, actuated = part.links, part.mimic, list(part.actuated)
     T_hand = hand_pose_matrix(spec)
     points, normals = _contact_points(hand, spec, q, links_ok, warnings, T_hand)
     links = [c.link for c in spec.contacts]
@@ -174,9 +215,7 @@ def _torque_limits(spec: GraspSpec, actuated: list[JointInfo], columns: list[str
 def column_names(hand: Hand, spec: GraspSpec) -> tuple[str, ...]:
     """The names of D's columns (``Grasp.joint_names``) for a spec on a hand, without its contacts: the actuated
     joints, or the transmission's actuators."""
-    below, _links = _hand_part(hand, spec)
-    mimic = {f: v for f, v in hand.mimic.items() if f in below}
-    names = [j.name for j in _actuated_joints(hand, spec, below, mimic)]
+    names = [j.name for j in hand_part(hand, spec).actuated]
     if spec.transmission is not None:
         return tuple(spec.transmission.actuators)
     return tuple(names)
@@ -251,7 +290,7 @@ def _world_jacobians(hand: Hand, q: np.ndarray, links: list[str], points: np.nda
 
 
 def _contact_points(
-    hand: Hand, spec: GraspSpec, q: np.ndarray, links_ok: set[str], warnings: list[str],
+    hand: Hand, spec: GraspSpec, q: np.ndarray, links_ok: set[str] | frozenset[str], warnings: list[str],
     T_hand: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """World points and normals of the contacts (``frame: link`` moved with the link, ``snap:`` applied).
@@ -260,18 +299,16 @@ def _contact_points(
     Warnings met while snapping (a mesh that cannot be read) are appended to ``warnings``.
     """
     n = len(spec.contacts)
+    if n and all(c.frame == "world" and not c.snap for c in spec.contacts):  # the file's points and normals as given
+        for i in range(n):
+            _check_link(hand, spec, i, links_ok)
+        return (np.array([c.point for c in spec.contacts], dtype=float),
+                np.array([c.normal for c in spec.contacts], dtype=float))
     points = np.zeros((n, 3))
     normals = np.zeros((n, 3))
     shapes_cache: dict[str, list] = {}
     for i, c in enumerate(spec.contacts):
-        try:
-            hand.check_link(c.link)
-        except InputError as exc:
-            raise spec.error(f"contacts[{i}].link", exc.message, exc.hint) from None
-        if c.link not in links_ok:
-            raise spec.error(
-                f"contacts[{i}].link", f"link {excerpt(c.link)} is not part of the hand below root {excerpt(spec.root)}"
-            )
+        _check_link(hand, spec, i, links_ok)
         if c.frame != "link" and not c.snap:  # a world point: the link's placement is not needed
             points[i] = c.point
             normals[i] = c.normal
@@ -289,6 +326,19 @@ def _contact_points(
             points[i], normals[i], _moved, w = _snap(hand, spec, i, (R, p), points[i], shapes_cache)
             warnings.extend(w)
     return points, normals
+
+
+def _check_link(hand: Hand, spec: GraspSpec, i: int, links_ok: set[str] | frozenset[str]) -> None:
+    """``contacts[i].link``: a link of the hand, below ``root:``."""
+    link = spec.contacts[i].link
+    try:
+        hand.check_link(link)
+    except InputError as exc:
+        raise spec.error(f"contacts[{i}].link", exc.message, exc.hint) from None
+    if link not in links_ok:
+        raise spec.error(
+            f"contacts[{i}].link", f"link {excerpt(link)} is not part of the hand below root {excerpt(spec.root)}"
+        )
 
 
 def _joint_columns(

@@ -191,6 +191,40 @@ class GraspSpec:
         return InputError(message, file=self.source, field=fieldname, hint=hint)
 
 
+def _plain(v: Any) -> bool:
+    """Whether ``v`` is a plain float within the number rule (:meth:`_Reader.number` returns it as it is: ``float(v)``
+    is ``v``; NaN and inf fail the comparison)."""
+    return type(v) is float and -MAX_NUMBER <= v <= MAX_NUMBER
+
+
+def _plain_floats(value: Any, length: int) -> tuple[float, ...] | None:
+    """``value`` as a tuple when it is a list or tuple of ``length`` plain floats (:func:`_plain`: what
+    :meth:`_Reader.floats` returns for it), else ``None``."""
+    if (type(value) is not list and type(value) is not tuple) or len(value) != length:
+        return None
+    for v in value:
+        if not _plain(v):
+            return None
+    return tuple(value)
+
+
+def _unit(v: tuple[float, ...]) -> tuple[tuple[float, float, float] | None, float]:
+    """(the unit vector of a 3-vector (``None`` when it is zero), its length), the vector scaled by its largest
+    component first (no overflow, no underflow).
+
+    The bits of numpy's ``u = v / big``, ``u.dot(u)``, ``u / length`` on the array: each division is IEEE (correctly
+    rounded) in both; the squared length is numpy's own ``dot`` (its BLAS's ``ddot``, whose order of operations and
+    fused multiply-adds are its own, not a Python sum's)."""
+    x, y, z = v
+    big = max(abs(x), abs(y), abs(z))
+    if not big > 0:
+        return None, 0.0
+    x, y, z = x / big, y / big, z / big
+    u = np.array((x, y, z))
+    length = math.sqrt(u.dot(u))  # np.linalg.norm(u), computed once (>= 1: the largest component is +-1)
+    return (x / length, y / length, z / length), big * length
+
+
 class _Reader:
     """Reads the values of one contacts file: one number rule, one message format, did-you-mean hints.
 
@@ -215,50 +249,61 @@ class _Reader:
             return {}
         if not isinstance(value, dict):
             raise self.err(fieldname, f"must be a mapping, got {value_kind(value)}")
+        any_key = isinstance(allowed, _AnyKey)  # (its test, without a call per key)
         for k in value:
-            if not isinstance(k, str) or k not in allowed:
+            if not isinstance(k, str) or (not any_key and k not in allowed):
                 key = key_text(k)
                 raise self.err(f"{fieldname}.{key}" if fieldname else key, "unknown key", suggest(k, allowed))
         return value
 
     def number(self, value: Any, fieldname: str, *, positive: bool = False, nonneg: bool = False) -> float:
         """The one number rule of the file: a finite int or float, ``|x| <=`` :data:`MAX_NUMBER`."""
-        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
-            raise self.err(fieldname, f"must be a number, got {got(value)}")
-        if isinstance(value, (int, np.integer)) and abs(int(value)) > MAX_NUMBER:
-            raise self.err(fieldname, f"must be a number of magnitude at most {_MAX_TEXT}, got {got(int(value))}")
-        x = float(value)
-        if not math.isfinite(x):
-            raise self.err(fieldname, f"must be finite, got {x}")
-        if abs(x) > MAX_NUMBER:
-            raise self.err(fieldname, f"must be a number of magnitude at most {_MAX_TEXT}, got {x:g}")
+        if _plain(value):
+            x = value  # what the checks below return for it
+        else:
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+                raise self.err(fieldname, f"must be a number, got {got(value)}")
+            if isinstance(value, (int, np.integer)) and abs(int(value)) > MAX_NUMBER:
+                raise self.err(fieldname, f"must be a number of magnitude at most {_MAX_TEXT}, got {got(int(value))}")
+            x = float(value)
+            if not math.isfinite(x):
+                raise self.err(fieldname, f"must be finite, got {x}")
+            if abs(x) > MAX_NUMBER:
+                raise self.err(fieldname, f"must be a number of magnitude at most {_MAX_TEXT}, got {x:g}")
         if positive and not x > 0:
             raise self.err(fieldname, f"must be > 0, got {x:g}")
         if nonneg and x < 0:
             raise self.err(fieldname, f"must be >= 0, got {x:g}")
         return x
 
-    def vector(self, value: Any, fieldname: str, length: int) -> np.ndarray:
+    def numbers(self, value: dict, fieldname: str) -> dict[str, float]:
+        """The values of a mapping (its keys checked) by :meth:`number`, by key (``fieldname.key`` named only for a
+        value that is not plain)."""
+        return {str(k): v if _plain(v) else self.number(v, f"{fieldname}.{key_text(k)}") for k, v in value.items()}
+
+    def floats(self, value: Any, fieldname: str, length: int) -> tuple[float, ...]:
+        """A list of ``length`` numbers (each by :meth:`number`) as a tuple of floats."""
         if not isinstance(value, (list, tuple)):
             raise self.err(fieldname, f"must be a list of {length} numbers, got {got(value)}")
         if len(value) != length:
             raise self.err(fieldname, f"must have {length} components, got {len(value)}")
-        if all((type(v) is float or type(v) is int) and -MAX_NUMBER <= v <= MAX_NUMBER for v in value):
-            return np.array(value, dtype=float)  # plain numbers within the rule: what number() returns
-        return np.array([self.number(v, f"{fieldname}[{i}]") for i, v in enumerate(value)])
+        plain = _plain_floats(value, length)
+        if plain is not None:
+            return plain
+        return tuple([self.number(v, f"{fieldname}[{i}]") for i, v in enumerate(value)])
 
-    def direction(self, value: Any, fieldname: str) -> np.ndarray:
-        """A nonzero 3-vector, normalised (scaled by its largest component first: no overflow, no underflow)."""
-        v = self.vector(value, fieldname, 3)
-        big = max(abs(x) for x in v.tolist())  # float(np.abs(v).max())
-        u = v / big if big > 0 else v
-        length = math.sqrt(u.dot(u))  # np.linalg.norm(u), computed once
-        norm = big * length if big > 0 else 0.0
-        if norm < 1e-9:
+    def vector(self, value: Any, fieldname: str, length: int) -> np.ndarray:
+        """:meth:`floats` as an array (length,)."""
+        return np.array(self.floats(value, fieldname, length))
+
+    def direction(self, value: Any, fieldname: str) -> tuple[float, float, float]:
+        """A nonzero 3-vector, normalised (:func:`_unit`)."""
+        unit, norm = _unit(self.floats(value, fieldname, 3))
+        if unit is None or norm < 1e-9:
             raise self.err(fieldname, "is zero: a normal must point into the object")
         if abs(norm - 1.0) > 1e-6:
             self.warn(fieldname, f"not a unit vector (norm {norm:g}); normalised")
-        return u / length
+        return unit
 
     def choice(self, value: Any, fieldname: str, choices: tuple[str, ...]) -> str:
         """One of the strings ``choices`` (a did-you-mean hint otherwise)."""
@@ -278,10 +323,14 @@ class _Reader:
             return self.vector(m["wrench"], f"{fieldname}.wrench", 6)
         if required and not any(k in m for k in ("force", "moment")):
             raise self.err(fieldname, "missing the load: give 'force' (+ 'at'), 'moment' or 'wrench'")
-        force = self.vector(m["force"], f"{fieldname}.force", 3) if "force" in m else np.zeros(3)
-        at = self.vector(m["at"], f"{fieldname}.at", 3) if "at" in m else origin
-        moment = self.vector(m["moment"], f"{fieldname}.moment", 3) if "moment" in m else np.zeros(3)
-        return np.concatenate([force, np.cross(at - origin, force) + moment])
+        zero = (0.0, 0.0, 0.0)
+        fx, fy, fz = self.floats(m["force"], f"{fieldname}.force", 3) if "force" in m else zero
+        ox, oy, oz = np.asarray(origin, dtype=float).tolist()
+        ax, ay, az = self.floats(m["at"], f"{fieldname}.at", 3) if "at" in m else (ox, oy, oz)
+        mx, my, mz = self.floats(m["moment"], f"{fieldname}.moment", 3) if "moment" in m else zero
+        rx, ry, rz = ax - ox, ay - oy, az - oz
+        # (f, r x f + moment): np.cross's products and differences in its order, on floats (the same bits)
+        return np.array([fx, fy, fz, (ry * fz - rz * fy) + mx, (rz * fx - rx * fz) + my, (rx * fy - ry * fx) + mz])
 
     def stiffness(self, value: Any, fieldname: str, model: str = POINT, mu_torsion: float | None = None) -> np.ndarray:
         """The k x k stiffness of a contact of ``model`` (k: its components, :data:`~powergrasp.contact_models.MODELS`):
@@ -392,7 +441,7 @@ class _Reader:
         if not isinstance(value, (list, tuple)) or len(value) not in (3, 6):
             given = f"{len(value)}" if isinstance(value, (list, tuple)) else excerpt(value)
             raise self.err(fieldname, f"needs 3 (x, y, z) or 6 (x, y, z, roll, pitch, yaw) numbers, got {given}")
-        v = [self.number(x, f"{fieldname}[{i}]") for i, x in enumerate(value)] + [0.0] * (6 - len(value))
+        v = list(self.floats(value, fieldname, len(value))) + [0.0] * (6 - len(value))
         return (v[0], v[1], v[2], v[3], v[4], v[5])
 
     def object_mesh(self, obj: dict, origin: np.ndarray, base: str | None) -> ObjectSpec:
@@ -490,7 +539,7 @@ def parse_document(doc: dict, source: str = "<contacts>", base: str | None = Non
     rd = _Reader(source)
     rd.mapping(doc, "", TOP_KEYS)
     conf_raw = rd.mapping(doc.get("configuration"), "configuration", _AnyKey())
-    configuration = {str(k): rd.number(v, f"configuration.{key_text(k)}") for k, v in conf_raw.items()}
+    configuration = rd.numbers(conf_raw, "configuration")
     if settings is None:
         actuated, root, transmission = _joints(rd, doc)
     else:
@@ -615,7 +664,8 @@ def _defaults(rd: _Reader, raw: Any) -> tuple[dict[str, Any], dict[str, np.ndarr
 
 
 def _contacts(rd: _Reader, raw: Any, dflt: dict[str, Any], k_default: dict[str, np.ndarray | float]) -> tuple[ContactSpec, ...]:
-    """The ``contacts:`` list (1 to :data:`MAX_CONTACTS`, unique names)."""
+    """The ``contacts:`` list (1 to :data:`MAX_CONTACTS`, unique names): each contact by :func:`_plain_contact` when
+    it is plain, else by :func:`_contact`."""
     if raw is None:
         raise rd.err("contacts", "missing: the file must list at least one contact")
     if not isinstance(raw, list) or not raw:
@@ -623,7 +673,12 @@ def _contacts(rd: _Reader, raw: Any, dflt: dict[str, Any], k_default: dict[str, 
     if len(raw) > MAX_CONTACTS:
         raise rd.err("contacts", f"lists {len(raw)} contacts; at most {MAX_CONTACTS} are supported")
     seen: dict[str, int] = {}
-    return tuple(_contact(rd, c, i, seen, dflt, k_default) for i, c in enumerate(raw))
+    shared: list[dict[str, Any] | None] = []  # the defaulted fields of the plain contacts (found at the first one)
+    out = []
+    for i, c in enumerate(raw):
+        spec = _plain_contact(rd.source, c, i, seen, dflt, k_default, shared)
+        out.append(_contact(rd, c, i, seen, dflt, k_default) if spec is None else spec)
+    return tuple(out)
 
 
 def _contact(rd: _Reader, item: Any, i: int, seen: dict[str, int], dflt: dict[str, Any],
@@ -644,9 +699,15 @@ def _contact(rd: _Reader, item: Any, i: int, seen: dict[str, int], dflt: dict[st
     link = c["link"]
     if not isinstance(link, str) or not link:
         raise rd.err(f"{f}.link", f"must be a link name, got {got(link)}")
-    point = rd.vector(c["point"], f"{f}.point", 3)
+    point = rd.floats(c["point"], f"{f}.point", 3)
     normal = rd.direction(c["normal"], f"{f}.normal")
     frame = rd.choice(c.get("frame", "link"), f"{f}.frame", ("link", "world"))
+    return _record(name, link, point, normal, frame, i, _defaulted(rd, c, f, dflt, k_default))
+
+
+def _defaulted(rd: _Reader, c: dict, f: str, dflt: dict[str, Any], k_default: dict[str, np.ndarray | float]) -> dict[str, Any]:
+    """The fields of contact ``c`` (``contacts[i]``: ``f``) that ``defaults:`` gives when it does not: ``model``, ``mu``,
+    ``f_min``, ``f_max``, ``mu_torsion``, ``stiffness``, ``snap``."""
     model = rd.model(c["model"], f"{f}.model") if "model" in c else dflt["model"]
     mu = rd.number(c["mu"], f"{f}.mu", nonneg=True) if "mu" in c else dflt["mu"]
     fmin = rd.number(c["f_min"], f"{f}.f_min", nonneg=True) if "f_min" in c else dflt["f_min"]
@@ -669,10 +730,68 @@ def _contact(rd: _Reader, item: Any, i: int, seen: dict[str, int], dflt: dict[st
     snap = c.get("snap", False)
     if not isinstance(snap, bool):
         raise rd.err(f"{f}.snap", f"must be true or false, got {got(snap)}")
-    return frozen_record(ContactSpec, {  # (checked above; a few microseconds of every contact of every batch row)
-        "name": name, "link": link, "point": tuple(point.tolist()), "normal": tuple(normal.tolist()), "frame": frame,
-        "mu": mu, "f_min": fmin, "f_max": fmax, "stiffness": K, "index": i, "snap": snap, "model": model,
-        "mu_torsion": mu_torsion})
+    return {"model": model, "mu": mu, "f_min": fmin, "f_max": fmax, "mu_torsion": mu_torsion, "stiffness": K,
+            "snap": snap}
+
+
+def _record(name: str, link: str, point: tuple[float, ...], normal: tuple[float, ...], frame: str, i: int,
+            d: dict[str, Any]) -> ContactSpec:
+    """The :class:`ContactSpec` of checked fields (``d``: :func:`_defaulted`'s)."""
+    return frozen_record(ContactSpec, {  # (a few microseconds of every contact of every batch row)
+        "name": name, "link": link, "point": point, "normal": normal, "frame": frame, "mu": d["mu"], "f_min": d["f_min"],
+        "f_max": d["f_max"], "stiffness": d["stiffness"], "index": i, "snap": d["snap"], "model": d["model"],
+        "mu_torsion": d["mu_torsion"]})
+
+
+_PLAIN_KEYS = frozenset(("name", "link", "point", "normal", "frame"))
+"""The keys of a plain contact (:func:`_plain_contact`; its other fields are the defaults')."""
+
+
+def _plain_contact(source: str, c: Any, i: int, seen: dict[str, int], dflt: dict[str, Any],
+                   k_default: dict[str, np.ndarray | float], shared: list[dict[str, Any] | None]) -> ContactSpec | None:
+    """``contacts[i]`` as :func:`_contact` reads it (the same object, bit for bit), without its step by step checks,
+    when it is plain: a dict of :data:`_PLAIN_KEYS` only, its name (if any) a string not in ``seen``, its link a
+    non-empty string, point and normal 3 plain floats within the number rule (:func:`_plain_floats`), the normal's
+    length within 1e-6 of 1 (no warning), frame ``link`` or ``world`` (or none), and the defaults' fields of a contact
+    without its own free of errors and warnings, the stiffness the default's own array: those are then the same for
+    every plain contact (found once, kept in ``shared``; a contact search's contacts, a batch row's, are plain).
+
+    ``None`` otherwise, nothing recorded: :func:`_contact` then reads it, with its messages and warnings."""
+    if type(c) is not dict or not c.keys() <= _PLAIN_KEYS:
+        return None
+    name = c["name"] if "name" in c else f"c{i + 1}"
+    link = c.get("link")
+    frame = c.get("frame", "link")
+    if (type(name) is not str or name in seen or type(link) is not str or not link or type(frame) is not str
+            or (frame != "link" and frame != "world")):
+        return None
+    point = _plain_floats(c.get("point"), 3)
+    v = _plain_floats(c.get("normal"), 3)
+    if point is None or v is None:
+        return None
+    normal, norm = _unit(v)
+    if normal is None or not abs(norm - 1.0) <= 1e-6:
+        return None
+    if not shared:
+        shared.append(_shared_defaults(source, i, dflt, k_default))
+    d = shared[0]
+    if d is None:
+        return None
+    seen[name] = i
+    return _record(name, link, point, normal, frame, i, d)
+
+
+def _shared_defaults(source: str, i: int, dflt: dict[str, Any],
+                     k_default: dict[str, np.ndarray | float]) -> dict[str, Any] | None:
+    """:func:`_defaulted` of a contact that gives none of its fields, when it is the same for every such contact:
+    no error, no warning, the stiffness ``k_default``'s own array (a soft contact's from a number is made for each
+    contact); else ``None``."""
+    rd = _Reader(source)
+    try:
+        d = _defaulted(rd, {}, f"contacts[{i}]", dflt, k_default)
+    except InputError:
+        return None
+    return d if not rd.warnings and d["stiffness"] is k_default.get(d["model"]) else None
 
 
 def _model_friction(rd: _Reader, c: dict, f: str, model: str, mu: float,

@@ -74,11 +74,11 @@ class Job:
 
 class Context:
     """A job loaded in a worker: hand, the settings' spec (a row's shared sections are taken from it, not read
-    again), link shapes, D's column names, kernels, meshes (LRU)."""
+    again), link shapes, D's column names and the hand part they come from, kernels, meshes (LRU)."""
 
     def __init__(self, job: Job):
         from ..backend import kernels
-        from ..loading import column_names, load_hand
+        from ..loading import column_names, hand_part, load_hand
         from ..spec import parse_document
 
         self.job = job
@@ -86,6 +86,7 @@ class Context:
         self.settings_spec = parse_document(copy.deepcopy(job.settings), job.settings_source, job.folder,
                                             contacts_required=False)
         self.columns = column_names(self.hand, self.settings_spec)
+        self.part = hand_part(self.hand, self.settings_spec)  # every row's root, actuated, transmission: found once
         self.kernels = kernels(job.backend)  # compiled (or loaded from the cache) once per worker
         self._shapes: list | None = None
         self._geometries: list = []
@@ -249,7 +250,7 @@ def evaluate_row(ctx: Context, row: dict, index: int) -> dict:
     rec = _empty(ctx, _grasp_id(row, index))
     try:
         spec = _spec(ctx, row, index)
-        loaded = build_grasp(ctx.hand, spec)
+        loaded = build_grasp(ctx.hand, spec, ctx.part)
         grasp = loaded.grasp
         rec["warnings"] = "; ".join(loaded.warnings)
         rec["n"], rec["m"] = grasp.n, grasp.m
