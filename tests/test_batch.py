@@ -158,7 +158,7 @@ def _wait_for(cond, timeout: float) -> bool:
 
 
 def test_resume_after_sigint_equals_uninterrupted_run(tmp_path, settings, cli):
-    rows = dataset_rows(10)
+    rows = dataset_rows(40, step=2)  # 20 chunks: the interrupt comes well before the last (rows take ~20 ms)
     path = write_table(tmp_path, rows)
     out = tmp_path / "r.parquet"
     parts = tmp_path / "r.parquet.parts"
@@ -175,7 +175,7 @@ def test_resume_after_sigint_equals_uninterrupted_run(tmp_path, settings, cli):
     assert proc.returncode == 130, err
     assert "--resume" in err and not out.exists()
     kept = {p.name: p.stat().st_mtime_ns for p in parts.glob("chunk-*.parquet")}
-    assert 2 <= len(kept) < 5
+    assert 2 <= len(kept) < 20
     again = cli(*batch_cmd(path, "--settings", settings, "--tol", TOL, "-o", out, "--chunk-size", "2")[3:])
     assert again.code == 2 and "--resume" in again.err  # partial results are never replaced silently
     done = subprocess.run(args + ["--resume"], env=_env(), capture_output=True, text=True, timeout=180)
