@@ -31,7 +31,7 @@ from .errors import InputError, escape
 from .contact_regions import Region, box_sides, cone_normal, curvature_size, touching_region
 from .geometry import LinkShape, closest_on_shape, coal_geometry, link_shapes
 from .hand import Hand
-from .mesh import MeshObject
+from .mesh import MeshObject, _Scratch
 from .spec import OBJECT_SIZES
 from .urdf_xml import UrdfGeometry, origin_matrix
 
@@ -149,16 +149,22 @@ class FoundContact:
 def link_placements(hand: Hand, q: np.ndarray, links, hand_pose: np.ndarray | None = None) -> dict:
     """``{link: (R, p)}`` world placements of ``links`` at ``q`` (one forward kinematics), the hand's root link
     placed by ``hand_pose`` (4x4, ``None``: the identity)."""
-    hand.frame_positions(q)
     links = list(links)
+    R, p = _placement_arrays(hand, q, links, hand_pose)
+    return {link: (R[k], p[k]) for k, link in enumerate(links)}
+
+
+def _placement_arrays(hand: Hand, q: np.ndarray, links: list[str], hand_pose: np.ndarray | None) -> tuple:
+    """:func:`link_placements` as arrays: ``R`` (links, 3, 3), ``p`` (links, 3), in the order of ``links``."""
+    hand.frame_positions(q)
     oMf = hand.data.oMf
-    frames = [oMf[hand._frame_id(link)] for link in links]  # checks the names
-    R = np.array([M.rotation for M in frames], dtype=float).reshape(-1, 3, 3)
-    p = np.array([M.translation for M in frames], dtype=float).reshape(-1, 3)
+    H = np.array([oMf[hand._frame_id(link)].homogeneous for link in links], dtype=float).reshape(-1, 4, 4)  # names checked
+    R = np.ascontiguousarray(H[:, :3, :3])  # the rotations' and translations' numbers, one conversion per frame
+    p = np.ascontiguousarray(H[:, :3, 3])
     if hand_pose is not None:  # every link at once (the numbers of one link at a time: the same matrix products)
         Rh = np.asarray(hand_pose, dtype=float)
         R, p = Rh[:3, :3] @ R, (Rh[:3, :3] @ p[:, :, None])[:, :, 0] + Rh[:3, 3]
-    return {link: (R[k], p[k]) for k, link in enumerate(links)}
+    return R, p
 
 
 def _half(s: LinkShape):
@@ -200,6 +206,9 @@ class _Stacked:
         self.shapes = shapes
         self.R0 = np.array([s.geometry.origin[:3, :3] for s in shapes], dtype=float).reshape(-1, 3, 3)
         self.t0 = np.array([s.geometry.origin[:3, 3] for s in shapes], dtype=float).reshape(-1, 3, 1)
+        self.o = np.ascontiguousarray(self.t0[:, :, 0])  # (shapes, 3) the origins, as _mesh_candidates stacks them
+        self.links = [s.link for s in shapes]
+        self.kinds = [s.geometry.kind for s in shapes]
         self.radii = np.array([_radius(s) for s in shapes], dtype=float)
         groups: dict[str, list[int]] = {}
         for k, s in enumerate(shapes):
@@ -209,13 +218,16 @@ class _Stacked:
                         [None if shapes[k].mesh is None else np.asarray(shapes[k].mesh.vertices) for k in idx])
                        for kind, idx in groups.items()]
 
-    def halves(self, R: np.ndarray) -> np.ndarray:
+    def halves(self, R: np.ndarray, wanted: list[bool] | None = None) -> np.ndarray:
         """(shapes, 3) half sizes of the shapes' boxes for their rotations ``R`` (shapes, 3, 3)
-        (:func:`~powergrasp.mesh.half_extents`, the numbers of :func:`_half`)."""
+        (:func:`~powergrasp.mesh.half_extents`, the numbers of :func:`_half`). ``wanted``: per shape, whether its
+        sizes are used; a link mesh not wanted is not measured (``inf``: an unknown extent)."""
         from .mesh import half_extents
 
         out = np.empty((len(self.shapes), 3))
         for kind, idx, sizes, verts in self.groups:
+            if wanted is not None and kind == "mesh":  # the costly kind: each mesh's vertices rotated
+                verts = [v if wanted[k] else None for k, v in zip(idx.tolist(), verts)]
             out[idx] = half_extents(kind, sizes, R[idx], verts)
         return out
 
@@ -238,9 +250,14 @@ def _mesh_candidates(obj: MeshObject, shapes: list[LinkShape], placements: dict,
         return np.zeros((0, len(obj.shape.bodies)), dtype=bool)
     R = np.stack([placements[s.link][0] for s in shapes])
     p = np.stack([placements[s.link][1] for s in shapes])
-    o = np.stack([s.geometry.origin[:3, 3] for s in shapes])
-    centres = np.einsum("sij,sj->si", R, o) + p
-    return obj.candidates(centres, np.array([_radius(s) for s in shapes]), reach)
+    return _candidates(obj, _stacked(shapes), R, p, reach)
+
+
+def _candidates(obj: MeshObject, st: _Stacked, R: np.ndarray, p: np.ndarray, reach: float) -> np.ndarray:
+    """:func:`_mesh_candidates` of the shapes ``st`` whose links are placed at ``R`` (shapes, 3, 3), ``p`` (shapes,
+    3) (C-ordered arrays)."""
+    centres = np.einsum("sij,sj->si", R, st.o) + p
+    return obj.candidates(centres, st.radii, reach)
 
 
 def _transform(R, t):
@@ -309,7 +326,9 @@ def find_contacts(
     req = coal.DistanceRequest()
     found, nearest = [], None
     near: dict[str, float] = {}  # link -> smallest gap, for the links just outside tol
-    placements = link_placements(hand, q, {s.link for s in shapes}, hand_pose)
+    links = list({s.link for s in shapes})
+    R_links, p_links = _placement_arrays(hand, q, links, hand_pose)
+    placements = {link: (R_links[k], p_links[k]) for k, link in enumerate(links)}  # link_placements
     if geometries is None:
         geometries = [coal_geometry(s) for s in shapes]
     reach = NEAR_MISS_FACTOR * tol if near_misses else tol
@@ -317,15 +336,18 @@ def find_contacts(
     hits: list = []
     if mesh_obj is not None:  # every shape placed and its box tested against the bodies' at once
         st = _stacked(shapes)
-        keep = _mesh_candidates(mesh_obj, shapes, placements, reach)
-        Rl = np.array([placements[s.link][0] for s in shapes], dtype=float)
+        row = {link: k for k, link in enumerate(links)}
+        at = [row[link] for link in st.links]
+        Rl, pl = R_links[at], p_links[at]  # each shape's link placement (the arrays of placements[s.link])
+        keep = _candidates(mesh_obj, st, Rl, pl, reach)
         Rw_all = Rl @ st.R0
-        tw_all = (Rl @ st.t0)[:, :, 0] + np.array([placements[s.link][1] for s in shapes], dtype=float)
-        ball_r = [float(r) if _balls and s.geometry.kind not in _PRIMITIVES else None  # a link mesh: costly
-                  for s, r in zip(shapes, st.radii)]
-        balls = any(b is not None for b, row in zip(ball_r, keep) if row.any())
-        hits = mesh_obj.nearest_many(geometries, Rw_all, tw_all, st.halves, reach, keep=keep, balls=ball_r,
-                                     points_within=tol)
+        tw_all = (Rl @ st.t0)[:, :, 0] + pl
+        wanted: list[bool] = np.asarray(keep.any(axis=1)).tolist()  # the shapes near a body (the others: no query)
+        ball_r = [float(r) if _balls and kind not in _PRIMITIVES else None  # a link mesh: costly
+                  for kind, r in zip(st.kinds, st.radii.tolist())]
+        balls = any(b is not None and w for b, w in zip(ball_r, wanted))
+        hits = mesh_obj.nearest_many(geometries, Rw_all, tw_all, lambda R: st.halves(R, wanted), reach, keep=keep,
+                                     balls=ball_r, points_within=tol)
     for k, (s, geom) in enumerate(zip(shapes, geometries)):
         if mesh_obj is not None:
             hit = hits[k]
@@ -383,10 +405,10 @@ def _region_contacts(s: LinkShape, link_pose, contact: FoundContact, w_link: np.
         import coal
 
         curved = curvature_size("mesh", (), np.asarray(obj.shape.mesh.vertices))
-        probe, eye3, none = coal.Sphere(0.0), np.eye(3), np.zeros(3)
+        probe, eye3, none, scratch = coal.Sphere(0.0), np.eye(3), np.zeros(3), _Scratch()
 
         def gap(x):  # coal's distance from the point to the mesh's bodies within tol (MeshObject.nearest)
-            hit = obj.nearest(probe, eye3, x, lambda R: none, tol)
+            hit = obj.nearest(probe, eye3, x, lambda R: none, tol, scratch=scratch)  # one set of coal objects
             return np.inf if hit is None else hit[0]
 
     region = touching_region(w_link, contact.normal, tol, float(sides.max()), float(np.linalg.norm(sides)),

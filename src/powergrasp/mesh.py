@@ -254,6 +254,24 @@ def _transform(R, t):
     return coal.Transform3s(np.asarray(R, dtype=float), np.asarray(t, dtype=float))
 
 
+class _Scratch:
+    """The coal objects a distance query fills: the shape's placement, its centre's (identity rotation, for the
+    point query of a ball), and the results (the best one so far, the one filled next, the point query's).
+
+    Made once per search and reused shape after shape: a placement set from ``(R, t)`` holds the numbers
+    ``Transform3s(R, t)`` holds, and a cleared ``DistanceResult`` is a new one (coal's ``clear`` and constructor
+    set the same fields), so the answers are the same bits as with new objects per query, minus their cost."""
+
+    __slots__ = ("shape", "centre", "first", "second", "probe")
+
+    def __init__(self) -> None:
+        import coal
+
+        self.shape = coal.Transform3s()
+        self.centre = coal.Transform3s()  # the identity rotation (np.eye(3)'s numbers); its translation set per use
+        self.first, self.second, self.probe = coal.DistanceResult(), coal.DistanceResult(), coal.DistanceResult()
+
+
 @dataclass(frozen=True)
 class MeshObject:
     """A mesh placed in the world.
@@ -278,19 +296,23 @@ class MeshObject:
         return T[:3, :3].T @ (np.asarray(point, dtype=float) - T[:3, 3])
 
     @cached_property
-    def _placed(self) -> tuple[np.ndarray, Any, Any]:
-        """The pose as an array, as a coal transform, and a distance request (made once per placed mesh)."""
+    def _placed(self) -> tuple[np.ndarray, Any, Any, tuple[float, float, float]]:
+        """The pose as an array, as a coal transform, a distance request, and the sizes :meth:`candidates` takes of
+        the pose's translation and of the bodies' boxes (made once per placed mesh)."""
         import coal
 
         T = np.asarray(self.pose, dtype=float)
-        return T, _transform(T[:3, :3], T[:3, 3]), coal.DistanceRequest()
+        sh = self.shape
+        sizes = (float(np.abs(T[:3, 3]).max()), float(np.abs(sh.lo).max(initial=0.0)),
+                 float(np.abs(sh.hi).max(initial=0.0)))
+        return T, _transform(T[:3, :3], T[:3, 3]), coal.DistanceRequest(), sizes
 
     def candidates(self, centres: np.ndarray, radii: np.ndarray, reach: float) -> np.ndarray:
         """(shapes, bodies) mask of the bodies whose bounding box may lie within ``reach`` of a shape held in the ball
         of radius ``radii[s]`` about the world point ``centres[s]`` (:func:`bounding_radius`); the others are beyond
         ``reach`` of the shape's bounding box, so :meth:`nearest` skips them anyway (every shape tested at once; a
         margin of 1e-9 of the coordinates' size covers the rounding)."""
-        T = self._placed[0]
+        T, _T, _req, (t_size, lo_size, hi_size) = self._placed
         X = np.asarray(centres, dtype=float).reshape(-1, 3)
         C = (X - T[:3, 3]) @ T[:3, :3]  # the centres in the mesh frame
         r = np.asarray(radii, dtype=float).reshape(-1, 1, 1)
@@ -299,13 +321,13 @@ class MeshObject:
         d = np.maximum(0.0, np.maximum(lo - (C[:, None] + r), (C[:, None] - r) - hi))
         gaps = np.sqrt((d * d).sum(axis=2))
         finite = r[np.isfinite(r)]
-        size = max(float(np.abs(X).max(initial=0.0)), float(np.abs(T[:3, 3]).max()), float(np.abs(C).max(initial=0.0)),
-                   float(np.abs(sh.lo).max(initial=0.0)), float(np.abs(sh.hi).max(initial=0.0)),
+        size = max(float(np.abs(X).max(initial=0.0)), t_size, float(np.abs(C).max(initial=0.0)), lo_size, hi_size,
                    float(finite.max(initial=0.0)), abs(float(reach)))
         return gaps <= reach + 1e-9 * size
 
     def nearest(self, geometry: Any, R: np.ndarray, t: np.ndarray, half: Any, reach: float,
-                bodies: np.ndarray | None = None, ball: float | None = None, points_within: float | None = None):
+                bodies: np.ndarray | None = None, ball: float | None = None, points_within: float | None = None,
+                scratch: _Scratch | None = None):
         """Exact distance from a shape (coal geometry placed at ``(R, t)`` in the world) to the mesh.
 
         Args:
@@ -320,6 +342,7 @@ class MeshObject:
                 with a margin of 1e-3 of ``ball + reach`` for the solver's tolerance) is beyond ``reach`` and skipped.
             points_within: Only a distance at most this gets its points and normal (the others: ``None``, for a
                 caller that needs them only then; default: always).
+            scratch: Coal objects to fill (:class:`_Scratch`, kept by a caller querying many times; default new ones).
 
         Returns:
             ``(distance, witness point on the shape, point on the mesh, unit normal into the object)`` in the
@@ -337,7 +360,8 @@ class MeshObject:
             lo, hi = (sh.lo, sh.hi) if bodies is None else (sh.lo[bodies], sh.hi[bodies])
             gaps = np.sqrt((np.maximum(0.0, np.maximum(lo - (c + a), (c - a) - hi)) ** 2).sum(axis=1))
             near = [index[k] for k in np.flatnonzero(gaps <= reach)]
-        return self._closest(geometry, R, t, near, reach, ball, points_within)
+        return self._closest(geometry, np.asarray(R, dtype=float), np.asarray(t, dtype=float), near, reach, ball,
+                             points_within, scratch)
 
     def nearest_many(self, geometries, R: np.ndarray, t: np.ndarray, halves: Any, reach: float,
                      keep: np.ndarray | None = None, balls=None, points_within: float | None = None) -> list:
@@ -360,35 +384,53 @@ class MeshObject:
         near = gaps <= reach
         if keep is not None:
             near &= keep
-        out: list = []
-        for k, row in enumerate(near.tolist()):
-            bodies = [i for i, x in enumerate(row) if x]
-            out.append(self._closest(geometries[k], R[k], t[k], bodies, reach, None if balls is None else balls[k],
-                                     points_within) if bodies else None)
+        out: list = [None] * len(R)
+        shapes, bodies = np.nonzero(near)  # row by row, each row's bodies in order
+        shapes, bodies = shapes.tolist(), bodies.tolist()
+        scratch = _Scratch()  # one set of coal objects lent to every shape's query
+        start = 0
+        while start < len(shapes):
+            k = shapes[start]
+            stop = start + 1
+            while stop < len(shapes) and shapes[stop] == k:
+                stop += 1
+            out[k] = self._closest(geometries[k], R[k], t[k], bodies[start:stop], reach,
+                                   None if balls is None else balls[k], points_within, scratch)
+            start = stop
         return out
 
     def _closest(self, geometry: Any, R: np.ndarray, t: np.ndarray, near: list[int], reach: float,
-                 ball: float | None, points_within: float | None):
-        """The exact part of :meth:`nearest`: the bodies ``near`` (indices, their boxes within reach) queried."""
+                 ball: float | None, points_within: float | None, scratch: _Scratch | None = None):
+        """The exact part of :meth:`nearest`: the bodies ``near`` (indices, their boxes within reach) queried.
+
+        ``scratch``: the coal transforms and results to fill (:class:`_Scratch`; a search of many shapes makes one
+        and lends it to each: the same numbers as new ones, which this makes when none is given)."""
         import coal
 
-        _T, T_obj, req = self._placed
-        T_shape = _transform(R, t)
+        _T, T_obj, req = self._placed[:3]
+        q = _Scratch() if scratch is None else scratch
+        T_shape = q.shape
+        T_shape.setRotation(R)
+        T_shape.setTranslation(t)
         best = None
-        sh = self.shape
-        centre = None
+        bodies = self.shape.bodies
+        res, spare = q.first, q.second
+        centred = False
         for i in near:
-            body = sh.bodies[i]
+            body = bodies[i]
             if ball is not None:  # a lower bound first: dist(shape, body) >= dist(t, body) - ball
-                if centre is None:
-                    centre = _transform(np.eye(3), t)
-                d0 = float(coal.distance(_point(), centre, body.geometry, T_obj, req, coal.DistanceResult()))
+                if not centred:
+                    q.centre.setTranslation(t)
+                    point, centred = _point(), True
+                q.probe.clear()
+                d0 = float(coal.distance(point, q.centre, body.geometry, T_obj, req, q.probe))
                 if d0 - ball > reach + 1e-3 * (ball + reach):
                     continue
-            res = coal.DistanceResult()
+            res.clear()
             d = float(coal.distance(geometry, T_shape, body.geometry, T_obj, req, res))
             if best is None or d < best[0]:
                 best = (d, res, body)
+                res, spare = spare, res  # the best result kept, the other one filled next
         if best is None:
             return None
         d, res, body = best
