@@ -15,17 +15,14 @@ from powergrasp import Grasp
 from powergrasp.analysis import analyze
 from powergrasp.contact_models import jacobian_rows, layout_of
 
+from test_analysis_fast import _sphere as sphere_of_radius_3
 from test_analysis_scaling import _null, _range, assert_oriented, assert_same_analysis
 
 
 def _sphere(n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    k = np.arange(n) + 0.5
-    z = 1 - 2 * k / n
-    phi = np.pi * (1 + 5**0.5) * k
-    rho = np.sqrt(1 - z**2)
-    P = 0.05 * np.stack([rho * np.cos(phi), rho * np.sin(phi), z], axis=1)
-    N = -P / 0.05 + 0.1 * rng.normal(size=(n, 3))
-    return P, N / np.linalg.norm(N, axis=1)[:, None]
+    """:func:`test_analysis_fast._sphere` at a hand's size (radius 5 cm), the normals of unit length."""
+    P, N = sphere_of_radius_3(n, rng)
+    return P * (0.05 / 3.0), N / np.linalg.norm(N, axis=1)[:, None]
 
 
 def _grasp(models, m: int, seed: int, coupled: bool) -> Grasp:
