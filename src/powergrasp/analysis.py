@@ -1054,8 +1054,11 @@ def _fast_parts(grasp: Grasp, tol: float) -> _Parts | None:
     g = n3 - r
     Wn_o = _wrench_null(U_G[:, r:], c, L, grasp.origin)
     K = grasp.K
-    Kb = stiffness_blocks(K) if not grasp.models else None  # (3 x 3 blocks are a point grasp's contacts)
-    Kd = stiffness_diagonal(Kb) if Kb is not None else _diagonal_of(K) if grasp.models else None
+    if grasp.models:  # blocks of the layout's sizes: K as a row scaling when diagonal, else as the matrix
+        Kb, Kd = None, _diagonal_of(K)
+    else:  # a point grasp's 3 x 3 blocks
+        Kb = stiffness_blocks(K)
+        Kd = stiffness_diagonal(Kb)
     T_uf = _to_unit_free(grasp, c, L)
     G_KR, invT, rank_M = _right_inverse(Gc, T_uf, stiffness_apply(K, Gc.T, Kb, Kd), tol)
     if rank_M != r:

@@ -212,10 +212,10 @@ def _torque_limits(spec: GraspSpec, actuated: list[JointInfo], columns: list[str
     return tau
 
 
-def column_names(hand: Hand, spec: GraspSpec) -> tuple[str, ...]:
+def column_names(hand: Hand, spec: GraspSpec, part: HandPart | None = None) -> tuple[str, ...]:
     """The names of D's columns (``Grasp.joint_names``) for a spec on a hand, without its contacts: the actuated
-    joints, or the transmission's actuators."""
-    names = [j.name for j in hand_part(hand, spec).actuated]
+    joints, or the transmission's actuators (``part``: :func:`hand_part` of the spec when already at hand)."""
+    names = [j.name for j in (part if part is not None and part.fits(spec) else hand_part(hand, spec)).actuated]
     if spec.transmission is not None:
         return tuple(spec.transmission.actuators)
     return tuple(names)

@@ -85,8 +85,8 @@ class Context:
         self.hand = load_hand(job.hand)
         self.settings_spec = parse_document(copy.deepcopy(job.settings), job.settings_source, job.folder,
                                             contacts_required=False)
-        self.columns = column_names(self.hand, self.settings_spec)
         self.part = hand_part(self.hand, self.settings_spec)  # every row's root, actuated, transmission: found once
+        self.columns = column_names(self.hand, self.settings_spec, self.part)
         self.kernels = kernels(job.backend)  # compiled (or loaded from the cache) once per worker
         self._shapes: list | None = None
         self._geometries: list = []
