@@ -6,12 +6,15 @@
   row by row in one process (parse + D from Pinocchio + analysis + optimum + max load);
 * contacts from the mesh: the shared DexGraspNet rows (``../shared/datasets/dexgraspnet_shadow``), contact search on
   the object mesh included;
-* 2 local workers vs 1, and Dask (a ``LocalCluster`` of 2 processes on 127.0.0.1) vs 2 local workers: the wall
-  time of the same batch, the engines interleaved per round (``timing.interleave``), the ratio paired per round.
+* 2 local workers vs 1 (no Dask cluster alive meanwhile), and Dask (a scheduler and 2 workers on 127.0.0.1, started
+  by docs/batch.md's commands; the workers' profiler off as recommended there, then on, Dask's default) vs 2 local
+  workers: the wall time of the same batch, the engines interleaved per round (``timing.interleave``), the ratio
+  paired per round.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import statistics
@@ -96,6 +99,50 @@ def _row_row(Row, problem: str, task: str, max_load: bool, ctx, rows, reps: int,
                note=f"{1 / t:,.0f} grasps/s wall, {1 / c:,.0f} per CPU second{over}; profile: {_profile(ctx, profiled)}")
 
 
+@contextlib.contextmanager
+def dask_cluster(workers: int, *, profile: bool):
+    """A scheduler and ``workers`` workers on 127.0.0.1 started by the commands docs/batch.md shows (``dask
+    scheduler``, ``dask worker --nthreads 1 --nworkers N``, the worker's statistical profiler off unless
+    ``profile``); yields the address; stops every process it started, by PID."""
+    import signal
+    import socket
+    import subprocess
+
+    dask = Path(sys.executable).parent / "dask"
+    if not dask.exists():
+        raise RuntimeError("the dask command is not installed")
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT / "src"), os.environ.get("PYTHONPATH", "")]))
+    if not profile:
+        env["DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED"] = "False"
+    procs = []
+    try:
+        procs.append(subprocess.Popen([str(dask), "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                                       "--no-dashboard"], env=env, stdout=subprocess.DEVNULL,
+                                      stderr=subprocess.DEVNULL))
+        procs.append(subprocess.Popen([str(dask), "worker", address, "--host", "127.0.0.1", "--nthreads", "1",
+                                       "--nworkers", str(workers), "--no-dashboard"], env=env,
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        from distributed import Client
+
+        with Client(address, timeout=60) as client:
+            client.wait_for_workers(workers, timeout=120)
+        yield address
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+        for p in procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+
+
 def bench_batch(Row, quick: bool = True, backend: str = "auto") -> list:
     """The rows (``Row`` is benchmarks/run.py's dataclass)."""
     from powergrasp.batch import make_job, run
@@ -127,38 +174,39 @@ def bench_batch(Row, quick: bool = True, backend: str = "auto") -> list:
         return rows_out
     # engines: the same batch, wall time; pools kept warm across rounds (start-up is not per batch)
     big = rows_table(tab.rows * (1 if quick else 4), tab.folder, tab.source)
-    one, two = LocalEngine(1), LocalEngine(2)
-    engines = {"1 worker": one, "2 workers": two}
-    dask_engine = None
-    cluster = None
-    try:
-        from distributed import LocalCluster
-
-        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                               dashboard_address=None)
-        dask_engine = DaskEngine(cluster.scheduler_address)
-        engines["dask 2 workers"] = dask_engine
-    except Exception as exc:  # noqa: BLE001 (the row says why)
-        print(f"no Dask cluster: {exc}", file=sys.stderr)
+    rounds = 2 if quick else 5
 
     def batch(engine):
         return lambda: run(big, dj, engine=engine, chunk_size=16)
 
+    one, two = LocalEngine(1), LocalEngine(2)
+    # 1 vs 2 local workers with no Dask cluster alive: an idle one (scheduler, nannies, workers) takes ~17 % of a core
     with tempfile.TemporaryDirectory():
-        T = interleave({k: batch(e) for k, e in engines.items()}, 2 if quick else 5, warmup=1)
+        T = interleave({"1 worker": batch(one), "2 workers": batch(two)}, rounds, warmup=1)
+    one.close()
     r12 = paired_ratio(T["2 workers"], T["1 worker"])
     rows_out.append(Row("DexGraspNet Shadow", f"[{backend}] batch of {len(big.rows)} rows: 2 local workers vs 1",
                         T["2 workers"].median, "1 worker", T["1 worker"].median, stats=r12,
                         targets=[("≥ 1.8x", r12.median >= 1.8)], note=f"machine cores: {os.cpu_count()}"))
-    if dask_engine is not None:
-        rd = paired_ratio(T["dask 2 workers"], T["2 workers"])
-        rows_out.append(Row("DexGraspNet Shadow", f"[{backend}] batch of {len(big.rows)} rows: Dask (2 workers) vs local 2",
-                            T["dask 2 workers"].median, "local 2 workers", T["2 workers"].median, stats=rd,
-                            targets=[("Dask within 15 %", rd.median >= 1 / 1.15)],
-                            note="ratio = local time / Dask time"))
-        dask_engine.close()
-    if cluster is not None:
-        cluster.close()
+    for profile in (False, True):
+        try:
+            with dask_cluster(2, profile=profile) as address:
+                dask_engine = DaskEngine(address)
+                with tempfile.TemporaryDirectory():
+                    T = interleave({"local 2 workers": batch(two), "dask 2 workers": batch(dask_engine)}, rounds,
+                                   warmup=1)
+                dask_engine.close()
+        except (OSError, RuntimeError) as exc:  # the row says why there is none
+            print(f"no Dask cluster: {exc}", file=sys.stderr)
+            break
+        rd = paired_ratio(T["dask 2 workers"], T["local 2 workers"])
+        how = "profiler on (Dask's default)" if profile else "profiler off (docs/batch.md)"
+        rows_out.append(Row("DexGraspNet Shadow",
+                            f"[{backend}] batch of {len(big.rows)} rows: Dask (2 workers, {how}) vs local 2",
+                            T["dask 2 workers"].median, "local 2 workers", T["local 2 workers"].median, stats=rd,
+                            targets=[] if profile else [("Dask within 15 %", rd.median >= 1 / 1.15)],
+                            note="ratio = local time / Dask time; the cluster started by docs/batch.md's commands"))
+    two.close()
     return rows_out
 
 

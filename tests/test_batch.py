@@ -220,3 +220,35 @@ def test_summary_counts_and_quantiles():
     s = summary(tab)
     assert s["status"] == {"ok": 2, "input_error": 1, "infeasible": 1, "error": 0}
     assert s["h"]["median"] == 2 and s["V"]["max"] == 3.0 and np.isclose(s["min_margin"]["min"], 0.1)
+
+
+def test_worker_processes_freeze_what_they_hold_the_callers_process_does_not(tmp_path, settings):
+    """``worker.settle``: after its first chunk a pool worker moves what it holds (modules, hand, shapes, meshes) out
+    of the garbage collector's sight; the Python API's own process (``workers=0``) never freezes the caller's
+    objects."""
+    import gc
+
+    from powergrasp.batch import make_job, run
+    from powergrasp.batch.engines import LocalEngine
+    from powergrasp.batch.rows import read_table
+    from powergrasp.batch.worker import evaluate_chunk
+
+    table = read_table(write_table(tmp_path, dataset_rows(4)))
+    job = make_job(HAND, settings, folder=table.folder, source=table.source, tol=TOL, backend="numpy")
+    before = gc.get_freeze_count()
+    evaluate_chunk(job, 0, table.rows[:2])
+    evaluate_chunk(job, 2, table.rows[2:])
+    assert gc.get_freeze_count() == before
+    engine = LocalEngine(1)
+    try:
+        pool = engine._pool_for(job)
+        assert pool.submit(gc.get_freeze_count).result() == 0  # the job loaded, no chunk yet
+        serial = run(table, job, chunk_size=2)
+        pooled = run(table, job, engine=engine, chunk_size=2)
+        frozen = pool.submit(gc.get_freeze_count).result()
+        assert frozen > 1000  # the worker's modules, hand and meshes
+        run(table, job, engine=engine, chunk_size=2)
+        assert pool.submit(gc.get_freeze_count).result() == frozen  # once per job
+    finally:
+        engine.close()
+    assert without_time(serial.table) == without_time(pooled.table)

@@ -103,6 +103,12 @@ def test_dask_equals_local_and_survives_a_dead_worker(tmp_path, cluster):
     local = evaluate(path, hand=HAND, settings=settings, tol=TOL, backend="numpy")
     on_dask = evaluate(path, hand=HAND, settings=settings, tol=TOL, scheduler=address, chunk_size=2, backend="numpy")
     assert without_time(on_dask) == without_time(local)
+    import gc
+
+    from distributed import Client
+
+    with Client(address, timeout=60) as client:  # worker.settle: each worker froze what it held after its first chunk
+        assert all(count > 1000 for count in client.run(gc.get_freeze_count).values())
 
     table = read_table(path)
     job = make_job(HAND, settings, folder=table.folder, source=table.source, tol=TOL, backend="numpy")

@@ -58,10 +58,10 @@ class SerialEngine:
 
 def _init_worker(job: Job, blas_threads: int | None = None) -> None:
     """A pool process: Ctrl-C is the driver's to handle; ``blas_threads`` BLAS threads (one per worker when the
-    workers fill the cores: theirs would only compete, and wait spinning); load the job (hand, kernels) once, then
-    move what it loaded out of the garbage collector's sight (``gc.freeze``: the modules, the hand and the kernels
-    live as long as the process, and every row's collections would otherwise walk them again: a few % of a row)."""
-    import gc
+    workers fill the cores: theirs would only compete, and wait spinning); load the job (hand, kernels) once. After
+    its first chunk the process moves what it holds out of the garbage collector's sight
+    (:func:`powergrasp.batch.worker.settle`)."""
+    from . import worker
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if blas_threads is not None:
@@ -70,9 +70,8 @@ def _init_worker(job: Job, blas_threads: int | None = None) -> None:
         lib = library()
         if lib is not None and lib.set_threads is not None:
             lib.set_threads(blas_threads)
+    worker._POOL_WORKER[0] = True
     context(job)
-    gc.collect()
-    gc.freeze()
 
 
 def _bounded(chunks: Iterable[Chunk], submit: Callable[[Chunk], Any], wait_one: Callable[[set], tuple[Any, set]],

@@ -11,9 +11,11 @@ from __future__ import annotations
 
 import collections
 import copy
+import gc
 import hashlib
 import json
 import math
+import sys
 import threading
 import time
 import traceback
@@ -93,6 +95,7 @@ class Context:
         self._shape_warnings: list[str] = []
         self._meshes: collections.OrderedDict = collections.OrderedDict()
         self._below: dict[str, tuple[list, list]] = {}
+        self.settled = False  # see settle()
 
     def shapes(self) -> tuple[list, list]:
         """The hand's link shapes and their coal geometries (made once)."""
@@ -292,10 +295,45 @@ def evaluate_row(ctx: Context, row: dict, index: int) -> dict:
     return rec
 
 
+_POOL_WORKER = [False]
+"""Set in a local pool's worker process (:func:`powergrasp.batch.engines._init_worker`)."""
+
+
+def _worker_process() -> bool:
+    """This process exists to run chunks: a local pool's worker, or a Dask worker (``distributed.get_worker``
+    answers; only asked when distributed is loaded). The Python API's own process (``workers=0``) is not."""
+    if _POOL_WORKER[0]:
+        return True
+    distributed = sys.modules.get("distributed")
+    if distributed is None:
+        return False
+    try:
+        distributed.get_worker()
+    except (ValueError, AttributeError):
+        return False
+    return True
+
+
+def settle(ctx: Context) -> None:
+    """After a worker process's first chunk of a job: move what the process holds (its engine's modules, the hand,
+    the kernels, the link shapes and meshes the chunk loaded) out of the garbage collector's sight
+    (``gc.freeze``). They live as long as the worker, and every full collection of later rows would walk them again:
+    about a tenth of a row's time in a Dask worker, whose own objects are many. Not in the caller's process (the
+    Python API with ``workers=0``): its objects are the caller's."""
+    if ctx.settled:
+        return
+    ctx.settled = True
+    if _worker_process():
+        gc.collect()
+        gc.freeze()
+
+
 def evaluate_chunk(job: Job, start: int, rows: list[dict]) -> list[dict]:
     """The records of the rows ``start, start + 1, ...`` (the task every engine runs)."""
     ctx = context(job)
-    return [evaluate_row(ctx, row, start + k) for k, row in enumerate(rows)]
+    records = [evaluate_row(ctx, row, start + k) for k, row in enumerate(rows)]
+    settle(ctx)
+    return records
 
 
 __all__ += ["ROW_KEYS"]
