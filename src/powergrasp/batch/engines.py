@@ -61,7 +61,7 @@ def _init_worker(job: Job, blas_threads: int | None = None) -> None:
     workers fill the cores: theirs would only compete, and wait spinning); load the job (hand, kernels) once. After
     its first chunk the process moves what it holds out of the garbage collector's sight
     (:func:`powergrasp.batch.worker.settle`)."""
-    from . import worker
+    from .worker import mark_pool_worker
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if blas_threads is not None:
@@ -70,7 +70,7 @@ def _init_worker(job: Job, blas_threads: int | None = None) -> None:
         lib = library()
         if lib is not None and lib.set_threads is not None:
             lib.set_threads(blas_threads)
-    worker._POOL_WORKER[0] = True
+    mark_pool_worker()
     context(job)
 
 

@@ -296,7 +296,13 @@ def evaluate_row(ctx: Context, row: dict, index: int) -> dict:
 
 
 _POOL_WORKER = [False]
-"""Set in a local pool's worker process (:func:`powergrasp.batch.engines._init_worker`)."""
+"""True in a local pool's worker process (:func:`mark_pool_worker`)."""
+
+
+def mark_pool_worker() -> None:
+    """This process is a local pool's worker (its initializer, :func:`powergrasp.batch.engines._init_worker`, says
+    so before loading the job): :func:`settle` freezes it after its first chunk."""
+    _POOL_WORKER[0] = True
 
 
 def _worker_process() -> bool:
@@ -317,9 +323,9 @@ def _worker_process() -> bool:
 def settle(ctx: Context) -> None:
     """After a worker process's first chunk of a job: move what the process holds (its engine's modules, the hand,
     the kernels, the link shapes and meshes the chunk loaded) out of the garbage collector's sight
-    (``gc.freeze``). They live as long as the worker, and every full collection of later rows would walk them again:
-    about a tenth of a row's time in a Dask worker, whose own objects are many. Not in the caller's process (the
-    Python API with ``workers=0``): its objects are the caller's."""
+    (``gc.freeze``). They live as long as the worker, and every full collection of later rows would walk them again.
+    One rule for every engine's workers, local and Dask (whose own objects are many); its gain is within the benchmark
+    machine's noise. Not in the caller's process (the Python API with ``workers=0``): its objects are the caller's."""
     if ctx.settled:
         return
     ctx.settled = True
