@@ -30,7 +30,7 @@ route, BLAS or machine computed it.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
@@ -39,8 +39,11 @@ from .contact_models import force_part
 from .grasp import Grasp, grasp_matrix
 from .linalg import (
     RankDecision, decide, left_singular, normalize_columns, null_basis, range_basis, rank_split, readable_basis,
-    skew, stiffness_blocks, subspace_sin,
+    GRAM_GUARD, skew, stiffness_blocks, subspace_sin,
 )
+
+if TYPE_CHECKING:
+    from .kernels import Kernels
 
 __all__ = [
     "Analysis",
@@ -158,6 +161,7 @@ class Analysis:
     equilibrium_tol: float = DEFAULT_TOL
     _equilibrium_map: np.ndarray | None = field(default=None, repr=False, compare=False)
     _reduced: dict | None = field(default=None, repr=False, compare=False)
+    _all_loads: bool | None = field(default=None, repr=False, compare=False)  # every_load_in_range, when known
 
     @property
     def n(self) -> int:
@@ -223,6 +227,8 @@ class Analysis:
         """Whether every load passes :meth:`equilibrium`: the residual ``||R_1 w|| / ||R_2 w||`` of its (12, 6) map
         is at most ``||R_1||_2 / sigma_min(R_2)`` for every w, and that bound is below a thousandth of the tolerance
         (G of full row rank: the residual is round-off). Callers that test many loads may skip the test then."""
+        if self._all_loads is not None:  # found with the analysis (the compiled reduced route)
+            return self._all_loads
         R = self._equilibrium_map
         if R is None:
             R = _equilibrium_map(self.grasp, self.G_KR)
@@ -827,6 +833,7 @@ class _Parts:
     reduced: dict | None = None
     agrees: bool | None = None  # E_agrees shown without E' (which is then built on access); None: from E and E'
     T: np.ndarray | None = None  # _to_unit_free(grasp, *frame)
+    tail: tuple | None = None  # analyze's (t_hat, tau_hat, equilibrium map, residual, tolerance, every load in range)
 
 
 _Q_GUARD = 1e-5
@@ -1130,6 +1137,35 @@ def _fast_parts(grasp: Grasp, tol: float) -> _Parts | None:
                   T=T_uf)
 
 
+def _compiled_parts(grasp: Grasp, tol: float, kernels: Kernels) -> _Parts | None:
+    """:func:`_fast_parts` and :func:`analyze`'s tail from a backend's one-call kernel (``reduced_analysis``, the
+    common case of a point-contact grasp with diagonal K), or None where the backend declines (then the Python route
+    answers). The same decisions, deferred entries and lazily built members as :func:`_fast_parts` gives there."""
+    if grasp.models or grasp.n < 3:
+        return None
+    kd = _diagonal_of(grasp.K)
+    if kd is None:
+        return None
+    G = grasp.G
+    load = grasp.load
+    w = np.zeros(6) if load is None else np.asarray(load, dtype=float)
+    out = kernels.reduced_analysis(G, grasp.points, grasp.origin, kd, grasp.D, w, tol,
+                                   (_G_GAP, _Q_GUARD, ORIENT_CLUSTER, ORIENT_ROW, COORDINATE_PRECISION, GRAM_GUARD))
+    if out is None:
+        return None
+    (r, gap_G, q, sG, Vr, G_KR, T, Dn, sD, Gn, sgn0, W, Mx, s_E, h, gap_E, E, c, L, t_hat, tau_hat, eq, res, eq_tol,
+     all_loads) = out
+    check = {"W": W, "Vr": Vr, "D": grasp.D, "tol": tol}
+    ready = {"G": RankDecision(int(r), tol, sG, float(gap_G)), "wrench_null": np.zeros((6, 0)),
+             "E": RankDecision(int(h), tol, s_E, float(gap_E))}
+    pending = {"Q": (_Q_decision, (Vr, Dn, Gn, tol)), "E_check": (_check_decision, (check,))}
+    reduced = {"W": W, "Mx": Mx, "Nw": np.zeros((6, 0)), "scale": np.concatenate([sD, sgn0]), "check": check}
+    tail = ((None, None, eq, None, float(eq_tol), bool(all_loads)) if load is None
+            else (t_hat, tau_hat, eq, float(res), float(eq_tol), bool(all_loads)))
+    return _Parts(E=E, E_check=None, G_KR=G_KR, q=int(q), g=grasp.c - int(r), decisions=_Decisions(ready, pending),
+                  lazy={}, G=G, frame=(c, float(L)), reduced=reduced, agrees=True, T=T, tail=tail)
+
+
 def _dense_parts(grasp: Grasp, tol: float) -> _Parts:
     """The paper's route, dense: A = N(G), B = N(Q) with the full Q, E = R(A B1), E' = R((I - G_K^R G) K D)."""
     K, D = grasp.K, grasp.D
@@ -1159,7 +1195,8 @@ reduced route (``dense=False``) is about twice as fast at this size (fewer and s
 callers that analyse many grasps (``powergrasp batch``) ask for it; its numbers agree with these to round-off."""
 
 
-def analyze(grasp: Grasp, tol: float = DEFAULT_TOL, *, dense: bool | None = None) -> Analysis:
+def analyze(grasp: Grasp, tol: float = DEFAULT_TOL, *, dense: bool | None = None,
+            kernels: Kernels | None = None) -> Analysis:
     """Analyse the internal forces of a grasp (paper, Section 3).
 
     The steps, each in the paper's symbols: A = N(G) (:func:`_internal_forces`), B = N(Q) with
@@ -1180,6 +1217,9 @@ def analyze(grasp: Grasp, tol: float = DEFAULT_TOL, *, dense: bool | None = None
         tol: Relative tolerance of every rank decision (singular values
             ``<= tol * s_max`` count as zero), applied to unit-free matrices.
         dense: ``True``: the dense route; ``False``: the reduced route (where it can decide); ``None``: by size.
+        kernels: A backend's kernels (:func:`powergrasp.backend.kernels`): the reduced route then takes the
+            backend's one-call form where it answers (the compiled backend, in the common case; the same numbers to
+            round-off, several times faster); ``None`` (default): the route's numpy form.
 
     Returns:
         An :class:`Analysis`.
@@ -1190,7 +1230,11 @@ def analyze(grasp: Grasp, tol: float = DEFAULT_TOL, *, dense: bool | None = None
     if dense is None:
         dense = grasp.n <= DENSE_CONTACTS
     with blas_threads(n3 * (m + 12) ** 2 + (n3**3 if dense else 0)):
-        parts = None if dense else _fast_parts(grasp, tol)
+        parts = None
+        if not dense:
+            parts = None if kernels is None else _compiled_parts(grasp, tol, kernels)
+            if parts is None:
+                parts = _fast_parts(grasp, tol)
         if parts is None:
             parts = _dense_parts(grasp, tol)
         E, E_check, G_KR = parts.E, parts.E_check, parts.G_KR
@@ -1200,13 +1244,17 @@ def analyze(grasp: Grasp, tol: float = DEFAULT_TOL, *, dense: bool | None = None
             sin_angle = float(subspace_sin(E, E_check))
             agrees = E.shape[1] == E_check.shape[1] and sin_angle <= 1e-6
 
-        t_hat = tau_hat = None
-        if grasp.load is not None:
-            t_hat = -G_KR @ np.asarray(grasp.load, dtype=float)
-            tau_hat = grasp.D.T @ t_hat
-        eq_map = _equilibrium_map(grasp, G_KR, parts.G, parts.frame, parts.T)
-        resid = None if grasp.load is None else _residual(eq_map, grasp.load)
-        eq_tol = equilibrium_tolerance(grasp, tol, parts.frame[1])
+        all_loads = None
+        if parts.tail is not None:
+            t_hat, tau_hat, eq_map, resid, eq_tol, all_loads = parts.tail
+        else:
+            t_hat = tau_hat = None
+            if grasp.load is not None:
+                t_hat = -G_KR @ np.asarray(grasp.load, dtype=float)
+                tau_hat = grasp.D.T @ t_hat
+            eq_map = _equilibrium_map(grasp, G_KR, parts.G, parts.frame, parts.T)
+            resid = None if grasp.load is None else _residual(eq_map, grasp.load)
+            eq_tol = equilibrium_tolerance(grasp, tol, parts.frame[1])
 
     for M in (E, E_check, G_KR, eq_map, *parts.lazy.values()):
         if M is not None:
@@ -1218,5 +1266,5 @@ def analyze(grasp: Grasp, tol: float = DEFAULT_TOL, *, dense: bool | None = None
         E=E, E_check=_LAZY if E_check is None else E_check, uncontrollable=_LAZY, G_KR=G_KR,
         rank_G=dG.rank, g=parts.g, q=parts.q, h=E.shape[1], E_agrees=bool(agrees), E_angle_sin=sin_angle,
         decisions=parts.decisions, particular_forces=t_hat, particular_torques=tau_hat, load_residual=resid,
-        equilibrium_tol=eq_tol, _equilibrium_map=eq_map, _reduced=parts.reduced,
+        equilibrium_tol=eq_tol, _equilibrium_map=eq_map, _reduced=parts.reduced, _all_loads=all_loads,
     )

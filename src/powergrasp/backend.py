@@ -6,7 +6,8 @@ An empty ``POWERGRASP_BACKEND`` counts as unset.
 
 numba is imported only when a kernel is first asked for (never by ``powergrasp analyze``); its
 compiled kernels are cached on disk (numba ``cache=True``), so only the first run on a machine
-pays the compilation (16-20 s on two cores, more on a busy machine). The cache is never written inside
+pays the compilation (about two minutes of one core, once: the warm-up took 86 s before the compiled
+reduced analysis and ~115 s with it on the benchmark machine, 17 Dec 2026). The cache is never written inside
 the installed package: unless the user set ``NUMBA_CACHE_DIR``, it goes to ``$XDG_CACHE_HOME/powergrasp/numba``
 (default ``~/.cache/powergrasp/numba``; a private temporary folder when that is not writable), set before
 numba is imported (:func:`numba_cache_dir`).

@@ -257,7 +257,9 @@ def evaluate_row(ctx: Context, row: dict, index: int) -> dict:
         grasp = loaded.grasp
         rec["warnings"] = "; ".join(loaded.warnings)
         rec["n"], rec["m"] = grasp.n, grasp.m
-        a = analyze(grasp, dense=False)  # the reduced route: the dense one's numbers to round-off, ~2x faster
+        # the reduced route (the dense one's numbers to round-off, ~2x faster), compiled in one call where the job's
+        # backend can (numba: the common case, several times faster again)
+        a = analyze(grasp, dense=False, kernels=ctx.kernels)
         rec.update(rank_G=a.rank_G, g=a.g, q=a.q, h=a.h)
         try:
             sol = optimize(grasp, a, backend=ctx.job.backend)

@@ -325,6 +325,27 @@ class Kernels(Protocol):
         ``2 p.n / (t D_3)``; a joint's the sum of its two half-lines' ``1 / (t slack)``)."""
 
 
+    def reduced_analysis(self, G, P, origin, kd, D, w, tol, consts) -> tuple | None:
+        """The reduced route of :func:`powergrasp.analysis.analyze` in its common case, in one call, or None: the
+        backend declines and the route's own numpy form (:func:`powergrasp.analysis._fast_parts`, the reference)
+        answers. The numpy backend always declines; the compiled one answers a point-contact grasp with diagonal
+        stiffness ``kd`` (3n,) whose rank G is 6 with its gap, whose rank Q and agreement of E' with E the
+        certificates show, and whose columns of E are separate orientation clusters (every grasp of the shared
+        dataset but a few), and declines the rest. G (6, 3n), P (n, 3) the contact points, D (3n, m), w (6,) the
+        load (zeros for none); ``consts``: the route's constants ``(G gap, Q guard, orientation cluster,
+        orientation row, coordinate precision, Gram guard)`` (read from powergrasp.analysis and
+        powergrasp.linalg, where they are defined).
+
+        Returns ``(rank G, its gap, q, singular values of Gc, Vr (6, 3n), G_K^R (3n, 6), T (6, 6), Dn, sD, Gn, sgn0,
+        W (3n, m), Mx (6, m), the E decision's singular values, h, its gap, E (3n, h, oriented), centroid, L,
+        t_hat, tau_hat, the equilibrium map (12, 6), the load's residual, the equilibrium tolerance, whether every
+        load passes the equilibrium test)``, each as :func:`powergrasp.analysis._fast_parts`,
+        :func:`powergrasp.analysis.analyze` and :meth:`powergrasp.analysis.Analysis.every_load_in_range` give them
+        (to round-off).
+        """
+
+
 KERNELS = ("pack", "particular", "value", "values", "derivatives", "state", "forces_state", "joint_state", "min_margin",
-           "min_eig", "minimize", "solve_data", "solve_from", "controller_step", "phase1", "max_load")
+           "min_eig", "minimize", "solve_data", "solve_from", "controller_step", "phase1", "max_load",
+           "reduced_analysis")
 """The public kernels of every backend (with ``BACKEND``, a backend module's ``__all__``)."""

@@ -46,7 +46,8 @@ from . import (  # noqa: E402
 )
 
 __all__ = ["BACKEND", "pack", "particular", "value", "values", "derivatives", "state", "forces_state", "joint_state",
-           "min_margin", "min_eig", "minimize", "solve_data", "solve_from", "controller_step", "phase1", "max_load"]
+           "min_margin", "min_eig", "minimize", "solve_data", "solve_from", "controller_step", "phase1", "max_load",
+           "reduced_analysis"]
 # __all__ = KERNELS + BACKEND (a literal: mypy reads it)
 
 BACKEND = "numba"
@@ -1481,3 +1482,205 @@ def max_load(y0, P0, pn0, L, K: Packed, rel_tol, mu, lam_center, max_newton, s_c
         K.E3, K.NE, K.f_max, K.f_min, K.alpha, K.normals, K.TD, K.TE, K.t_lim, float(rel_tol), float(mu),
         float(lam_center), int(max_newton), float(s_cap))
     return y, s, LoadStatus(status), newton, bound, mult, jmult
+
+
+# --- the reduced analysis (powergrasp.analysis._fast_parts and analyze's tail, compiled) -------------------------
+
+_DECLINED = 1  # _reduced_analysis's status: the Python route of powergrasp.analysis decides
+
+
+@njit(cache=True)
+def _rank_of(s, tol, ref):
+    """``decide``'s rank and gap (powergrasp.linalg.decide) of the descending values s against ``tol * ref``."""
+    if s.size == 0 or s[0] == 0.0:
+        return 0, np.inf
+    r = 0
+    for x in s:
+        if x > tol * ref:
+            r += 1
+    gap = np.inf
+    if 0 < r < s.size and s[r] > 0:
+        gap = s[r - 1] / s[r]
+    return r, gap
+
+
+@njit(cache=True)
+def _unit_columns(M):
+    """``normalize_columns`` (powergrasp.linalg) of M: (unit columns, scales, True); False where a column's plain
+    norm under- or overflows (the Python route rescales it)."""
+    N, k = M.shape
+    out = np.zeros((N, k))
+    scale = np.zeros(k)
+    for j in range(k):
+        s = 0.0
+        for i in range(N):
+            s += M[i, j] * M[i, j]
+        s = np.sqrt(s)
+        if s < 1e-150 or not np.isfinite(s):
+            for i in range(N):
+                if M[i, j] != 0.0:
+                    return out, scale, False
+            continue
+        scale[j] = s
+        for i in range(N):
+            out[i, j] = M[i, j] / s
+    return out, scale, True
+
+
+@njit(cache=True)
+def _reduced_analysis(G, P, origin, kd, D, w, tol, g_gap, q_guard, orient_cluster, orient_row, coord_prec, gram_guard):
+    """The reduced route's common case in one call: rank G = 6 with its gap, rank Q = 3n and E' agreeing with E
+    shown by their certificates, E from the Gram of Z, every column of E its own orientation cluster, K diagonal
+    (``kd``). Any other case: status :data:`_DECLINED` (the Python route decides, as it always did)."""
+    c3 = G.shape[1]
+    n = P.shape[0]
+    m = D.shape[1]
+    z2 = np.zeros((0, 0))
+    z1 = np.zeros(0)
+    declined = (_DECLINED, 0, np.inf, 0, z1, z2, z2, z2, z2, z1, z2, z1, z2, z2, z1, 0, np.inf, z2, z1, 1.0, z1, z1, z2,
+                0.0, 0.0, False)
+    if n < 3 or m == 0:
+        return declined
+    # the unit-free G about the contact centroid (_unit_free_from)
+    c = np.zeros(3)
+    for i in range(n):
+        c += P[i]
+    c = c / n
+    acc = 0.0
+    for i in range(n):
+        acc += (P[i, 0] - c[0]) ** 2 + (P[i, 1] - c[1]) ** 2 + (P[i, 2] - c[2]) ** 2
+    L = np.sqrt(acc / n)
+    if not L > 0:
+        L = 1.0
+    d = c - origin
+    S = np.array([[0.0, -d[2], d[1]], [d[2], 0.0, -d[0]], [-d[1], d[0], 0.0]])
+    Gc = G.copy()
+    Gc[3:] -= S @ np.ascontiguousarray(G[:3])
+    Gc[3:] /= L
+    _U, sG, Vt = np.linalg.svd(Gc, full_matrices=False)
+    r, gapG = _rank_of(sG, tol, sG[0])
+    if r != 6 or gapG < g_gap:
+        return declined
+    Vr = np.ascontiguousarray(Vt[:r])
+    g = c3 - r
+    T = np.eye(6)  # _to_unit_free
+    T[3:, :3] = -S
+    T[3:] /= L
+    # G_K^R = K Gc^T (Gc K Gc^T)^+ T (_right_inverse)
+    KGcT = kd.reshape(-1, 1) * np.ascontiguousarray(Gc.T)
+    M = Gc @ KGcT
+    lam, V = np.linalg.eigh(0.5 * (M + M.T))
+    lam = lam[::-1].copy()
+    V = np.ascontiguousarray(V[:, ::-1])
+    sl = np.abs(lam)
+    rM, _gM = _rank_of(sl, tol, sl[0])
+    if rM != r:
+        return declined
+    invT = ((V / lam) @ np.ascontiguousarray(V.T)) @ T
+    G_KR = KGcT @ invT
+    Dn, sD, ok_d = _unit_columns(kd.reshape(-1, 1) * D)
+    Gn, sgn0, ok_g = _unit_columns(kd.reshape(-1, 1) * np.ascontiguousarray(G.T))
+    if not (ok_d and ok_g):
+        return declined
+    # rank Q = 3n by the bound of _AGn_lower_bound (_rank_Q_certified's first test)
+    need = 2.0 * max(q_guard, tol) * np.sqrt(g + np.count_nonzero(sD) + np.count_nonzero(sgn0))
+    B = Vr @ Gn
+    nB = np.sum(B * B)
+    sigma2 = max(0.0, np.linalg.eigvalsh(B @ np.ascontiguousarray(B.T))[0] - 1e-13 * nB)
+    gg = np.sum(Gn * Gn)
+    c2 = max(0.0, gg - nB) + 2.3e-16 * c3 * gg
+    tr = 1.0 + c2 + sigma2
+    lam_max = 0.5 * (tr + np.sqrt(max(tr * tr - 4.0 * sigma2, 0.0)))
+    if not max(0.0, np.sqrt(sigma2 / lam_max) * (1.0 - 1e-10)) > need:
+        return declined
+    q = g + m + 6 - c3
+    if q <= 0 or m > c3 - r:  # (no controllable force to find; the Gram of Z's reflector route)
+        return declined
+    sgn = np.where(sgn0 > 0, sgn0, 1.0)
+    GDn = G @ Dn
+    W = Dn - G_KR @ GDn
+    W = W - np.ascontiguousarray(Vr.T) @ (Vr @ W)
+    Mx = sgn.reshape(-1, 1) * (np.ascontiguousarray(T.T) @ (invT @ GDn))
+    lam_m, Qm = np.linalg.eigh(Mx @ np.ascontiguousarray(Mx.T))
+    root = np.sqrt(1.0 + np.maximum(lam_m, 0.0))
+    Qm = np.ascontiguousarray(Qm)
+    Z = W - ((W @ np.ascontiguousarray(Mx.T)) @ Qm / (root * (1.0 + root))) @ (np.ascontiguousarray(Qm.T) @ Mx)
+    # left_singular(Z, Vr, gram=1): the column Gram where it keeps its digits, else the SVD
+    lz, Vz = np.linalg.eigh(np.ascontiguousarray(Z.T) @ Z)
+    if lz[-1] > 0 and lz[0] > gram_guard * gram_guard * lz[-1]:
+        sz = np.sqrt(lz[::-1].copy())
+        U = (Z @ np.ascontiguousarray(Vz[:, ::-1])) / sz
+    else:
+        U, sz, _Vt = np.linalg.svd(Z, full_matrices=False)
+    s = sz / np.sqrt(1.0 + sz * sz)
+    s_all = np.zeros(min(c3, q))
+    t = min(s.size, s_all.size)
+    s_all[:t] = s[:t]
+    h, gapE = _rank_of(s_all, tol, 1.0)
+    # E' agrees with E (_agreement_certified), else the Python route builds E'
+    if h and not s[h - 1] > max(1e-6, 1.01 * tol):
+        return declined
+    if h != s.size:
+        norm_L = np.sqrt(1.0 + np.sum(W * W) + np.sum(Mx * Mx))
+        if not s[h] * norm_L + 1e-14 * norm_L < 0.5 * tol:
+            return declined
+    # orient_basis(E, s, D^T[::-1]) with every column its own cluster (else the Python route orients)
+    E = np.ascontiguousarray(U[:, :h])
+    for j in range(h - 1):
+        if not s_all[j] - s_all[j + 1] > orient_cluster * max(s_all[0], 1e-300):
+            return declined
+    if h:
+        R = np.ascontiguousarray(D.T[::-1]) @ E
+        Ra = np.abs(R)
+        top = max(1.0, Ra.max())
+        for j in range(h):
+            big = 0.0
+            for i in range(m):
+                big = max(big, Ra[i, j])
+            first = 0
+            for i in range(m):
+                if Ra[i, j] > orient_row * big:
+                    first = i
+                    break
+            flip = R[first, j] < 0
+            if not big > 1e-12 * top:  # T E_j = 0: read E_j itself
+                ub = 0.0
+                for i in range(c3):
+                    ub = max(ub, abs(E[i, j]))
+                fu = 0
+                for i in range(c3):
+                    if abs(E[i, j]) > orient_row * ub:
+                        fu = i
+                        break
+                flip = E[fu, j] < 0
+            if flip:
+                for i in range(c3):
+                    E[i, j] = -E[i, j]
+    # analyze's tail: the particular solution, the equilibrium map, the load's residual, the equilibrium tolerance
+    t_hat = -(G_KR @ w)
+    tau_hat = np.ascontiguousarray(D.T) @ t_hat
+    eq = np.zeros((12, 6))
+    eq[:6] = T @ (np.eye(6) - G @ G_KR)
+    eq[6:] = T
+    a = eq[:6] @ w
+    b = eq[6:] @ w
+    nw = np.sqrt(b @ b)
+    resid = np.sqrt(a @ a) / nw if nw > 0 else 0.0
+    C = max(np.abs(P).max(), np.abs(origin).max())
+    eq_tol = max(tol, coord_prec * max(1.0, C / L))
+    # Analysis.every_load_in_range: ||R_1||_2 <= 1e-3 tol sigma_min(R_2), R_2 = T
+    all_loads = False
+    if np.all(np.isfinite(eq)):
+        s1 = np.linalg.svd(np.ascontiguousarray(eq[:6]))[1]
+        s2 = np.linalg.svd(T)[1]
+        all_loads = s2[-1] > 0 and s1[0] <= 1e-3 * eq_tol * s2[-1]
+    return (0, r, gapG, q, sG, Vr, G_KR, T, Dn, sD, Gn, sgn0, W, Mx, s_all, h, gapE, E, c, L, t_hat, tau_hat, eq,
+            resid, eq_tol, all_loads)
+
+
+def reduced_analysis(G, P, origin, kd, D, w, tol, consts):
+    f = np.ascontiguousarray
+    out = _reduced_analysis(f(G, dtype=np.float64), f(P, dtype=np.float64), f(origin, dtype=np.float64),
+                            f(kd, dtype=np.float64).ravel(), f(D, dtype=np.float64), f(w, dtype=np.float64),
+                            float(tol), *[float(x) for x in consts])
+    return None if out[0] == _DECLINED else out[1:]

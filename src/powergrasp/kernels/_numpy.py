@@ -29,7 +29,8 @@ from . import (ARMIJO, BACKTRACK_HALVINGS, PHASE1_ARMIJO, PHASE1_EARLY_LAM, PHAS
                V_TINY, LoadStatus, Method, Packed, Phase1Status, Status, StepReason, pack_arrays)
 
 __all__ = ["BACKEND", "pack", "particular", "value", "values", "derivatives", "state", "forces_state", "joint_state",
-           "min_margin", "min_eig", "minimize", "solve_data", "solve_from", "controller_step", "phase1", "max_load"]
+           "min_margin", "min_eig", "minimize", "solve_data", "solve_from", "controller_step", "phase1", "max_load",
+           "reduced_analysis"]
 # __all__ = KERNELS + BACKEND (a literal: mypy reads it)
 
 BACKEND = "numpy"
@@ -770,3 +771,8 @@ def max_load(y0, P0, pn0, L, K: Packed, rel_tol, mu, lam_center, max_newton, s_c
     mult, jmult = _load_multipliers(x, P0, pn0, E3a, NEa, TEa, K, t)
     return x[:h].copy(), float(x[h]), status, newton, max(upper - float(x[h]), 0.0), mult, jmult
 
+
+def reduced_analysis(G, P, origin, kd, D, w, tol, consts):
+    """Declines (None): the numpy form of this route is :func:`powergrasp.analysis._fast_parts` itself, which
+    answers whenever a backend declines."""
+    return None

@@ -48,6 +48,7 @@ def exercise() -> None:
     """Call every compiled kernel once per argument kind, through the public API, with the numba backend."""
     import numpy as np
 
+    from ..analysis import analyze
     from ..control import simulate
     from ..controller import Controller
     from ..cost import ForceCost
@@ -73,6 +74,7 @@ def exercise() -> None:
         k = c.kernels
         k.min_margin(c.sigma(y, w), c.force_scale)
         k.min_eig(np.eye(max(c.h, 1)))
+        analyze(g, dense=False, kernels=k)  # the reduced analysis in one call (powergrasp batch's)
 
 
 def uncompiled() -> list[str]:
