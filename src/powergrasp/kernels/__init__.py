@@ -324,7 +324,6 @@ class Kernels(Protocol):
         of :data:`powergrasp.cost.CONSTRAINTS`: ``2 f_max / (t D_1)``, ``1 / (t (p.n - f_min))``,
         ``2 p.n / (t D_3)``; a joint's the sum of its two half-lines' ``1 / (t slack)``)."""
 
-
     def reduced_analysis(self, G, P, origin, kd, D, w, tol, consts) -> tuple | None:
         """The reduced route of :func:`powergrasp.analysis.analyze` in its common case, in one call, or None: the
         backend declines and the route's own numpy form (:func:`powergrasp.analysis._fast_parts`, the reference)

@@ -16,7 +16,7 @@ One difference of method: the Newton direction is solved by Cholesky here (H is 
 strictly feasible set, V being convex; a failed Cholesky means a gradient step), by LU in numpy
 (``numpy.linalg.solve``, one call); both give the same direction to round-off whenever H is positive definite.
 
-Why one module of ~1,300 lines: the compiled kernels call each other (``_minimize`` and ``_controller_step`` call
+Why one module of ~1,700 lines: the compiled kernels call each other (``_minimize`` and ``_controller_step`` call
 ``_evalz`` and the Cholesky steps; ``_solve_packed`` calls ``_solve_from``, which calls ``particular``, ``_minimize``
 and ``_state``; ``_phase1`` calls ``_barrier`` and ``_state``; ``_max_load`` calls ``_barrier`` and ``_chol_factor``;
 ``_sigma3`` and ``_vterms`` are inlined into every caller), and numba's
@@ -27,7 +27,9 @@ every cached kernel consistent with its callees. Some functions exceed ~80 lines
 ``_minimize`` and ``_max_load`` are one Newton loop each with its line search on preallocated work arrays (split,
 the pieces would pass a dozen arrays back and forth per iteration), and ``_tridiag_min_eig`` is Householder
 tridiagonalisation followed by Sturm-count bisection (the one split worth making, into those two steps, when the
-kernels are next recompiled anyway).
+kernels are next recompiled anyway); ``_reduced_analysis`` is the reduced route of powergrasp.analysis in the
+order of its steps, each feeding the next and each able to decline (split, the pieces would return the route's
+two dozen arrays to one another).
 """
 
 from __future__ import annotations
