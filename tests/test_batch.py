@@ -222,6 +222,29 @@ def test_summary_counts_and_quantiles():
     assert s["h"]["median"] == 2 and s["V"]["max"] == 3.0 and np.isclose(s["min_margin"]["min"], 0.1)
 
 
+def test_summary_table_says_which_rows_each_distribution_covers(capsys):
+    """h is known for every analysed row (an infeasible one too), V and the margin only for the feasible rows: each
+    printed distribution says which rows it covers (the table's title said "over the feasible rows" for all three),
+    with its count."""
+    from powergrasp.batch import summary
+    from powergrasp_cli.commands.batch import _render
+
+    tab = pa.table({"status": ["ok", "ok", "infeasible", "input_error"], "h": [1, 3, 2, None],
+                    "V": [1.0, 3.0, None, None], "min_margin": [0.5, 0.1, None, None], "time_s": [0.1] * 4})
+    capsys.readouterr()
+    _render(summary(tab))
+    text = capsys.readouterr().out
+    assert "over the feasible rows" not in text
+    rows = {}
+    for line in text.splitlines():
+        cells = [c.strip() for c in line.strip("│┃ ").split("│")]
+        if len(cells) == 7:
+            rows[cells[0]] = cells[1:]
+    assert rows["h (analysed rows)"][0] == "3" and rows["h (analysed rows)"][3] == "2"  # count, median
+    assert rows["V (feasible rows)"][0] == "2" and rows["V (feasible rows)"][5] == "3"  # count, max
+    assert rows["smallest margin (feasible rows)"][0] == "2" and rows["smallest margin (feasible rows)"][1] == "0.1"
+
+
 def test_worker_processes_freeze_what_they_hold_the_callers_process_does_not(tmp_path, settings):
     """``worker.settle``: after its first chunk a pool worker moves what it holds (modules, hand, shapes, meshes) out
     of the garbage collector's sight; the Python API's own process (``workers=0``) never freezes the caller's

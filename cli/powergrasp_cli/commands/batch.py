@@ -136,17 +136,19 @@ def _fmt(x) -> str:
 
 
 def _render(s: dict) -> None:
-    """The summary: counts by status; the distributions of h, V, the smallest margin."""
+    """The summary: counts by status; the distributions of h (every row analysed, an infeasible one too), V and the
+    smallest margin (the feasible rows), each with its count (:func:`powergrasp.batch.summary`)."""
     t = Table(title="Batch summary", title_justify="left")
     t.add_column("status")
     t.add_column("rows", justify="right")
     for k, v in s["status"].items():
         t.add_row(k, str(v))
     out.print(t)
-    d = Table(title="Distributions over the feasible rows", title_justify="left")
+    d = Table(title="Distributions", title_justify="left")
     for col in ("quantity", "count", "min", "5 %", "median", "95 %", "max"):
         d.add_column(col, justify="left" if col == "quantity" else "right")
-    for name, label in (("h", "h"), ("V", "V"), ("min_margin", "smallest margin")):
+    for name, label in (("h", "h (analysed rows)"), ("V", "V (feasible rows)"),
+                        ("min_margin", "smallest margin (feasible rows)")):
         q = s[name]
         if not q.get("count"):
             d.add_row(label, "0", "-", "-", "-", "-", "-")

@@ -58,8 +58,8 @@ class SerialEngine:
 
 def _init_worker(job: Job, blas_threads: int | None = None) -> None:
     """A pool process: Ctrl-C is the driver's to handle; ``blas_threads`` BLAS threads (one per worker when the
-    workers fill the cores: theirs would only compete, and wait spinning); load the job (hand, kernels) once. After
-    its first chunk the process moves what it holds out of the garbage collector's sight
+    workers fill the cores: theirs would only compete, and wait spinning); load the job (the hand; the kernels'
+    module) once. After its first chunk the process moves what it holds out of the garbage collector's sight
     (:func:`powergrasp.batch.worker.settle`)."""
     from .worker import mark_pool_worker
 
