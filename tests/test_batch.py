@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT
+from powergrasp.errors import InputError
 
 pa = pytest.importorskip("pyarrow")
 pq = pytest.importorskip("pyarrow.parquet")
@@ -95,6 +96,49 @@ def test_bad_rows_are_input_errors_naming_the_field(tmp_path, settings):
         assert r["n"] is None and r["V"] is None
     # extra columns carried through (the dataset's own ids)
     assert out[0]["source"]["object_code"] == good[0]["source"]["object_code"] and out[7]["source"] is None
+
+
+def test_rows_refuse_the_settings_keys_and_simulates_not_ignore_them(tmp_path, settings, cli):
+    """A row that gives a key only the settings give (actuated, root, transmission, defaults, torque_limits) or one a
+    batch does not read (simulate's history, controller) is an input_error naming it, in JSON Lines and in Parquet
+    alike (a Parquet column was carried through and its value ignored, as torque_limits was in every table); a null
+    value is an absent key; the column is still carried through. Settings with history or controller are exit 2."""
+    from powergrasp.batch import evaluate, make_job
+    from powergrasp.batch.rows import REFUSED_KEYS, SHARED_KEYS
+
+    good = dataset_rows(1)[0]
+    values = {"actuated": ["robot0:FFJ3"], "root": "robot0:palm", "transmission": {"matrix": [[1.0]]},
+              "defaults": {"mu": 0.1}, "torque_limits": {"robot0:FFJ3": 1e-6}, "history": [{"t": 0.0}],
+              "controller": {"duration": 1.0}}
+    assert set(values) == set(REFUSED_KEYS)
+    rows = [good] + [dict(good, grasp_id=k, **{k: v}) for k, v in values.items()] + [dict(good, grasp_id="null",
+                                                                                          root=None)]
+    out = evaluate(write_table(tmp_path, rows), hand=HAND, settings=settings, tol=TOL, backend="numpy").to_pylist()
+    assert out[0]["status"] in ("ok", "infeasible") and out[-1]["status"] == out[0]["status"]
+    for k, r in zip(values, out[1:-1]):
+        assert r["status"] == "input_error" and r["n"] is None, r
+        why = "is shared by every row: give it in --settings" if k in SHARED_KEYS else "is not read by powergrasp batch"
+        assert f"row {list(values).index(k) + 1}: {k}: {why}" in r["message"]
+    assert out[5]["torque_limits"] == values["torque_limits"] and out[0]["torque_limits"] is None  # carried through
+    # Parquet: the same rule (a struct column of torque limits, null in the other rows)
+    tab = pa.table({"grasp_id": ["a", "b"], "configuration": [good["configuration"]] * 2,
+                    "hand_pose": [good["hand_pose"]] * 2, "object": [good["object"]] * 2,
+                    "torque_limits": [{"robot0:FFJ3": 1e-6}, None]})
+    pq.write_table(tab, tmp_path / "grasps.parquet")
+    got = evaluate(tmp_path / "grasps.parquet", hand=HAND, settings=settings, tol=TOL, backend="numpy").to_pylist()
+    assert got[0]["status"] == "input_error" and "row 0: torque_limits: is shared by every row" in got[0]["message"]
+    assert got[1]["status"] == out[0]["status"] and got[1]["V"] == out[0]["V"]
+    assert got[0]["torque_limits"] == {"robot0:FFJ3": 1e-6} and got[1]["torque_limits"] is None
+    # settings: simulate's keys are refused, naming the file and the key
+    for key, value in (("history", "[{t: 0.0}]"), ("controller", "{duration: 1.0}")):
+        bad = tmp_path / f"settings_{key}.yaml"
+        bad.write_text(SETTINGS + f"{key}: {value}\n")
+        with pytest.raises(InputError) as info:
+            make_job(HAND, bad)
+        assert info.value.field == key and info.value.file == str(bad)
+        res = cli(*batch_cmd(tmp_path / "grasps.parquet", "--settings", bad, "-o", tmp_path / f"{key}.parquet")[3:])
+        assert res.code == 2 and f"settings_{key}.yaml: {key}: is not read by powergrasp batch" in res.err
+        assert not (tmp_path / f"{key}.parquet").exists()
 
 
 def test_engines_agree_row_by_row_and_parquet_input(tmp_path, settings):

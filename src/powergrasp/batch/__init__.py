@@ -53,9 +53,11 @@ def make_job(hand: str | os.PathLike[str], settings: Any = None, *, folder: str 
              source: str = "<rows>", tol: float = 1e-4, max_load: bool = True, backend: str | None = None,
              quality: bool = False):
     """The :class:`~powergrasp.batch.worker.Job` of a batch, its settings checked (a contacts file without
-    contacts: defaults, actuated, root, transmission, load, configuration shared by every row)."""
+    contacts: defaults, actuated, root, transmission, torque_limits, load, configuration shared by every row; not
+    ``simulate``'s history or controller, which a batch does not read)."""
     from ..models import resolve_hand
     from ..spec import parse_document
+    from .rows import NOT_READ_KEYS, NOT_READ_MESSAGE
     from .worker import Job
 
     if not (isinstance(tol, (int, float)) and math.isfinite(tol) and tol >= 0):
@@ -64,6 +66,9 @@ def make_job(hand: str | os.PathLike[str], settings: Any = None, *, folder: str 
     if doc.get("contacts") is not None:
         raise InputError("a settings file has no contacts: each row gives its own or they are found from its object",
                          file=src, field="contacts")
+    for key in NOT_READ_KEYS:
+        if doc.get(key) is not None:
+            raise InputError(NOT_READ_MESSAGE, file=src, field=key)
     base = os.path.dirname(os.path.abspath(src)) if src != "<settings>" else os.path.abspath(folder)
     parse_document(dict(doc), src, base, contacts_required=False)  # every field checked once, here
     hand_path = resolve_hand(hand)

@@ -9,9 +9,11 @@ Columns (see ``docs/batch.md``)::
     contacts        [{link, point, normal, frame, ...}]   optional: found from the object when absent
     load            {force, at, moment} or {wrench}       optional: else the settings' load
 
-Every other column is carried through to the output unchanged. A JSON Lines file is read with the bounds of
-:data:`MAX_TABLE_BYTES` and :data:`MAX_LINE_BYTES`; a line that is not a JSON object is a row with status
-``input_error`` (the rest of the table is read). Parquet nulls are absent keys (a struct column has every field).
+Every other column is carried through to the output unchanged; a row that gives a contacts-file key only the
+settings give, or one a batch does not read (:data:`REFUSED_KEYS`), is an ``input_error``. A JSON Lines file is
+read with the bounds of :data:`MAX_TABLE_BYTES` and :data:`MAX_LINE_BYTES`; a line that is not a JSON object is a
+row with status ``input_error`` (the rest of the table is read). Parquet nulls are absent keys (a struct column has
+every field).
 """
 
 from __future__ import annotations
@@ -25,10 +27,22 @@ from typing import Any
 
 from ..errors import InputError, excerpt
 
-__all__ = ["ROW_KEYS", "Table", "read_table", "MAX_TABLE_BYTES", "MAX_LINE_BYTES", "MAX_ROWS", "TABLE_SUFFIXES"]
+__all__ = ["ROW_KEYS", "SHARED_KEYS", "NOT_READ_KEYS", "NOT_READ_MESSAGE", "REFUSED_KEYS", "Table", "read_table",
+           "MAX_TABLE_BYTES", "MAX_LINE_BYTES", "MAX_ROWS", "TABLE_SUFFIXES"]
 
 ROW_KEYS = ("grasp_id", "configuration", "hand_pose", "object", "contacts", "load")
-"""The columns a batch reads; every other column is carried through."""
+"""The columns a batch reads; every other column is carried through (except :data:`REFUSED_KEYS`)."""
+SHARED_KEYS = ("actuated", "root", "transmission", "defaults", "torque_limits")
+"""Contacts-file keys only the settings give (every row shares them: the first four fix D's columns, the torque
+limits are the hand's joints'): a row that gives one is an ``input_error`` naming it, not a carried-through column
+whose value would be ignored."""
+NOT_READ_KEYS = ("history", "controller")
+"""Contacts-file keys a batch does not read (``simulate``'s): refused in the settings and in a row."""
+NOT_READ_MESSAGE = "is not read by powergrasp batch (a key of simulate: a batch does not simulate): remove it"
+"""The message of a :data:`NOT_READ_KEYS` key, in the settings or a row."""
+REFUSED_KEYS = SHARED_KEYS + NOT_READ_KEYS
+"""The contacts-file keys a row may not give (:func:`powergrasp.batch.worker.evaluate_row` names them); they are
+read from a Parquet table's rows as from a JSON row, and still carried through."""
 
 MAX_TABLE_BYTES = 8 * 1024**3
 """The largest input table [bytes]."""
@@ -168,7 +182,7 @@ def read_table(path: str | os.PathLike[str]) -> Table:
             raise InputError(f"not a readable Parquet file ({exc})", file=shown, field="GRASPS") from None
         if tab.num_rows > MAX_ROWS:
             raise InputError(f"has more than {MAX_ROWS:,} rows", file=shown, field="GRASPS")
-        keep = [c for c in tab.column_names if c in ROW_KEYS]
+        keep = [c for c in tab.column_names if c in ROW_KEYS or c in REFUSED_KEYS]  # (a row's refused key: its error)
         rows = [_no_nulls(r) for r in tab.select(keep).to_pylist()] if keep else [{} for _ in range(tab.num_rows)]
         extra_names = [c for c in tab.column_names if c not in ROW_KEYS]
         extra = tab.select(extra_names) if extra_names else None

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InfeasibleError, InputError, PowerGraspError, escape, excerpt
-from .rows import ROW_KEYS
+from .rows import NOT_READ_KEYS, NOT_READ_MESSAGE, ROW_KEYS, SHARED_KEYS
 
 __all__ = ["Job", "Context", "context", "evaluate_row", "evaluate_chunk", "STATUSES", "MESH_CACHE"]
 
@@ -34,9 +34,6 @@ STATUSES = ("ok", "input_error", "infeasible", "error")
 
 MESH_CACHE = 32
 """The most (mesh file, scale) pairs a worker keeps loaded."""
-
-_SETTINGS_ONLY = ("actuated", "root", "transmission", "defaults")
-"""Keys a row cannot set (they fix D's columns: every row shares them)."""
 
 
 @dataclass(frozen=True)
@@ -156,8 +153,10 @@ def _document(job: Job, row: dict, index: int) -> tuple[dict, str]:
     contacts and hand_pose; and the row's name for messages."""
     source = f"{job.source}: row {index}"
     for k in row:
-        if k in _SETTINGS_ONLY:
+        if k in SHARED_KEYS and row[k] is not None:
             raise InputError("is shared by every row: give it in --settings, not per row", file=source, field=k)
+        if k in NOT_READ_KEYS and row[k] is not None:
+            raise InputError(NOT_READ_MESSAGE, file=source, field=k)
     doc = dict(job.settings)  # (a new top level; the settings' own values are only read)
     conf = row.get("configuration")
     if conf is None:
