@@ -319,3 +319,61 @@ def test_worker_processes_freeze_what_they_hold_the_callers_process_does_not(tmp
     finally:
         engine.close()
     assert without_time(serial.table) == without_time(pooled.table)
+
+
+def test_contacts_command_places_the_hand_as_a_batch_row_does(tmp_path, cli):
+    """``powergrasp contacts --hand-pose`` (a dataset's wrist pose) writes the contacts a batch row finds for the same
+    grasp (``--one-point``: one per touching shape, as the batch), with ``hand_pose:``; read back with the batch's
+    settings the file gives the row's D; and placing the hand by T equals placing the object by T^-1, the contacts
+    moved by T."""
+    import yaml
+
+    from powergrasp.batch import make_job
+    from powergrasp.batch.rows import rows_table
+    from powergrasp.batch.worker import _spec, context
+    from powergrasp.contact_search import pose_matrix, pose_vector
+    from powergrasp.loading import build_grasp, load_grasp
+
+    row = dataset_rows(3)[1]
+    obj = row["object"]
+    conf = tmp_path / "conf.yaml"
+    conf.write_text(yaml.safe_dump({"configuration": row["configuration"]}))
+    mesh = DATASET / obj["mesh"]
+    scale = str(obj["scale"])
+
+    def contacts(out, *extra):
+        res = cli("contacts", HAND, "--object", mesh, "--scale", scale, "--configuration", conf, "--one-point",
+                  "--tol", TOL, "-o", out, "-q", *extra)
+        assert res.code == 0, res.err
+        return yaml.safe_load(out.read_text())
+
+    placed = contacts(tmp_path / "placed.yaml", "--hand-pose", " ".join(repr(x) for x in row["hand_pose"]))
+    assert len(placed["contacts"]) >= 4
+    assert np.allclose(placed["hand_pose"], row["hand_pose"], rtol=1e-8, atol=1e-10)
+    job = make_job(HAND, yaml.safe_load(SETTINGS), folder=DATASET, tol=TOL, backend="numpy")
+    ctx = context(job)
+    table = rows_table([row], str(DATASET))
+    spec = _spec(ctx, table.rows[0], 0)
+    assert [c["link"] for c in placed["contacts"]] == [c.link for c in spec.contacts]
+    assert [c["name"] for c in placed["contacts"]] == [c.name for c in spec.contacts]
+    for c, s in zip(placed["contacts"], spec.contacts):
+        assert np.allclose(c["point"], s.point, rtol=0, atol=1e-9) and np.allclose(c["normal"], s.normal, atol=1e-8)
+    # read back with the batch's settings: the row's grasp (D from the placed hand)
+    merged = tmp_path / "merged.yaml"
+    merged.write_text((tmp_path / "placed.yaml").read_text() + SETTINGS)
+    from_file = load_grasp(HAND, merged).grasp
+    from_row = build_grasp(ctx.hand, spec, ctx.part).grasp
+    assert from_file.joint_names == from_row.joint_names and from_file.n == from_row.n
+    assert np.allclose(from_file.D, from_row.D, rtol=0, atol=1e-7 * np.abs(from_row.D).max())
+    # hand placed by T == object placed by T^-1, contacts moved by T
+    T = pose_matrix(row["hand_pose"])
+    moved = contacts(tmp_path / "moved.yaml", "--pose", " ".join(repr(float(x)) for x in pose_vector(np.linalg.inv(T))))
+    assert "hand_pose" not in moved and len(moved["contacts"]) == len(placed["contacts"])
+    R, t = T[:3, :3], T[:3, 3]
+    for a, b in zip(moved["contacts"], placed["contacts"]):
+        assert a["link"] == b["link"]
+        assert np.allclose(R @ np.array(a["point"]) + t, b["point"], atol=1e-8)
+        assert np.allclose(R @ np.array(a["normal"]), b["normal"], atol=1e-7)
+    bad = cli("contacts", HAND, "--object", mesh, "--scale", scale, "--hand-pose", "0 0 nan 0 0 0", "-o",
+              tmp_path / "bad.yaml")
+    assert bad.code == 2 and "--hand-pose: must be finite" in bad.err and not (tmp_path / "bad.yaml").exists()

@@ -432,9 +432,12 @@ def _region_contacts(s: LinkShape, link_pose, contact: FoundContact, w_link: np.
 
 def contacts_document(
     found: list[FoundContact], obj: Primitive | MeshObject, configuration: dict, *, root: str | None = None, header: str = "",
-    hand: dict[str, str] | None = None,
+    hand: dict[str, str] | None = None, hand_pose=None,
 ) -> str:
     """The text of a contacts YAML file for the found contacts (world frame, origin at the object's centre).
+
+    ``hand_pose``: ``[x, y, z, roll, pitch, yaw]`` of the hand's root link in the world the contacts were found in
+    (:func:`find_contacts`' placement; written as ``hand_pose:``), or ``None`` for the identity.
 
     The ``object:`` line also records the primitive (``shape``, ``size``,
     ``pose`` as x y z roll pitch yaw) so that ``powergrasp view`` draws it. The first line names the
@@ -456,6 +459,8 @@ def contacts_document(
         lines.append(f"root: {_yaml_str(root)}")
     if hand:  # which hand the file is for (name, fingerprint): compared on load, powergrasp.loading.hand_mismatch
         lines.append("hand: {" + ", ".join(f"{k}: {_yaml_str(v)}" for k, v in hand.items()) + "}")
+    if hand_pose is not None:
+        lines.append(f"hand_pose: {vec(hand_pose)}")
     if isinstance(obj, MeshObject):
         lines.append(f"object: {{origin: {vec(obj.center)}, mesh: {_yaml_str(os.path.abspath(obj.shape.source))}, "
                      f"scale: {vec(obj.shape.scale)}, pose: {vec(pose_vector(obj.pose))}}}")

@@ -86,6 +86,11 @@ def contacts_cmd(
     ),
     scale: str = typer.Option("1", "--scale", help="Mesh scale: 's' or 'sx sy sz', about the mesh origin."),
     pose: str = typer.Option("0 0 0", "--pose", help="Object pose in the world: 'x y z' or 'x y z roll pitch yaw' (rad)."),
+    hand_pose: str = typer.Option(
+        None, "--hand-pose",
+        help="Where the hand's root link is in the world: 'x y z' or 'x y z roll pitch yaw' (rad; a dataset's wrist "
+             "pose). Written as 'hand_pose:'. Default: the identity."
+    ),
     configuration: str = typer.Option(None, "--configuration", help="Joint positions: 'joint=value,...' or a YAML file."),
     tol: float = typer.Option(
         1e-4, "--tol", callback=finite,
@@ -127,6 +132,7 @@ def contacts_cmd(
         if any(s <= 0 for s in sz):
             raise InputError(f"must be > 0 ({' '.join(OBJECT_SIZES[obj])}), got {size!r}", field="--size")
     ps = _numbers(pose, "--pose", (3, 6))
+    hp = None if hand_pose is None else (_numbers(hand_pose, "--hand-pose", (3, 6)) + [0.0, 0.0, 0.0])[:6]
     if not (np.isfinite(tol) and tol >= 0):
         raise InputError(f"must be >= 0, got {tol:g}", field="--tol")
     to_stdout = output == STDIN
@@ -161,18 +167,20 @@ def contacts_cmd(
         what = f"--size '{size}'"
         described = f"{obj} {dict(zip(OBJECT_SIZES[obj], sz))}"
     with timed("contact search"):
-        found, w2, nearest = find_contacts(h, q, target, tol, links=link_list, tol_name="--tol", regions=not one_point)
+        found, w2, nearest = find_contacts(h, q, target, tol, links=link_list, tol_name="--tol", regions=not one_point,
+                                           hand_pose=None if hp is None else pose_matrix(hp))
     warn_all(warnings + w2)
     if not found:
         where = f" (nearest: link {nearest[0]} at {nearest[1]:.4g})" if nearest else ""
         raise InputError(f"no link surface within {tol:g} of the object{where}", field="--pose",
                          hint="move the object or raise --tol")
+    placed = "" if hand_pose is None else f" --hand-pose '{hand_pose}'"
     header = (
-        f"Written by: powergrasp contacts {hand} --object {obj} {what} --pose '{pose}' --tol {tol:g}"
+        f"Written by: powergrasp contacts {hand} --object {obj} {what} --pose '{pose}'{placed} --tol {tol:g}"
         f"{' --one-point' if one_point else ''}\n"
         f"Object: {described}, pose {ps}. Normals point into the object."
     )
-    text = contacts_document(found, target, conf, root=root, header=header, hand=h.stamp())
+    text = contacts_document(found, target, conf, root=root, header=header, hand=h.stamp(), hand_pose=hp)
     names = contact_names(found)
     if to_stdout:
         import sys

@@ -210,7 +210,8 @@ def evaluate(rows, *, hand: str | os.PathLike[str], settings: Any = None, tol: f
 
     Args:
         rows: A path, or mappings with ``grasp_id``, ``configuration``, ``hand_pose``, ``object`` and optionally
-            ``contacts`` and ``load`` (other keys are carried through).
+            ``contacts`` and ``load`` (other keys are carried through; a row that gives a key only the settings
+            give, or one of ``simulate``'s, is an ``input_error``: :data:`powergrasp.batch.rows.REFUSED_KEYS`).
         hand: The URDF file or model name.
         settings: A contacts file without contacts (path) or its mapping (shared by every row).
         tol: Largest link-object gap counted as contact, for rows without contacts [length].
