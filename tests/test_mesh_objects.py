@@ -191,3 +191,48 @@ def test_view_places_the_mesh_object(tmp_path):
     C = object_corners(spec.object)
     assert np.allclose(C.min(axis=0), [1 - 0.5, 2 - 0.25, 3 - 1.0]) and np.allclose(C.max(axis=0), [1.5, 2.25, 4.0])
     assert "b.obj x 0.5" in object_description(spec.object) and object_edges(spec.object).shape == (0, 2, 3)
+
+
+def test_view_draws_the_mesh_object_at_its_pose(tmp_path):
+    """``view`` draws a mesh object: the HTML scene's object node holds the scaled mesh's own vertices and triangles
+    (placed by the object's pose matrix), and the PNG's axes get its triangles at their world positions."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from powergrasp.view.meshcat_scene import _add_object
+    from powergrasp.view.pictures import _draw_object
+    from powergrasp.view.three import Builder
+
+    box = trimesh.creation.box((1.0, 2.0, 4.0))
+    box.export(tmp_path / "b.obj")
+    spec = parse_spec("object: {mesh: b.obj, scale: 0.5, pose: [1, 2, 3, 0, 0, 1.5707963267948966]}\n"
+                      "contacts: [{link: a, point: [0, 0, 0], normal: [1, 0, 0]}]", base=str(tmp_path))
+    obj = spec.object
+    b = Builder()
+    _add_object(b, obj)
+    node = next(c for c in b.commands if c["type"] == "set_object" and c["object"]["object"]["name"] == "object:mesh")
+    geo = node["object"]["geometries"][0]["data"]
+    pos = geo["attributes"]["position"]
+    V = np.frombuffer(pos["array"].data, dtype=np.float32).reshape(-1, pos["itemSize"])
+    F = np.frombuffer(geo["index"]["array"].data, dtype=np.uint32).reshape(-1, 3)
+    assert len(F) == 12 and np.allclose(np.sort(np.abs(V), axis=0)[-1], [0.25, 0.5, 1.0])  # the box at scale 0.5
+    placed = next(c for c in b.commands if c["type"] == "set_transform" and c["path"].endswith("/object"))
+    assert np.allclose(np.array(placed["matrix"]).reshape(4, 4).T, obj.matrix)
+    fig = plt.figure()
+    ax = fig.add_subplot(projection="3d")
+    drawn = []
+    real = ax.plot_trisurf
+
+    def record(x, y, z, *args, **kw):
+        drawn.append((np.column_stack([x, y, z]), np.asarray(kw["triangles"])))
+        return real(x, y, z, *args, **kw)
+
+    ax.plot_trisurf = record
+    _draw_object(ax, obj)
+    assert len(drawn) == 1 and len(drawn[0][1]) == 12
+    W = drawn[0][0]
+    assert np.allclose(W.min(axis=0), [1 - 0.5, 2 - 0.25, 3 - 1.0]) and np.allclose(W.max(axis=0), [1.5, 2.25, 4.0])
+    assert np.allclose(W, V.astype(float) @ obj.matrix[:3, :3].T + obj.matrix[:3, 3], atol=1e-6)  # the scene's vertices
+    plt.close(fig)
