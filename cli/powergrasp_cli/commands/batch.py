@@ -25,7 +25,8 @@ def batch_cmd(
     grasps: str = typer.Argument(..., help="Grasps table: JSON Lines (.jsonl) or Parquet, one grasp per row."),
     output: str = typer.Option(..., "-o", "--output", help="Results Parquet file (one row per grasp, input order)."),
     settings: str = typer.Option(None, "--settings",
-                                 help="A contacts file without contacts: defaults, actuated, root, transmission, load."),
+                                 help="A contacts file without contacts, shared by every row: defaults, actuated, root, "
+                                      "transmission, torque_limits, load, a base configuration."),
     tol: float = typer.Option(1e-4, "--tol", callback=finite,
                               help="Largest link-object gap counted as contact, rows without contacts (URDF unit)."),
     workers: int = typer.Option(None, "--workers", help="Local worker processes (default: every core; 0: this one)."),
