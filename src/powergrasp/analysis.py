@@ -1141,7 +1141,7 @@ def _compiled_parts(grasp: Grasp, tol: float, kernels: Kernels) -> _Parts | None
     """:func:`_fast_parts` and :func:`analyze`'s tail from a backend's one-call kernel (``reduced_analysis``, the
     common case of a point-contact grasp with diagonal K), or None where the backend declines (then the Python route
     answers). The same decisions, deferred entries and lazily built members as :func:`_fast_parts` gives there."""
-    if grasp.models or grasp.n < 3:
+    if grasp.models:  # (the kernel sees no contact models; it declines the other cases itself)
         return None
     kd = _diagonal_of(grasp.K)
     if kd is None:

@@ -86,8 +86,8 @@ class Context:
                                             contacts_required=False)
         self.part = hand_part(self.hand, self.settings_spec)  # every row's root, actuated, transmission: found once
         self.columns = column_names(self.hand, self.settings_spec, self.part)
-        self.kernels = kernels(job.backend)  # (numba: compiled once for the machine; each kernel's code is loaded
-        # from the on-disk cache at its first call in this worker, within the first rows' time)
+        # numba: compiled once for the machine; each kernel is loaded from the on-disk cache at its first call here
+        self.kernels = kernels(job.backend)
         self._shapes: list | None = None
         self._geometries: list = []
         self._shape_warnings: list[str] = []
